@@ -1,0 +1,411 @@
+"""The NAO in a pybullet world: load, reset, step, command, sense (no ROS import)."""
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from nao_cpg import model
+from nao_cpg.model.urdf import SELF_COLLISION_LINKS
+from nao_cpg.sim.commands import JointCommander
+from nao_cpg.sim.terrain import Terrain
+
+GRAVITY = 9.81
+
+
+def default_urdf() -> Path:
+    """The package's nao.urdf: the source tree's, else the installed share/nao_cpg/urdf one."""
+    here = Path(__file__).resolve().parents[2] / "urdf" / "nao.urdf"
+    if here.exists():
+        return here
+    prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+    import sys
+    for prefix in [*prefixes, sys.prefix]:
+        cand = Path(prefix) / "share" / "nao_cpg" / "urdf" / "nao.urdf"
+        if prefix and cand.exists():
+            return cand
+    raise FileNotFoundError("nao.urdf not found in the source tree nor in <prefix>/share/nao_cpg/urdf")
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """pybullet's URDF loader prints every fixed-link merge to C stdout; keep our stdout clean."""
+    try:
+        fd = os.dup(1)
+    except OSError:
+        yield
+        return
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 1)
+        try:
+            yield
+        finally:
+            os.dup2(fd, 1)
+            os.close(fd)
+
+
+@dataclass(frozen=True)
+class TorsoState:
+    """Torso link frame in the world: position (m), orientation quaternion (x, y, z, w), linear
+    velocity of the frame origin (m/s, world), angular velocity (rad/s, world)."""
+
+    position: np.ndarray
+    orientation: np.ndarray
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+    def rotation(self) -> np.ndarray:
+        return np.array(p.getMatrixFromQuaternion(self.orientation.tolist())).reshape(3, 3)
+
+    def tilt(self) -> float:
+        """Angle (rad) between the torso's z axis and the world vertical."""
+        return float(math.acos(np.clip(self.rotation()[2, 2], -1.0, 1.0)))
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """Torso IMU: orientation (x, y, z, w, world), gyro (rad/s) and accelerometer (m/s^2, includes
+    gravity: +9.81 on z at rest) in the torso frame."""
+
+    orientation: np.ndarray
+    angular_velocity: np.ndarray
+    linear_acceleration: np.ndarray
+
+
+class NaoSim:
+    """A NAO H25 V4 in a pybullet world, stepped one control tick at a time.
+
+    Joint commands follow ALMotion (see ``nao_cpg.sim.commands``); the motors are pybullet position
+    motors that track the commanded reference with each joint's published effort as the force limit.
+
+    ==================  =========================================================================
+    parameter           meaning (default)
+    ==================  =========================================================================
+    urdf                robot file (the package's ``urdf/nao.urdf``)
+    physics_hz          physics steps per second (200); an integer multiple of ``control_hz``
+    control_hz          control ticks per second (100): sensors are read and commands applied per tick
+    fraction_max_speed  speed fraction used by ``set_angles`` when none is given (0.3, as the thesis)
+    initial_posture     posture at start and after ``reset`` (StandInit; also StandZero, Crouch)
+    terrain             ``Terrain`` (flat)
+    solver_iterations   pybullet constraint solver iterations (50; 20 or fewer let the robot sag)
+    foot_friction       lateral friction of the soles (1.0)
+    position_gain       pybullet position-motor gain in (0, 1] (0.35)
+    fall_height_m       fallen when the torso origin is lower than this above the ground (0.20)
+    fall_tilt_rad       fallen when the torso tilts more than this from vertical (0.8, ~46 deg)
+    fixed_base          hold the torso in the air, soles ``fixed_base_lift_m`` (0.15) above the
+                        ground, as on a stand (False)
+    gui                 open pybullet's GUI window (False; needs a display)
+    ==================  =========================================================================
+
+    Termination: ``fallen`` becomes true at the first tick where the torso is too low or too tilted
+    and stays true until ``reset``. Same parameters and the same command sequence give the same
+    trajectory bit for bit.
+    """
+
+    def __init__(self, urdf: str | Path | None = None, physics_hz: int = 200, control_hz: int = 100,
+                 fraction_max_speed: float = 0.3, initial_posture: str = "StandInit",
+                 terrain: Terrain | None = None, solver_iterations: int = 50, foot_friction: float = 1.0,
+                 position_gain: float = 0.35, fall_height_m: float = 0.20, fall_tilt_rad: float = 0.8,
+                 fixed_base: bool = False, fixed_base_lift_m: float = 0.15, gui: bool = False):
+        if int(control_hz) != control_hz or control_hz <= 0:
+            raise ValueError(f"control_hz must be a positive integer, got {control_hz}")
+        if int(physics_hz) != physics_hz or physics_hz <= 0 or physics_hz % control_hz:
+            raise ValueError(f"physics_hz ({physics_hz}) must be a positive integer multiple of control_hz ({control_hz})")
+        if not 0.0 < fraction_max_speed <= 1.0:
+            raise ValueError(f"fraction_max_speed must be in (0, 1], got {fraction_max_speed}")
+        if not 0.0 < position_gain <= 1.0:
+            raise ValueError(f"position_gain must be in (0, 1], got {position_gain}")
+        model.posture(initial_posture)  # raises KeyError naming the posture
+        self.urdf = Path(urdf) if urdf else default_urdf()
+        if not self.urdf.is_file():
+            raise FileNotFoundError(f"urdf file not found: {self.urdf}")
+        self.physics_hz = int(physics_hz)
+        self.control_hz = int(control_hz)
+        self.steps_per_tick = self.physics_hz // self.control_hz
+        self.dt = 1.0 / self.physics_hz
+        self.fraction_max_speed = float(fraction_max_speed)
+        self.initial_posture = initial_posture
+        self.terrain = terrain or Terrain()
+        self.solver_iterations = int(solver_iterations)
+        self.foot_friction = float(foot_friction)
+        self.position_gain = float(position_gain)
+        self.fall_height_m = float(fall_height_m)
+        self.fall_tilt_rad = float(fall_tilt_rad)
+        self.fixed_base = bool(fixed_base)
+        self.fixed_base_lift_m = float(fixed_base_lift_m)
+
+        self.joint_names = model.joint_names()
+        lower, upper, self.max_velocity, self.max_effort = model.limits_arrays()
+        mimic = {j.name: j.mimic for j in model.joints() if j.mimic}
+        self.commander = JointCommander(self.joint_names, lower, upper, self.max_velocity,
+                                        self._posture_array(initial_posture), mimic)
+
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        self._build_world()
+        self.reset()
+
+    # ---------------------------------------------------------------- world
+    def _build_world(self) -> None:
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0, 0, -GRAVITY, physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.solver_iterations,
+                                    numSubSteps=0, deterministicOverlappingPairs=1, enableConeFriction=0,
+                                    physicsClientId=c)
+        self.ground = self.terrain.build(c)
+        flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS | p.URDF_USE_SELF_COLLISION
+        with _quiet_stdout():
+            self.robot = p.loadURDF(str(self.urdf), [0, 0, 0.5], flags=flags, useFixedBase=self.fixed_base,
+                                    physicsClientId=c)
+        by_name = {}
+        link_index = {p.getBodyInfo(self.robot, physicsClientId=c)[0].decode(): -1}
+        for i in range(p.getNumJoints(self.robot, physicsClientId=c)):
+            info = p.getJointInfo(self.robot, i, physicsClientId=c)
+            by_name[info[1].decode()] = i
+            link_index[info[12].decode()] = i
+        missing = [n for n in self.joint_names if n not in by_name]
+        if missing:
+            raise ValueError(f"{self.urdf} lacks joints {missing}")
+        self.link_index = link_index
+        self.joint_index = np.array([by_name[n] for n in self.joint_names])
+        self.joint_list = self.joint_index.tolist()
+        self.feet = (link_index["l_ankle"], link_index["r_ankle"])
+        for i in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
+            p.changeDynamics(self.robot, i, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             physicsClientId=c)
+        for foot in self.feet:
+            p.changeDynamics(self.robot, foot, lateralFriction=self.foot_friction, physicsClientId=c)
+        keep = {link_index[n] for n in SELF_COLLISION_LINKS}
+        left = {link_index["LTibia"], link_index["l_ankle"]}
+        ids = list(link_index.values())
+        for a in ids:
+            for b in ids:
+                if a < b and not (a in keep and b in keep and ((a in left) != (b in left))):
+                    p.setCollisionFilterPair(self.robot, self.robot, a, b, 0, physicsClientId=c)
+        # velocity motors that pybullet enables by default would act as joint friction: switch them off
+        p.setJointMotorControlArray(self.robot, self.joint_list, p.VELOCITY_CONTROL,
+                                    forces=[0.0] * len(self.joint_list), physicsClientId=c)
+        self.link_masses = np.array([p.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
+                                     for i in range(-1, p.getNumJoints(self.robot, physicsClientId=c))])
+        base_info = p.getDynamicsInfo(self.robot, -1, physicsClientId=c)
+        self._base_inertial_pos = np.array(base_info[3])
+        self._base_inertial_orn = np.array(base_info[4])
+        self._fsr = self._fsr_layout()
+
+    def _fsr_layout(self):
+        sensors = model.fsr_sensors()
+        layout = {}
+        for foot_link, side in ((self.feet[0], "L"), (self.feet[1], "R")):
+            xy = {n[4:]: np.array(s["xyz"][:2]) for n, s in sensors.items() if n.startswith(side)}
+            layout[foot_link] = (side, xy)
+        return layout
+
+    def _posture_array(self, name: str) -> np.ndarray:
+        table = model.posture(name)
+        return np.array([table[n] for n in self.joint_names], float)
+
+    def close(self) -> None:
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ---------------------------------------------------------------- reset / step
+    def reset(self, posture: str | None = None) -> None:
+        """Robot back in ``posture`` (default: the initial one) at the origin, feet flat on the ground,
+        at rest; clock back to 0; terrain kept."""
+        c = self.client
+        q = self._posture_array(posture or self.initial_posture)
+        self.commander.reset(q)
+        q = self.commander.reference
+        p.resetBasePositionAndOrientation(self.robot, [0, 0, 0.5], [0, 0, 0, 1], physicsClientId=c)
+        p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        for i, a in zip(self.joint_list, q):
+            p.resetJointState(self.robot, i, float(a), 0.0, physicsClientId=c)
+        # Level the feet: torso orientation = inverse of the (left) foot's orientation in the torso.
+        _, torso_orn = self._link_pose(-1)
+        _, foot_orn = self._link_pose(self.feet[0])
+        inv = p.invertTransform([0, 0, 0], foot_orn)[1]
+        rel = p.multiplyTransforms([0, 0, 0], inv, [0, 0, 0], torso_orn)[1]
+        self._set_torso_pose([0, 0, 0.5], rel)
+        sole_z = min(self._sole_corners(f)[:, 2].min() for f in self.feet)
+        ground = float(self.terrain.height(0.0, 0.0))
+        lift = self.fixed_base_lift_m if self.fixed_base else 1e-4
+        self._set_torso_pose([0, 0, 0.5 - sole_z + ground + lift], rel)
+        self._drive()
+        self.step_count = 0
+        self.fallen = False
+        self._last_velocity = self._imu_point_velocity()
+        self._accel = np.zeros(3)
+        self._sense()
+
+    def _link_pose(self, link: int):
+        c = self.client
+        if link == -1:
+            pos, orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)
+            inv_pos, inv_orn = p.invertTransform(self._base_inertial_pos.tolist(), self._base_inertial_orn.tolist())
+            return p.multiplyTransforms(pos, orn, inv_pos, inv_orn)
+        s = p.getLinkState(self.robot, link, computeForwardKinematics=True, physicsClientId=c)
+        return s[4], s[5]
+
+    def _set_torso_pose(self, position, orientation) -> None:
+        pos, orn = p.multiplyTransforms(position, orientation, self._base_inertial_pos.tolist(),
+                                        self._base_inertial_orn.tolist())
+        p.resetBasePositionAndOrientation(self.robot, pos, orn, physicsClientId=self.client)
+
+    def _sole_corners(self, foot: int) -> np.ndarray:
+        side = "left" if foot == self.feet[0] else "right"
+        s = model.sole(side)
+        z = model.sole_z()
+        pos, orn = self._link_pose(foot)
+        return np.array([p.multiplyTransforms(pos, orn, [x, y, z], [0, 0, 0, 1])[0]
+                         for x in (s["x_min"], s["x_max"]) for y in (s["y_min"], s["y_max"])])
+
+    def _drive(self) -> None:
+        ref = self.commander.reference
+        p.setJointMotorControlArray(
+            self.robot, self.joint_list, p.POSITION_CONTROL, targetPositions=ref.tolist(),
+            targetVelocities=self.commander.velocity.tolist(), forces=self.max_effort.tolist(),
+            positionGains=[self.position_gain] * len(ref), velocityGains=[1.0] * len(ref),
+            physicsClientId=self.client)
+
+    @property
+    def time(self) -> float:
+        """Sim time (s) since the last reset."""
+        return self.step_count * self.dt
+
+    def tick(self) -> None:
+        """Advance one control tick (``physics_hz / control_hz`` physics steps), then read the sensors."""
+        for _ in range(self.steps_per_tick):
+            self.commander.advance(self.time + self.dt, self.dt)
+            self._drive()
+            p.stepSimulation(physicsClientId=self.client)
+            self.step_count += 1
+        v = self._imu_point_velocity()
+        self._accel = (v - self._last_velocity) * self.control_hz
+        self._last_velocity = v
+        self._sense()
+
+    def run(self, seconds: float) -> None:
+        for _ in range(int(round(seconds * self.control_hz))):
+            self.tick()
+
+    # ---------------------------------------------------------------- commands
+    def set_angles(self, names, angles, fraction_max_speed: float | None = None) -> None:
+        """ALMotion.setAngles (non-blocking). Raises ``CommandError`` (nothing applied) on bad input."""
+        self.commander.set_angles(names, angles, self.fraction_max_speed if fraction_max_speed is None
+                                  else fraction_max_speed)
+
+    def follow_trajectory(self, names, times_from_now, positions) -> None:
+        """Timed trajectory starting now. Raises ``CommandError`` (nothing applied) on bad input."""
+        self.commander.follow(names, times_from_now, positions, self.time)
+
+    # ---------------------------------------------------------------- sensors
+    def _sense(self) -> None:
+        c = self.client
+        states = p.getJointStates(self.robot, self.joint_list, physicsClientId=c)
+        self._q = np.array([s[0] for s in states])
+        self._dq = np.array([s[1] for s in states])
+        self._tau = np.array([s[3] for s in states])
+        pos, orn = self._link_pose(-1)
+        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=c)
+        com_world = np.array(p.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0])
+        ang = np.array(ang)
+        origin_vel = np.array(lin) + np.cross(ang, np.array(pos) - com_world)
+        self._torso = TorsoState(np.array(pos), np.array(orn), origin_vel, ang)
+        if not self.fallen:
+            ground = float(self.terrain.height(pos[0], pos[1]))
+            self.fallen = (pos[2] - ground < self.fall_height_m) or self._torso.tilt() > self.fall_tilt_rad
+
+    def _imu_point_velocity(self) -> np.ndarray:
+        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=self.client)
+        com_world = np.array(p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)[0])
+        pos, orn = self._link_pose(-1)
+        imu = p.multiplyTransforms(pos, orn, IMU_OFFSET, [0, 0, 0, 1])[0]
+        return np.array(lin) + np.cross(np.array(ang), np.array(imu) - com_world)
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Measured joint positions (rad), velocities (rad/s) and motor torques (N*m), in ``joint_names`` order."""
+        return self._q.copy(), self._dq.copy(), self._tau.copy()
+
+    def torso(self) -> TorsoState:
+        return self._torso
+
+    def imu(self) -> ImuReading:
+        rot = self._torso.rotation()
+        gyro = rot.T @ self._torso.angular_velocity
+        accel = rot.T @ (self._accel + np.array([0.0, 0.0, GRAVITY]))
+        return ImuReading(self._torso.orientation.copy(), gyro, accel)
+
+    def _foot_contacts(self):
+        """(foot link, world point, normal force) of every contact of a sole with the ground."""
+        out = []
+        for foot in self.feet:
+            for cp in p.getContactPoints(self.robot, self.ground, linkIndexA=foot, physicsClientId=self.client):
+                out.append((foot, np.array(cp[5]), cp[9]))
+        return out
+
+    def fsr(self) -> np.ndarray:
+        """The 8 FSR forces (N) in the order LFsrFL, LFsrFR, LFsrRL, LFsrRR, RFsrFL, RFsrFR, RFsrRL, RFsrRR.
+
+        Each contact force is split onto the four sensors of its foot by bilinear weights of where it
+        acts (points outside the sensors' rectangle go to its nearest edge), so a foot's four readings
+        add up to the normal force it carries."""
+        out = np.zeros(8)
+        poses = {foot: self._link_pose(foot) for foot in self.feet}
+        for foot, point, force in self._foot_contacts():
+            side, xy = self._fsr[foot]
+            pos, orn = poses[foot]
+            inv = p.invertTransform(pos, orn)
+            local = np.array(p.multiplyTransforms(inv[0], inv[1], point.tolist(), [0, 0, 0, 1])[0])
+            x0, x1 = xy["RL"][0], xy["FL"][0]
+            y0, y1 = xy["FR"][1], xy["FL"][1]
+            u = np.clip((local[0] - x0) / (x1 - x0), 0.0, 1.0)
+            v = np.clip((local[1] - y0) / (y1 - y0), 0.0, 1.0)
+            base = 0 if side == "L" else 4
+            out[base + 0] += force * u * v  # FL
+            out[base + 1] += force * u * (1 - v)  # FR
+            out[base + 2] += force * (1 - u) * v  # RL
+            out[base + 3] += force * (1 - u) * (1 - v)  # RR
+        return out
+
+    def cop(self) -> np.ndarray:
+        """Centre of pressure of both feet (world, m); NaN when no foot touches the ground."""
+        contacts = self._foot_contacts()
+        total = sum(f for _, _, f in contacts)
+        if total <= 1e-9:
+            return np.full(3, np.nan)
+        return sum(f * pt for _, pt, f in contacts) / total
+
+    def com(self) -> np.ndarray:
+        """Whole-body centre of mass (world, m)."""
+        c = self.client
+        n = len(self.link_masses) - 1
+        pts = [p.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0]]
+        pts += [s[0] for s in p.getLinkStates(self.robot, list(range(n)), computeForwardKinematics=True,
+                                               physicsClientId=c)]
+        return (self.link_masses[:, None] * np.array(pts)).sum(0) / self.link_masses.sum()
+
+    def render(self, width: int = 640, height: int = 480, distance: float = 0.9, yaw: float = 35.0,
+               pitch: float = -15.0, target=None) -> np.ndarray:
+        """An RGB picture (height x width x 3 uint8) from pybullet's TinyRenderer (no display needed)."""
+        c = self.client
+        tgt = list(target) if target is not None else [*self._torso.position[:2], 0.22]
+        view = p.computeViewMatrixFromYawPitchRoll(tgt, distance, yaw, pitch, 0, 2, physicsClientId=c)
+        proj = p.computeProjectionMatrixFOV(45, width / height, 0.05, 10.0, physicsClientId=c)
+        img = p.getCameraImage(width, height, view, proj, renderer=p.ER_TINY_RENDERER,
+                               lightDirection=[1, 1, 2], shadow=1, physicsClientId=c)
+        return np.asarray(img[2], dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
+
+
+IMU_OFFSET = list(model.facts()["frames"]["ImuTorsoAccelerometer_frame"]["xyz"])
