@@ -1,0 +1,131 @@
+"""Start nao_cpg nodes as processes on a DDS domain of their own, and end them all (no ROS import).
+
+Used by the ``nao-cpg`` command and by the graph tests. Every process gets
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the graph's ``ROS_DOMAIN_ID``, so a graph neither
+hears nor disturbs other ROS 2 graphs on the machine or the network.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+
+def free_domain_id() -> int:
+    """A domain id for this process (1..100, derived from the pid; 0 stays the user's default)."""
+    return 1 + os.getpid() % 100
+
+
+def ros_env(domain_id: int, log_dir: str | Path | None = None, base: dict | None = None) -> dict:
+    env = dict(os.environ if base is None else base)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    env["PYTHONUNBUFFERED"] = "1"
+    if log_dir is not None:
+        env["ROS_LOG_DIR"] = str(log_dir)
+    if "AMENT_PREFIX_PATH" not in env:
+        env["AMENT_PREFIX_PATH"] = sys.prefix
+    return env
+
+
+def find_executable(name: str, search: list[Path] | None = None) -> Path:
+    """The installed executable ``name``: in ``search`` dirs, beside this Python (a venv's bin),
+    on PATH, or in <prefix>/lib/nao_cpg of an AMENT_PREFIX_PATH entry (a colcon install)."""
+    dirs = list(search or []) + [Path(sys.executable).parent]
+    for d in dirs:
+        if (d / name).is_file():
+            return d / name
+    found = shutil.which(name)
+    if found:
+        return Path(found)
+    for prefix in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+        cand = Path(prefix) / "lib" / "nao_cpg" / name
+        if prefix and cand.is_file():
+            return cand
+    raise FileNotFoundError(f"executable {name!r} not found (is nao_cpg installed?)")
+
+
+def write_params(path: Path, node: str, params: dict) -> Path:
+    """A ROS parameter file ``{node: {ros__parameters: params}}``."""
+    path.write_text(yaml.safe_dump({node: {"ros__parameters": params}}, sort_keys=False))
+    return path
+
+
+class NodeGraph:
+    """A set of node processes on one domain; ``stop()`` (or leaving the ``with``) ends them all."""
+
+    def __init__(self, domain_id: int | None = None, workdir: str | Path | None = None,
+                 executables: list[Path] | None = None):
+        self.domain_id = free_domain_id() if domain_id is None else domain_id
+        self._tmp = None if workdir else tempfile.TemporaryDirectory(prefix="nao_cpg_graph_")
+        self.workdir = Path(workdir or self._tmp.name)
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        self.env = ros_env(self.domain_id, self.workdir / "ros_log")
+        self.executables = executables
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, executable: str, params: dict | None = None, namespace: str | None = None,
+              name: str | None = None, params_file: Path | None = None, ros_args: list[str] | None = None,
+              log: str | None = None) -> subprocess.Popen:
+        """Start ``executable --ros-args ...``; its stdout+stderr go to ``workdir/<log>.log``."""
+        exe = find_executable(executable, self.executables)
+        node = name or executable
+        args = [str(exe), "--ros-args"]
+        if params_file is not None:
+            args += ["--params-file", str(params_file)]
+        if params:
+            label = f"{namespace.strip('/').replace('/', '_')}_{node}" if namespace else node
+            pfile = write_params(self.workdir / f"{label}_params.yaml", "/**", params)
+            args += ["--params-file", str(pfile)]
+        if namespace:
+            args += ["-r", f"__ns:={namespace}"]
+        if name:
+            args += ["-r", f"__node:={name}"]
+        args += ros_args or []
+        out = open(self.workdir / f"{log or node}.log", "ab")
+        proc = subprocess.Popen(args, env=self.env, stdout=out, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, start_new_session=True)
+        out.close()
+        self.procs.append(proc)
+        return proc
+
+    def log(self, name: str) -> str:
+        path = self.workdir / f"{name}.log"
+        return path.read_text(errors="replace") if path.exists() else ""
+
+    @staticmethod
+    def end(proc: subprocess.Popen, timeout: float = 10.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL: the process's exit code."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            if proc.poll() is not None:
+                break
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return proc.wait()
+
+    def stop(self) -> None:
+        for proc in reversed(self.procs):
+            self.end(proc)
+        self.procs.clear()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        if self._tmp is not None:
+            self._tmp.cleanup()

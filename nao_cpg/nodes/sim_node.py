@@ -1,0 +1,180 @@
+"""sim_node: the pybullet NAO as a ROS 2 node (topics, services and parameters: see DESIGN.md)."""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float32MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from nao_cpg.nodes import messages as m
+from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.sim import CommandError, NaoSim, Terrain
+
+
+class SimNode(Node):
+    def __init__(self):
+        super().__init__("sim_node")
+        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        urdf = d("urdf", "", "robot URDF file ('' = the package's urdf/nao.urdf)")
+        gui = d("gui", False, "open pybullet's GUI (needs a display)")
+        physics_hz = d("physics_hz", 200, "physics steps per second (integer multiple of control_hz)")
+        control_hz = d("control_hz", 100, "control ticks per second: state published, commands applied")
+        self.real_time_factor = d("real_time_factor", 1.0, "1 = real time, 0 = as fast as possible", False)
+        self.lockstep = d("lockstep", False, "wait for each tick's command before stepping on", False)
+        self.lockstep_timeout_s = d("lockstep_timeout_s", 1.0, "longest wait for a command (wall s)", False)
+        fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False)
+        posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
+        terrain = Terrain(
+            kind=d("terrain", "flat", "flat, incline, step or rough"),
+            incline_deg=d("terrain_incline_deg", 4.0, "incline slope (deg, + = uphill)"),
+            step_height_m=d("terrain_step_height_m", -0.01, "step height (m, + = up)"),
+            distance_m=d("terrain_distance_m", 0.3, "where the incline/step/rough ground begins (m ahead)"),
+            rough_amplitude_m=d("terrain_rough_amplitude_m", 0.01, "rough ground peak-to-peak height (m)"),
+            seed=d("seed", 0, "random seed (rough terrain)"))
+        solver_iterations = d("solver_iterations", 50, "pybullet solver iterations")
+        if self.real_time_factor < 0:
+            raise ParameterError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
+        if control_hz <= 0:
+            raise ParameterError(f"control_hz must be > 0, got {control_hz}")
+        if self.lockstep_timeout_s <= 0:
+            raise ParameterError(f"lockstep_timeout_s must be > 0, got {self.lockstep_timeout_s}")
+        self.sim = NaoSim(urdf=urdf or None, physics_hz=physics_hz, control_hz=control_hz,
+                          fraction_max_speed=fraction, initial_posture=posture, terrain=terrain,
+                          solver_iterations=solver_iterations, gui=gui)
+        self.state_stamp = 0.0
+        self.add_on_set_parameters_callback(self._on_parameters)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
+        self.pub_odom = self.create_publisher(Odometry, "odom", 10)
+        self.pub_imu = self.create_publisher(Imu, "imu", 10)
+        self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", 10)
+        self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
+        self.pub_com = self.create_publisher(PointStamped, "com", 10)
+        self.pub_fallen = self.create_publisher(Bool, "fallen", 10)
+        self.pub_clock = self.create_publisher(Clock, "clock", 10)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_service(Trigger, "reset_simulation", self._on_reset)
+        self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
+        self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
+        self.paused = False
+        self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
+        self.answered = False
+        self.get_logger().info(
+            f"NAO in pybullet: {physics_hz} Hz physics, {control_hz} Hz control, terrain {terrain.kind}, "
+            f"lockstep {self.lockstep}, real_time_factor {self.real_time_factor}")
+
+    def now_s(self) -> float:
+        return self.time_offset + self.sim.time
+
+    def _on_parameters(self, params):
+        for prm in params:
+            if prm.name == "fraction_max_speed" and not 0 < prm.value <= 1:
+                return SetParametersResult(successful=False, reason="fraction_max_speed must be in (0, 1]")
+            if prm.name == "real_time_factor" and prm.value < 0:
+                return SetParametersResult(successful=False, reason="real_time_factor must be >= 0")
+            if prm.name == "lockstep_timeout_s" and prm.value <= 0:
+                return SetParametersResult(successful=False, reason="lockstep_timeout_s must be > 0")
+        for prm in params:
+            if prm.name == "fraction_max_speed":
+                self.sim.fraction_max_speed = float(prm.value)
+            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s"):
+                setattr(self, prm.name, prm.value)
+        return SetParametersResult(successful=True)
+
+    def _on_trajectory(self, msg: JointTrajectory) -> None:
+        try:
+            names, times, positions = m.parse_trajectory(msg)
+            if len(times) == 1 and times[0] == 0.0:
+                self.sim.set_angles(names, positions[0])
+            else:
+                self.sim.follow_trajectory(names, times, positions)
+        except (m.TrajectoryError, CommandError) as exc:
+            self.get_logger().warning(f"joint_trajectory rejected: {exc}")
+        stamp = m.seconds(msg.header.stamp)
+        if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
+            self.answered = True
+
+    def _on_reset(self, request, response):
+        self.time_offset += self.sim.time
+        self.sim.reset()
+        self.answered = True
+        response.success, response.message = True, f"robot reset to {self.sim.initial_posture} at the origin"
+        return response
+
+    def _on_pause(self, response, paused: bool):
+        self.paused = paused
+        response.success, response.message = True, "physics paused" if paused else "physics running"
+        return response
+
+    def publish_state(self) -> None:
+        t, sim = self.now_s(), self.sim
+        self.state_stamp = t
+        torso = sim.torso()
+        self.pub_clock.publish(m.clock(t))
+        self.pub_joints.publish(m.joint_state(t, sim.joint_names, *sim.joint_state()))
+        self.pub_odom.publish(m.odometry(t, torso, torso.rotation()))
+        self.pub_imu.publish(m.imu(t, sim.imu()))
+        self.pub_fsr.publish(m.fsr(sim.fsr()))
+        self.pub_cop.publish(m.point(t, sim.cop()))
+        self.pub_com.publish(m.point(t, sim.com()))
+        self.pub_fallen.publish(Bool(data=bool(sim.fallen)))
+
+    def close(self) -> None:
+        self.sim.close()
+
+
+def spin(node: SimNode) -> None:
+    """Publish the state, step one control tick, then take commands: in lockstep until the command
+    answering the published state arrives (the controller computes while the physics runs, so its
+    command acts from the next tick on, as on the real robot), otherwise until the tick's wall-clock
+    deadline (real_time_factor > 0) or just the pending callbacks (0)."""
+    executor = rclpy.get_global_executor()
+    executor.add_node(node)
+    tick_s = 1.0 / node.sim.control_hz
+    deadline = time.perf_counter()
+    while rclpy.ok():
+        if node.paused:
+            executor.spin_once(timeout_sec=0.05)
+            deadline = time.perf_counter()
+            continue
+        node.answered = False
+        node.publish_state()
+        node.sim.tick()
+        if node.real_time_factor > 0:
+            deadline += tick_s / node.real_time_factor
+        else:
+            deadline = time.perf_counter()
+        waiting = node.lockstep and node.count_publishers("joint_trajectory") > 0
+        give_up = time.perf_counter() + node.lockstep_timeout_s
+        while rclpy.ok():
+            now = time.perf_counter()
+            if waiting and not node.answered:
+                if now >= give_up:
+                    node.get_logger().warning(f"lockstep: no command for t={node.state_stamp:.3f} s within "
+                                              f"{node.lockstep_timeout_s} s; stepping on", throttle_duration_sec=5.0)
+                    waiting = False
+                    continue
+                executor.spin_once(timeout_sec=min(give_up - now, 0.05))
+            elif now < deadline:
+                executor.spin_once(timeout_sec=deadline - now)
+            else:
+                executor.spin_once(timeout_sec=0)
+                executor.spin_once(timeout_sec=0)
+                break
+        if time.perf_counter() - deadline > 0.5:  # far behind real time: don't try to catch up
+            deadline = time.perf_counter()
+
+
+def main(args=None) -> int:
+    return run_node(SimNode, spin, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
