@@ -18,6 +18,14 @@ class CommandError(ValueError):
     """A command that is rejected whole; the message says why."""
 
 
+def _floats(values, what: str) -> np.ndarray:
+    """``values`` as a float array; ragged or non-numeric input is a ``CommandError``, not numpy's error."""
+    try:
+        return np.asarray(values, float)
+    except (TypeError, ValueError) as e:
+        raise CommandError(f"{what} ({e})") from None
+
+
 @dataclass
 class _Trajectory:
     joints: np.ndarray  # indices
@@ -58,13 +66,15 @@ class JointCommander:
     def set_angles(self, names, angles, fraction_max_speed: float) -> None:
         """ALMotion.setAngles: move ``names`` toward ``angles`` at the fraction of their max speed."""
         idx = self.indices(list(names))
-        angles = np.asarray(angles, float).reshape(-1)
+        angles = _floats(angles, "angles must be numbers, one per joint name").reshape(-1)
         if angles.shape[0] != idx.shape[0]:
             raise CommandError(f"{idx.shape[0]} joint names but {angles.shape[0]} angles")
         if not np.all(np.isfinite(angles)):
             raise CommandError("angles contain NaN or inf")
-        if not (0.0 < fraction_max_speed <= 1.0) or not math.isfinite(fraction_max_speed):
+        fraction = _floats(fraction_max_speed, f"fraction_max_speed must be a number, got {fraction_max_speed!r}")
+        if fraction.ndim != 0 or not math.isfinite(fraction) or not 0.0 < fraction <= 1.0:
             raise CommandError(f"fraction_max_speed must be in (0, 1], got {fraction_max_speed}")
+        fraction_max_speed = float(fraction)
         self._drop_from_trajectories(idx)
         self.target[idx] = np.clip(angles, self.lower[idx], self.upper[idx])
         self.speed[idx] = fraction_max_speed * self.max_velocity[idx]
@@ -72,8 +82,8 @@ class JointCommander:
     def follow(self, names, times_from_now, positions, now: float) -> None:
         """Timed trajectory: reach ``positions[k]`` at ``now + times_from_now[k]`` (linear in between)."""
         idx = self.indices(list(names))
-        times = np.asarray(times_from_now, float).reshape(-1)
-        pos = np.asarray(positions, float)
+        times = _floats(times_from_now, "time_from_start must be numbers").reshape(-1)
+        pos = _floats(positions, f"trajectory positions must be {times.shape[0]} points x {idx.shape[0]} numbers")
         if pos.ndim != 2 or pos.shape != (times.shape[0], idx.shape[0]):
             raise CommandError(f"trajectory needs {times.shape[0]} points x {idx.shape[0]} positions, got shape {pos.shape}")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(pos))):

@@ -41,7 +41,7 @@ class Terrain:
 
     def __post_init__(self):
         if self.kind not in KINDS:
-            raise ValueError(f"unknown terrain {self.kind!r}; choose one of {', '.join(KINDS)}")
+            raise ValueError(f"unknown terrain kind {self.kind!r}; choose one of {', '.join(KINDS)}")
         if not (-30.0 < self.incline_deg < 30.0):
             raise ValueError(f"terrain incline_deg must be within (-30, 30), got {self.incline_deg}")
         if self.cell_m <= 0 or self.size_m <= 2 * self.cell_m:
@@ -70,7 +70,15 @@ class Terrain:
                 + (1 - fi) * fj * grid[i0, j0 + 1] + fi * fj * grid[i0 + 1, j0 + 1])
 
     def _grid(self) -> np.ndarray:
-        """Heights on the grid, indexed [ix, iy] with x = -size/2 + ix*cell."""
+        """Heights on the grid, indexed [ix, iy] with x = -size/2 + ix*cell (computed once, read-only)."""
+        grid = self.__dict__.get("_grid_cache")  # the sim asks for the ground height every tick
+        if grid is None:
+            grid = self._make_grid()
+            grid.setflags(write=False)
+            self.__dict__["_grid_cache"] = grid  # frozen dataclass: bypass __setattr__, not a field
+        return grid
+
+    def _make_grid(self) -> np.ndarray:
         n = int(round(self.size_m / self.cell_m)) + 1
         xs = -self.size_m / 2 + self.cell_m * np.arange(n)
         if self.kind == "rough":

@@ -232,6 +232,11 @@ class NaoSim:
         p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         for i, a in zip(self.joint_list, q):
             p.resetJointState(self.robot, i, float(a), 0.0, physicsClientId=c)
+        # Forget the previous run's contacts: pybullet keeps contact points (whose impulses warm-start
+        # the solver) while the bodies stay close, so a reset after standing would not replay a run bit
+        # for bit. One collision pass with the robot far above the ground drops them.
+        p.resetBasePositionAndOrientation(self.robot, [0, 0, 100], [0, 0, 0, 1], physicsClientId=c)
+        p.performCollisionDetection(physicsClientId=c)
         # Level the feet: torso orientation = inverse of the (left) foot's orientation in the torso.
         _, torso_orn = self._link_pose(-1)
         _, foot_orn = self._link_pose(self.feet[0])
