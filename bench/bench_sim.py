@@ -105,18 +105,16 @@ SENSORS = ("joint_state", "torso", "imu", "fsr", "cop", "com")
 def run_split(physics_hz: int, control_hz: int, episode_s: float) -> dict:
     """The in-process episode with timers: seconds per control tick in each part.
 
-    Inside ``tick()`` the instance's ``commander.advance``, ``_drive``, ``_sense`` and
-    ``_imu_point_velocity`` are wrapped with timers (the wrappers cost a few hundred ns per call, so
+    Inside ``tick()`` the instance's ``commander.advance``, ``_drive`` and ``_sense`` are wrapped with timers (the wrappers cost a few hundred ns per call, so
     this episode runs a little slower than ``run_in_process``); physics is what remains of ``tick()``.
     The controller's reads are timed one getter at a time.
     """
     ctl = TrivialController()
-    acc = dict.fromkeys(("ctl_command", "tick", "advance", "drive", "sense", "imu_vel", *SENSORS), 0.0)
+    acc = dict.fromkeys(("ctl_command", "tick", "advance", "drive", "sense", *SENSORS), 0.0)
     with NaoSim(physics_hz=physics_hz, control_hz=control_hz) as sim:
         sim.commander.advance = _timed(sim.commander.advance, acc, "advance")
         sim._drive = _timed(sim._drive, acc, "drive")
         sim._sense = _timed(sim._sense, acc, "sense")
-        sim._imu_point_velocity = _timed(sim._imu_point_velocity, acc, "imu_vel")
         getters = [(name, _timed(getattr(sim, name), acc, name)) for name in SENSORS]
         ticks = int(round(episode_s * control_hz))
         clock = time.perf_counter
@@ -134,12 +132,11 @@ def run_split(physics_hz: int, control_hz: int, episode_s: float) -> dict:
         wall = clock() - t_start
         fallen = sim.fallen
     parts = {
-        "physics: stepSimulation": acc["tick"] - acc["advance"] - acc["drive"] - acc["sense"] - acc["imu_vel"],
+        "physics: stepSimulation": acc["tick"] - acc["advance"] - acc["drive"] - acc["sense"],
         "commands: controller + set_angles": acc["ctl_command"],
         "commands: reference advance (each step)": acc["advance"],
         "commands: motor command _drive (each step)": acc["drive"],
         "sensors: tick-end _sense": acc["sense"],
-        "sensors: tick-end IMU point velocity": acc["imu_vel"],
         **{f"sensors: controller reads {name}()": acc[name] for name in SENSORS},
     }
     parts["loop and timers"] = wall - sum(parts.values())

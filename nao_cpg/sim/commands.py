@@ -56,6 +56,8 @@ class JointCommander:
         self._trajectories: list[_Trajectory] = []
 
     def indices(self, names) -> np.ndarray:
+        """Indices of ``names`` (a list of joint names, or one name as in ALMotion)."""
+        names = [names] if isinstance(names, str) else list(names)
         unknown = [n for n in names if n not in self.index]
         if unknown:
             raise CommandError(f"unknown joint name(s) {unknown}")
@@ -65,7 +67,7 @@ class JointCommander:
 
     def set_angles(self, names, angles, fraction_max_speed: float) -> None:
         """ALMotion.setAngles: move ``names`` toward ``angles`` at the fraction of their max speed."""
-        idx = self.indices(list(names))
+        idx = self.indices(names)
         angles = _floats(angles, "angles must be numbers, one per joint name").reshape(-1)
         if angles.shape[0] != idx.shape[0]:
             raise CommandError(f"{idx.shape[0]} joint names but {angles.shape[0]} angles")
@@ -81,7 +83,7 @@ class JointCommander:
 
     def follow(self, names, times_from_now, positions, now: float) -> None:
         """Timed trajectory: reach ``positions[k]`` at ``now + times_from_now[k]`` (linear in between)."""
-        idx = self.indices(list(names))
+        idx = self.indices(names)
         times = _floats(times_from_now, "time_from_start must be numbers").reshape(-1)
         pos = _floats(positions, f"trajectory positions must be {times.shape[0]} points x {idx.shape[0]} numbers")
         if pos.ndim != 2 or pos.shape != (times.shape[0], idx.shape[0]):

@@ -195,15 +195,14 @@ class NaoSim:
         base_info = p.getDynamicsInfo(self.robot, -1, physicsClientId=c)
         self._base_inertial_pos = np.array(base_info[3])
         self._base_inertial_orn = np.array(base_info[4])
-        self._fsr = self._fsr_layout()
+        self._inertial_to_link = p.invertTransform(base_info[3], base_info[4])
+        self._fsr_box = {foot: self._fsr_rectangle(side) for foot, side in zip(self.feet, "LR")}
 
-    def _fsr_layout(self):
-        sensors = model.fsr_sensors()
-        layout = {}
-        for foot_link, side in ((self.feet[0], "L"), (self.feet[1], "R")):
-            xy = {n[4:]: np.array(s["xyz"][:2]) for n, s in sensors.items() if n.startswith(side)}
-            layout[foot_link] = (side, xy)
-        return layout
+    @staticmethod
+    def _fsr_rectangle(side: str) -> tuple[tuple[float, float], tuple[float, float]]:
+        """((rear x, front x), (right y, left y)) of one foot's four FSRs in its ankle frame."""
+        xyz = {n[4:]: s["xyz"] for n, s in model.fsr_sensors().items() if n.startswith(side)}
+        return (xyz["RL"][0], xyz["FL"][0]), (xyz["FR"][1], xyz["FL"][1])
 
     def _posture_array(self, name: str) -> np.ndarray:
         table = model.posture(name)
@@ -250,16 +249,15 @@ class NaoSim:
         self._drive()
         self.step_count = 0
         self.fallen = False
-        self._last_velocity = self._imu_point_velocity()
         self._accel = np.zeros(3)
         self._sense()
+        self._last_imu_velocity = self._imu_velocity
 
     def _link_pose(self, link: int):
         c = self.client
         if link == -1:
             pos, orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)
-            inv_pos, inv_orn = p.invertTransform(self._base_inertial_pos.tolist(), self._base_inertial_orn.tolist())
-            return p.multiplyTransforms(pos, orn, inv_pos, inv_orn)
+            return p.multiplyTransforms(pos, orn, *self._inertial_to_link)
         s = p.getLinkState(self.robot, link, computeForwardKinematics=True, physicsClientId=c)
         return s[4], s[5]
 
@@ -296,10 +294,9 @@ class NaoSim:
             self._drive()
             p.stepSimulation(physicsClientId=self.client)
             self.step_count += 1
-        v = self._imu_point_velocity()
-        self._accel = (v - self._last_velocity) * self.control_hz
-        self._last_velocity = v
         self._sense()
+        self._accel = (self._imu_velocity - self._last_imu_velocity) * self.control_hz
+        self._last_imu_velocity = self._imu_velocity
 
     def run(self, seconds: float) -> None:
         for _ in range(int(round(seconds * self.control_hz))):
@@ -317,27 +314,23 @@ class NaoSim:
 
     # ---------------------------------------------------------------- sensors
     def _sense(self) -> None:
+        """Read joints and torso once per tick (everything the sensor getters return)."""
         c = self.client
         states = p.getJointStates(self.robot, self.joint_list, physicsClientId=c)
         self._q = np.array([s[0] for s in states])
         self._dq = np.array([s[1] for s in states])
         self._tau = np.array([s[3] for s in states])
-        pos, orn = self._link_pose(-1)
-        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=c)
-        com_world = np.array(p.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0])
-        ang = np.array(ang)
-        origin_vel = np.array(lin) + np.cross(ang, np.array(pos) - com_world)
-        self._torso = TorsoState(np.array(pos), np.array(orn), origin_vel, ang)
+        com_pos, com_orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)
+        lin, ang = (np.array(v) for v in p.getBaseVelocity(self.robot, physicsClientId=c))
+        pos, orn = p.multiplyTransforms(com_pos, com_orn, *self._inertial_to_link)
+        pos, com_pos = np.array(pos), np.array(com_pos)
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        self._torso = TorsoState(pos, np.array(orn), lin + np.cross(ang, pos - com_pos), ang)
+        self._imu_velocity = lin + np.cross(ang, pos + rot @ IMU_OFFSET - com_pos)
+        self._contacts = None
         if not self.fallen:
             ground = float(self.terrain.height(pos[0], pos[1]))
-            self.fallen = (pos[2] - ground < self.fall_height_m) or self._torso.tilt() > self.fall_tilt_rad
-
-    def _imu_point_velocity(self) -> np.ndarray:
-        lin, ang = p.getBaseVelocity(self.robot, physicsClientId=self.client)
-        com_world = np.array(p.getBasePositionAndOrientation(self.robot, physicsClientId=self.client)[0])
-        pos, orn = self._link_pose(-1)
-        imu = p.multiplyTransforms(pos, orn, IMU_OFFSET, [0, 0, 0, 1])[0]
-        return np.array(lin) + np.cross(np.array(ang), np.array(imu) - com_world)
+            self.fallen = bool(pos[2] - ground < self.fall_height_m or rot[2, 2] < math.cos(self.fall_tilt_rad))
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Measured joint positions (rad), velocities (rad/s) and motor torques (N*m), in ``joint_names`` order."""
@@ -352,13 +345,16 @@ class NaoSim:
         accel = rot.T @ (self._accel + np.array([0.0, 0.0, GRAVITY]))
         return ImuReading(self._torso.orientation.copy(), gyro, accel)
 
-    def _foot_contacts(self):
-        """(foot link, world point, normal force) of every contact of a sole with the ground."""
-        out = []
-        for foot in self.feet:
-            for cp in p.getContactPoints(self.robot, self.ground, linkIndexA=foot, physicsClientId=self.client):
-                out.append((foot, np.array(cp[5]), cp[9]))
-        return out
+    def _foot_contacts(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        """Per foot: (foot link, contact points on the sole (K, 3) world, normal forces (K,)); read
+        once per tick."""
+        if self._contacts is None:
+            self._contacts = []
+            for foot in self.feet:
+                cps = p.getContactPoints(self.robot, self.ground, linkIndexA=foot, physicsClientId=self.client)
+                self._contacts.append((foot, np.array([cp[5] for cp in cps]).reshape(-1, 3),
+                                       np.array([cp[9] for cp in cps])))
+        return self._contacts
 
     def fsr(self) -> np.ndarray:
         """The 8 FSR forces (N) in the order LFsrFL, LFsrFR, LFsrRL, LFsrRR, RFsrFL, RFsrFR, RFsrRL, RFsrRR.
@@ -367,30 +363,26 @@ class NaoSim:
         acts (points outside the sensors' rectangle go to its nearest edge), so a foot's four readings
         add up to the normal force it carries."""
         out = np.zeros(8)
-        poses = {foot: self._link_pose(foot) for foot in self.feet}
-        for foot, point, force in self._foot_contacts():
-            side, xy = self._fsr[foot]
-            pos, orn = poses[foot]
-            inv = p.invertTransform(pos, orn)
-            local = np.array(p.multiplyTransforms(inv[0], inv[1], point.tolist(), [0, 0, 0, 1])[0])
-            x0, x1 = xy["RL"][0], xy["FL"][0]
-            y0, y1 = xy["FR"][1], xy["FL"][1]
-            u = np.clip((local[0] - x0) / (x1 - x0), 0.0, 1.0)
-            v = np.clip((local[1] - y0) / (y1 - y0), 0.0, 1.0)
-            base = 0 if side == "L" else 4
-            out[base + 0] += force * u * v  # FL
-            out[base + 1] += force * u * (1 - v)  # FR
-            out[base + 2] += force * (1 - u) * v  # RL
-            out[base + 3] += force * (1 - u) * (1 - v)  # RR
+        for k, (foot, points, forces) in enumerate(self._foot_contacts()):
+            if not len(forces):
+                continue
+            pos, orn = self._link_pose(foot)
+            rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+            local = (points - np.array(pos)) @ rot  # rows: R^T (point - origin)
+            (x0, x1), (y0, y1) = self._fsr_box[foot]
+            u = np.clip((local[:, 0] - x0) / (x1 - x0), 0.0, 1.0)
+            v = np.clip((local[:, 1] - y0) / (y1 - y0), 0.0, 1.0)
+            out[4 * k:4 * k + 4] = [forces @ (u * v), forces @ (u * (1 - v)),  # FL, FR
+                                    forces @ ((1 - u) * v), forces @ ((1 - u) * (1 - v))]  # RL, RR
         return out
 
     def cop(self) -> np.ndarray:
         """Centre of pressure of both feet (world, m); NaN when no foot touches the ground."""
-        contacts = self._foot_contacts()
-        total = sum(f for _, _, f in contacts)
-        if total <= 1e-9:
+        points = np.vstack([pts for _, pts, _ in self._foot_contacts()])
+        forces = np.concatenate([f for _, _, f in self._foot_contacts()])
+        if forces.sum() <= 1e-9:
             return np.full(3, np.nan)
-        return sum(f * pt for _, pt, f in contacts) / total
+        return forces @ points / forces.sum()
 
     def com(self) -> np.ndarray:
         """Whole-body centre of mass (world, m)."""
@@ -413,4 +405,4 @@ class NaoSim:
         return np.asarray(img[2], dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
-IMU_OFFSET = list(model.facts()["frames"]["ImuTorsoAccelerometer_frame"]["xyz"])
+IMU_OFFSET = np.array(model.facts()["frames"]["ImuTorsoAccelerometer_frame"]["xyz"])
