@@ -52,9 +52,12 @@ class TrivialController:
         q, dq, tau = sim.joint_state()
         return q, dq, tau, sim.torso(), sim.imu(), sim.fsr(), sim.cop(), sim.com()
 
-    def command(self, sim: NaoSim, now_s: float) -> None:
+    def targets(self, now_s: float) -> list[float]:
         wave = ARM_AMPLITUDE_RAD * math.sin(2 * math.pi * ARM_FREQUENCY_HZ * now_s)
-        sim.set_angles(self.names, self.legs + [a + wave for a in self.arms])
+        return self.legs + [a + wave for a in self.arms]
+
+    def command(self, sim: NaoSim, now_s: float) -> None:
+        sim.set_angles(self.names, self.targets(now_s))
 
 
 def run_bare(physics_hz: int, control_hz: int, episode_s: float) -> dict:
@@ -87,6 +90,33 @@ def run_in_process(physics_hz: int, control_hz: int, episode_s: float) -> dict:
     return {"mode": "in-process", "physics_hz": physics_hz, "control_hz": control_hz, "episode_s": episode_s,
             "ticks": ticks, "steps": steps, "wall_s": wall, "cpu_s": cpu, "steps_per_s": steps / wall,
             "ticks_per_s": ticks / wall, "rtf": episode_s / wall, "fallen": fallen, "torso_z_m": torso_z}
+
+
+def run_over_ros(physics_hz: int, control_hz: int, episode_s: float) -> dict:
+    """The same episode with sim_node as a process in lockstep (real_time_factor 0) and the same
+    controller in another process (``lockstep_controller.py``), over DDS on a domain of its own."""
+    import json
+    import subprocess
+
+    from nao_cpg.graph import NodeGraph
+
+    with NodeGraph() as graph:
+        sim = graph.start("sim_node", params={"physics_hz": physics_hz, "control_hz": control_hz,
+                                              "lockstep": True, "real_time_factor": 0.0,
+                                              "lockstep_timeout_s": 2.0})
+        env = dict(graph.env, PYTHONPATH=str(Path(__file__).resolve().parent))
+        ctl = subprocess.run([sys.executable, str(Path(__file__).with_name("lockstep_controller.py")),
+                              str(episode_s)], env=env, capture_output=True, text=True, timeout=600)
+        alive = sim.poll() is None
+        log = graph.log("sim_node")
+    if ctl.returncode != 0 or not alive:
+        raise RuntimeError(f"ROS episode failed: controller rc={ctl.returncode} {ctl.stderr[-2000:]}\n{log[-2000:]}")
+    result = json.loads(ctl.stdout.strip().splitlines()[-1])
+    ticks = result["ticks"]
+    return {"mode": "ros-lockstep", "physics_hz": physics_hz, "control_hz": control_hz, "episode_s": episode_s,
+            "ticks": ticks, "wall_s": result["wall_s"], "ticks_per_s": ticks / result["wall_s"],
+            "steps_per_s": ticks * (physics_hz // control_hz) / result["wall_s"],
+            "rtf": result["sim_s"] / result["wall_s"], "timeouts": log.count("lockstep: no command")}
 
 
 def _timed(fn, bucket: dict, key: str):
@@ -167,6 +197,11 @@ def main(argv=None) -> int:
             runs[(physics_hz, control_hz)]["bare"].append(run_bare(physics_hz, control_hz, args.episode_s))
             runs[(physics_hz, control_hz)]["in-process"].append(run_in_process(physics_hz, control_hz, args.episode_s))
     splits = {cfg: run_split(*cfg, args.episode_s) for cfg in CONFIGS}
+    ros_cfg = CONFIGS[-1]  # the package default, 100 Hz control
+    ros = []
+    for _ in range(max(1, args.repeats)):
+        ros.append(run_over_ros(*ros_cfg, args.episode_s))
+        runs[ros_cfg]["in-process"].append(run_in_process(*ros_cfg, args.episode_s))
 
     print()
     print("steps/s and RTF of the best episode (least wall time); cost = our time per physics step over the bare")
@@ -183,6 +218,17 @@ def main(argv=None) -> int:
         print(f"{physics_hz:>9}/{control_hz:<8}  {bare['steps_per_s']:>12.0f}  {bare['rtf']:>7.2f}x  "
               f"{ours['steps_per_s']:>12.0f}  {ours['rtf']:>7.2f}x  {'yes' if ours['rtf'] >= TARGET_RTF else 'no':>8}  "
               f"{cost_wall:>8.2f}x  {cost_cpu:>7.2f}x  {str(fallen):>6}  {all_rtf}")
+
+    best_ros = min(ros, key=lambda r: r["wall_s"])
+    best_in = min(runs[ros_cfg]["in-process"], key=lambda r: r["wall_s"])
+    print()
+    print(f"over ROS at {ros_cfg[0]}/{ros_cfg[1]} Hz: sim_node process in lockstep + controller process "
+          f"(one-tick command delay, overlapping the DDS round trip with the physics)")
+    print(f"  ROS lockstep: {best_ros['ticks_per_s']:.0f} ticks/s, RTF {best_ros['rtf']:.2f}x, "
+          f"wall {best_ros['wall_s']:.2f} s for {args.episode_s:g} s; lockstep timeouts {best_ros['timeouts']}")
+    print(f"  in-process:   {best_in['ticks_per_s']:.0f} ticks/s, RTF {best_in['rtf']:.2f}x, wall {best_in['wall_s']:.2f} s")
+    print(f"  ROS / in-process wall time: {best_ros['wall_s'] / best_in['wall_s']:.2f}x (target <= 1.3x); "
+          "all ROS RTFs: " + " ".join(f"{r['rtf']:.2f}" for r in ros))
 
     for (physics_hz, control_hz), split in splits.items():
         per_tick = split["per_tick_s"]

@@ -17,9 +17,39 @@ from pathlib import Path
 import yaml
 
 
+_CLAIMED: dict[int, tuple[int, object]] = {}  # pid -> (domain id, open lock file)
+
+
 def free_domain_id() -> int:
-    """A domain id for this process (1..100, derived from the pid; 0 stays the user's default)."""
-    return 1 + os.getpid() % 100
+    """A domain id for this process (1..100; 0 stays the user's default), the same on every call.
+
+    Starts from one derived from the pid and takes the first id whose lock file
+    (``<tmp>/nao_cpg_ros_domain_<id>.lock``) it can flock, holding the lock until the process ends,
+    so that two graphs started on this machine at the same time (two test runs, a test run and a
+    demo) never share a domain by a pid coincidence. Falls back to the pid-derived id."""
+    pid = os.getpid()
+    if pid in _CLAIMED:
+        return _CLAIMED[pid][0]
+    first = 1 + pid % 100
+    try:
+        import fcntl
+    except ImportError:  # not POSIX
+        return first
+    for k in range(100):
+        did = 1 + (first - 1 + k) % 100
+        try:
+            f = open(Path(tempfile.gettempdir()) / f"nao_cpg_ros_domain_{did}.lock", "a+")
+        except OSError:
+            return first
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _CLAIMED.clear()  # a forked child must not reuse its parent's claim
+        _CLAIMED[pid] = (did, f)
+        return did
+    return first
 
 
 def ros_env(domain_id: int, log_dir: str | Path | None = None, base: dict | None = None) -> dict:

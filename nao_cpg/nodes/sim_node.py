@@ -14,6 +14,7 @@ from std_msgs.msg import Bool, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from nao_cpg import model
 from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import ParameterError, declare, run_node
 from nao_cpg.sim import CommandError, NaoSim, Terrain
@@ -46,6 +47,10 @@ class SimNode(Node):
             raise ParameterError(f"control_hz must be > 0, got {control_hz}")
         if self.lockstep_timeout_s <= 0:
             raise ParameterError(f"lockstep_timeout_s must be > 0, got {self.lockstep_timeout_s}")
+        try:
+            model.posture(posture)
+        except KeyError as exc:
+            raise ParameterError(f"initial_posture: {exc.args[0]}") from None
         self.sim = NaoSim(urdf=urdf or None, physics_hz=physics_hz, control_hz=control_hz,
                           fraction_max_speed=fraction, initial_posture=posture, terrain=terrain,
                           solver_iterations=solver_iterations, gui=gui)
@@ -65,10 +70,11 @@ class SimNode(Node):
         self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
         self.paused = False
         self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
+        self.reset_stamp = 0.0  # ROS time of the last reset_simulation
         self.answered = False
         self.get_logger().info(
             f"NAO in pybullet: {physics_hz} Hz physics, {control_hz} Hz control, terrain {terrain.kind}, "
-            f"lockstep {self.lockstep}, real_time_factor {self.real_time_factor}")
+            f"lockstep {self.lockstep}, real_time_factor {self.real_time_factor}, robot {self.sim.urdf}")
 
     def now_s(self) -> float:
         return self.time_offset + self.sim.time
@@ -89,6 +95,14 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
+        stamp = m.seconds(msg.header.stamp)
+        if self.lockstep and 0.0 < stamp < self.reset_stamp - 1e-9:
+            # A lockstep answer to a state from before the last reset_simulation that was still in
+            # flight when the reset came (topics and services are not ordered with each other):
+            # applied now, it would move the freshly reset robot and break "same commands => same run".
+            self.get_logger().info(f"joint_trajectory for t={stamp:.3f} s, from before reset_simulation at "
+                                   f"t={self.reset_stamp:.3f} s: dropped", throttle_duration_sec=5.0)
+            return
         try:
             names, times, positions = m.parse_trajectory(msg)
             if len(times) == 1 and times[0] == 0.0:
@@ -97,12 +111,12 @@ class SimNode(Node):
                 self.sim.follow_trajectory(names, times, positions)
         except (m.TrajectoryError, CommandError) as exc:
             self.get_logger().warning(f"joint_trajectory rejected: {exc}")
-        stamp = m.seconds(msg.header.stamp)
         if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
             self.answered = True
 
     def _on_reset(self, request, response):
         self.time_offset += self.sim.time
+        self.reset_stamp = self.time_offset
         self.sim.reset()
         self.answered = True
         response.success, response.message = True, f"robot reset to {self.sim.initial_posture} at the origin"

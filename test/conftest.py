@@ -1,0 +1,265 @@
+"""Shared test set-up: one DDS domain per pytest run, a test-side ROS node, and node graphs that end.
+
+At import time (before anything can call ``rclpy.init``) the run claims a ROS_DOMAIN_ID of its own
+and sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a temporary ``ROS_LOG_DIR`` in os.environ,
+so neither the test process nor the node processes it starts hear (or disturb) any other ROS 2 graph
+on the machine — including other pytest runs (each pytest-xdist worker is its own process and claims
+its own id). rclpy is imported only by the fixtures that need it: the pure-module tests run without it.
+
+Fixtures
+    ros_node      (session)  the test-side rclpy node on its own context (rclpy.init once, shut down at the end)
+    ros           (function) helpers around it — listen / publisher / call / spin_until — whose
+                             subscriptions, publishers and clients are destroyed after the test
+    spin_until    (function) ``spin_until(condition, timeout) -> bool``: spin the test node until
+                             ``condition()`` is true or ``timeout`` wall seconds have passed
+    graph         (function) a nao_cpg.graph.NodeGraph on the run's domain; every process is ended at
+                             teardown, whether the test passed or not
+    module_graph  (module)   the same, shared by the tests of one module
+When a test fails, the logs its node processes wrote during the test are added to its report.
+SIGTERM to pytest is turned into Ctrl-C, so that the teardowns still end the node processes.
+Markers (setup.cfg): ``graph`` for tests that start node processes, ``colcon`` for the colcon build.
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import weakref
+from collections import deque
+from pathlib import Path
+
+import pytest
+
+from nao_cpg.graph import NodeGraph, free_domain_id
+
+
+# ------------------------------------------------------------------ the run's own DDS domain
+DOMAIN_ID = free_domain_id()  # claimed (flock) for the life of this process: no other run shares it
+ROS_LOG_DIR = tempfile.mkdtemp(prefix="nao_cpg_test_ros_log_")
+atexit.register(shutil.rmtree, ROS_LOG_DIR, True)
+os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)  # ignored by kilted; don't let it suggest otherwise
+os.environ["ROS_LOG_DIR"] = ROS_LOG_DIR
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+if sys.prefix not in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
+    os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
+        p for p in (os.environ.get("AMENT_PREFIX_PATH", ""), sys.prefix) if p)
+
+
+def pytest_report_header(config):
+    return f"ROS_DOMAIN_ID={DOMAIN_ID} (claimed for this run), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
+
+
+# ------------------------------------------------------------------ node graphs that always end
+_GRAPHS: "weakref.WeakSet[NodeGraph]" = weakref.WeakSet()
+
+
+@atexit.register
+def _stop_leftover_graphs() -> None:  # last resort (e.g. pytest killed between setup and teardown)
+    for g in list(_GRAPHS):
+        g.stop()
+
+
+def _open_graph(workdir: Path):
+    g = NodeGraph(domain_id=DOMAIN_ID, workdir=workdir)
+    _GRAPHS.add(g)
+    try:
+        yield g
+    finally:
+        g.stop()
+        _GRAPHS.discard(g)
+
+
+@pytest.fixture
+def graph(tmp_path):
+    """A NodeGraph on the run's domain; all its processes are ended at teardown."""
+    yield from _open_graph(tmp_path / "graph")
+
+
+@pytest.fixture(scope="module")
+def module_graph(tmp_path_factory):
+    """A NodeGraph shared by a module's tests; all its processes are ended after the module."""
+    yield from _open_graph(tmp_path_factory.mktemp("module_graph"))
+
+
+def _sigterm_as_ctrl_c(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+# pytest ends on SIGTERM without teardown, which would leave the node processes (own sessions)
+# running: make SIGTERM a Ctrl-C, on which pytest runs the teardowns that end them.
+if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+    signal.signal(signal.SIGTERM, _sigterm_as_ctrl_c)
+
+_STARTED = pytest.StashKey[float]()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    item.stash[_STARTED] = time.time()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """On failure, attach the logs its node processes wrote during the test to its report."""
+    outcome = yield
+    rep = outcome.get_result()
+    if not rep.failed:
+        return
+    started = item.stash.get(_STARTED, 0.0) - 1.0
+    for name, value in getattr(item, "funcargs", {}).items():
+        if isinstance(value, NodeGraph):
+            for log in sorted(value.workdir.glob("*.log")):
+                if log.stat().st_mtime < started:
+                    continue
+                text = log.read_text(errors="replace")
+                rep.sections.append((f"{name}: {log.name} (last 4000 chars)", text[-4000:]))
+
+
+# ------------------------------------------------------------------ the test-side ROS node
+class RosSession:
+    """The test process's rclpy context, node and executor (one per pytest run)."""
+
+    def __init__(self):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        self.context = rclpy.Context()
+        # no rclpy signal handlers: Ctrl-C stays pytest's (it then runs the teardowns that end the nodes)
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("nao_cpg_test", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            self.context.shutdown()
+
+
+@pytest.fixture(scope="session")
+def ros_node():
+    session = RosSession()
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+class Listener:
+    """Messages of one topic as they arrive: ``msgs`` (a bounded deque), their ``arrivals`` and ``last``."""
+
+    def __init__(self, maxlen: int):
+        self.msgs: deque = deque(maxlen=maxlen)
+        self.arrivals: deque = deque(maxlen=maxlen)  # time.monotonic() at each message
+        self.count = 0
+
+    def __call__(self, msg) -> None:
+        self.msgs.append(msg)
+        self.arrivals.append(time.monotonic())
+        self.count += 1
+
+    @property
+    def last(self):
+        return self.msgs[-1] if self.msgs else None
+
+    def clear(self) -> None:
+        self.msgs.clear()
+        self.arrivals.clear()
+
+
+class Ros:
+    """Test-side helpers; everything created through it is destroyed when the test ends."""
+
+    def __init__(self, session: RosSession):
+        self.session = session
+        self.node = session.node
+        self._entities: list = []
+
+    # -- spinning, always bounded by a wall-clock timeout
+    def spin_once(self, timeout: float = 0.05) -> None:
+        self.session.executor.spin_once(timeout_sec=timeout)
+
+    def spin_until(self, condition, timeout: float, poll: float = 0.05) -> bool:
+        """Spin until ``condition()`` is true (returns True) or ``timeout`` wall seconds pass (False)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if condition():
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return bool(condition())
+            self.spin_once(min(poll, left))
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    # -- entities
+    def listen(self, msg_type, topic: str, maxlen: int = 100_000, depth: int = 1000) -> Listener:
+        listener = Listener(maxlen)
+        self._entities.append(("sub", self.node.create_subscription(msg_type, topic, listener, depth)))
+        return listener
+
+    def subscribe(self, msg_type, topic: str, callback, depth: int = 1000):
+        sub = self.node.create_subscription(msg_type, topic, callback, depth)
+        self._entities.append(("sub", sub))
+        return sub
+
+    def destroy(self, entity) -> None:
+        """Destroy a subscription/publisher/client made here before the test ends."""
+        for item in [e for e in self._entities if e[1] is entity]:
+            self._entities.remove(item)
+            {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
+             "client": self.node.destroy_client}[item[0]](entity)
+
+    def publisher(self, msg_type, topic: str, depth: int = 100):
+        pub = self.node.create_publisher(msg_type, topic, depth)
+        self._entities.append(("pub", pub))
+        return pub
+
+    def wait_for_subscriber(self, pub, timeout: float = 10.0) -> bool:
+        return self.spin_until(lambda: pub.get_subscription_count() > 0, timeout)
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
+        """Call service ``name`` and return its response; fails the test if it does not answer in time."""
+        client = self.node.create_client(srv_type, name)
+        self._entities.append(("client", client))
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                pytest.fail(f"service {name} not available within {timeout} s")
+            self.spin_once(0.05)
+        future = client.call_async(request if request is not None else srv_type.Request())
+        if not self.spin_until(future.done, max(deadline - time.monotonic(), 0.5)):
+            pytest.fail(f"service {name} did not answer within {timeout} s")
+        return future.result()
+
+    def close(self) -> None:
+        for kind, entity in reversed(self._entities):
+            {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
+             "client": self.node.destroy_client}[kind](entity)
+        self._entities.clear()
+        # drop what those subscriptions had queued, so the next test starts clean
+        self.spin_once(0.0)
+
+
+@pytest.fixture
+def ros(ros_node):
+    helper = Ros(ros_node)
+    try:
+        yield helper
+    finally:
+        helper.close()
+
+
+@pytest.fixture
+def spin_until(ros):
+    """``spin_until(condition, timeout) -> bool`` on the test node (never waits longer than timeout)."""
+    return ros.spin_until

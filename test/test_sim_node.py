@@ -1,0 +1,690 @@
+"""Graph tests of sim_node: the real executable in its own process, used from this process exactly
+as a ROS 2 user would (topics, services, parameters, logs). See DESIGN.md, "sim_node".
+
+Most tests share one sim_node (module scope, real_time_factor 0, reset before each test); the
+tests that need start-up parameters of their own (bad parameters, terrain, namespace, real time,
+lockstep) start their own processes, each under a namespace of its own so that no two sims on the
+run's domain share a topic. Every wait is bounded by a wall-clock timeout.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+import rclpy.time
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float32MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from nao_cpg import model
+
+pytestmark = pytest.mark.graph
+
+NAMES = model.joint_names()
+STAND = model.posture("StandInit")
+JOINT = {j.name: j for j in model.joints()}
+FSR_NAMES = ["LFsrFL", "LFsrFR", "LFsrRL", "LFsrRR", "RFsrFL", "RFsrFR", "RFsrRL", "RFsrRR"]
+TICK = 0.01  # control_hz 100 (config/sim_node.yaml)
+START_TIMEOUT = 60.0  # wall s for a sim_node to come up (2 shared cores: be generous, it takes ~1 s)
+
+
+# ------------------------------------------------------------------------------------ helpers
+def t_of(msg) -> float:
+    stamp = msg.header.stamp if hasattr(msg, "header") else msg.clock
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def trajectory(names, points, stamp=None) -> JointTrajectory:
+    """points: [(time_from_start_s, [positions...]), ...]."""
+    msg = JointTrajectory()
+    msg.joint_names = list(names)
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for t, pos in points:
+        ns = int(round(t * 1e9))
+        msg.points.append(JointTrajectoryPoint(positions=[float(x) for x in pos],
+                                               time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
+    return msg
+
+
+def set_angles(names, positions, stamp=None) -> JointTrajectory:
+    return trajectory(names, [(0.0, positions)], stamp)
+
+
+class Sim:
+    """One sim_node as its user sees it: topics and services under ``ns``."""
+
+    def __init__(self, ros, ns: str = "", proc=None, graph=None, log: str = "sim_node"):
+        self.ros, self.ns, self.proc, self.graph, self.log_name = ros, ns.rstrip("/"), proc, graph, log
+        self.js = ros.listen(JointState, self.name("joint_states"))
+
+    def name(self, rel: str) -> str:
+        return f"{self.ns}/{rel}" if self.ns else rel
+
+    def listen(self, msg_type, rel: str):
+        return self.ros.listen(msg_type, self.name(rel))
+
+    def publisher(self):
+        return self.ros.publisher(JointTrajectory, self.name("joint_trajectory"))
+
+    def trigger(self, service: str, timeout: float = 10.0):
+        resp = self.ros.call(Trigger, self.name(service), timeout=timeout)
+        assert resp.success, f"{service}: {resp.message}"
+        return resp
+
+    def log(self) -> str:
+        return self.graph.log(self.log_name)
+
+    def alive(self) -> None:
+        if self.proc is not None and self.proc.poll() is not None:
+            pytest.fail(f"sim_node exited with code {self.proc.returncode}:\n{self.log()[-3000:]}")
+
+    def wait_first(self, timeout: float = START_TIMEOUT) -> None:
+        def ready():
+            self.alive()
+            return self.js.last is not None
+        assert self.ros.spin_until(ready, timeout), f"no joint_states on {self.name('joint_states')} " \
+                                                    f"within {timeout} s:\n{self.log()[-3000:]}"
+
+    @property
+    def now(self) -> float:
+        """Sim time of the newest joint_states received."""
+        return t_of(self.js.last)
+
+    def run_for(self, sim_s: float, timeout: float = 60.0) -> float:
+        """Spin until ``sim_s`` more seconds of sim time have been seen on joint_states."""
+        self.wait_first()
+        end = self.now + sim_s - 1e-6
+        assert self.ros.spin_until(lambda: self.now >= end, timeout), \
+            f"sim time did not advance {sim_s} s within {timeout} s wall (at {self.now:.3f}, wanted {end:.3f})"
+        return self.now
+
+    def positions(self, msg=None) -> dict:
+        msg = msg or self.js.last
+        return dict(zip(msg.name, msg.position))
+
+    def series(self, joint: str, since: float = -math.inf):
+        """(times, positions) of ``joint`` from the joint_states received, with stamp >= since."""
+        msgs = [mm for mm in self.js.msgs if t_of(mm) >= since]
+        k = list(msgs[0].name).index(joint)
+        return np.array([t_of(mm) for mm in msgs]), np.array([mm.position[k] for mm in msgs])
+
+    def reset(self) -> None:
+        self.trigger("reset_simulation")
+        self.settle()
+
+    def settle(self, sim_s: float = 0.3) -> None:
+        """Let the robot come to rest; then forget the joint_states seen so far."""
+        self.run_for(sim_s)
+        self.js.clear()
+        self.ros.spin_until(lambda: self.js.last is not None, 10.0)
+
+    def drain(self, quiet: float = 0.3, timeout: float = 10.0) -> None:
+        """Spin until no joint_states has come for ``quiet`` s (e.g. after pause_physics)."""
+        state = {"count": self.js.count, "since": time.monotonic()}
+
+        def quiet_now():
+            if self.js.count != state["count"]:
+                state.update(count=self.js.count, since=time.monotonic())
+            return time.monotonic() - state["since"] >= quiet
+        assert self.ros.spin_until(quiet_now, timeout), f"joint_states still coming after {timeout} s"
+
+    def wait_log(self, text: str, timeout: float = 10.0) -> bool:
+        return self.ros.spin_until(lambda: text in self.log(), timeout)
+
+
+def start_sim(graph, ros, ns: str, **params) -> Sim:
+    params.setdefault("real_time_factor", 0.0)
+    proc = graph.start("sim_node", params=params, namespace=ns, log=ns.strip("/"))
+    return Sim(ros, ns, proc, graph, log=ns.strip("/"))
+
+
+def crossing_time(t, x, level) -> float:
+    """First time the series x(t) crosses ``level`` (linear interpolation)."""
+    s = np.sign(x - level)
+    k = np.nonzero(s[1:] != s[:-1])[0]
+    assert k.size, f"never crossed {level}: from {x[0]:.3f} to {x[-1]:.3f}"
+    i = k[0]
+    return float(t[i] + (level - x[i]) * (t[i + 1] - t[i]) / (x[i + 1] - x[i]))
+
+
+def set_param(ros, node: str, name: str, value: float):
+    req = SetParameters.Request(parameters=[Parameter(
+        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))])
+    resp = ros.call(SetParameters, f"{node}/set_parameters", req)
+    assert resp.results[0].successful, resp.results[0].reason
+
+
+# =========================================== tests that start sim_node processes of their own
+BAD_PARAMETERS = {
+    # case: (parameters, words the message must contain)
+    "urdf missing": ({"urdf": "/nonexistent/nao.urdf"}, ["urdf", "/nonexistent/nao.urdf"]),
+    "control_hz 0": ({"control_hz": 0}, ["control_hz"]),
+    "control_hz -5": ({"control_hz": -5}, ["control_hz", "-5"]),
+    "physics_hz not a multiple": ({"physics_hz": 150, "control_hz": 100}, ["physics_hz", "150"]),
+    "terrain lava": ({"terrain": "lava"}, ["terrain", "lava"]),
+    "initial_posture unknown": ({"initial_posture": "Breakdance"}, ["initial_posture", "Breakdance"]),
+    "real_time_factor negative": ({"real_time_factor": -1.0}, ["real_time_factor"]),
+    "lockstep_timeout_s 0": ({"lockstep_timeout_s": 0.0}, ["lockstep_timeout_s"]),
+    "control_hz of the wrong type": ({"control_hz": "fast"}, ["control_hz"]),
+}
+
+
+@pytest.fixture(scope="module")
+def bad_parameter_runs(module_graph):
+    """Start sim_node once per bad parameter set, all at once, and wait (bounded) for each to exit."""
+    procs = {case: module_graph.start("sim_node", params=params, namespace=f"/bad_{k}", log=f"bad_{k}")
+             for k, (case, (params, _)) in enumerate(BAD_PARAMETERS.items())}
+    deadline = time.monotonic() + START_TIMEOUT
+    runs = {}
+    for k, (case, proc) in enumerate(procs.items()):
+        try:
+            rc = proc.wait(max(deadline - time.monotonic(), 1.0))
+        except Exception:  # still running: the bad parameter was accepted
+            rc = None
+            module_graph.end(proc)
+        runs[case] = (rc, module_graph.log(f"bad_{k}"))
+    return runs
+
+
+@pytest.mark.parametrize("case", list(BAD_PARAMETERS))
+def test_bad_parameter_stops_node_with_message(bad_parameter_runs, case):
+    rc, log = bad_parameter_runs[case]
+    assert rc is not None, f"sim_node kept running with a bad parameter ({case}):\n{log[-2000:]}"
+    assert rc != 0, f"exit code 0 with a bad parameter ({case})"
+    assert rc == 2, f"run_node documents exit code 2 for a bad parameter, got {rc}:\n{log[-2000:]}"
+    fatal = [line for line in log.splitlines() if "bad parameter" in line]
+    assert fatal, f"no '[FATAL] bad parameter' message:\n{log[-2000:]}"
+    for word in BAD_PARAMETERS[case][1]:
+        assert word in fatal[-1], f"message does not name {word!r}: {fatal[-1]}"
+    assert "Traceback" not in log, f"a bad parameter gives a message, not a traceback:\n{log[-2000:]}"
+
+
+@pytest.mark.parametrize("terrain", ["step", "incline", "rough"])
+def test_terrain_robot_stands(graph, ros, terrain):
+    sim = start_sim(graph, ros, f"/terrain_{terrain}", terrain=terrain)
+    fallen, odom = sim.listen(Bool, "fallen"), sim.listen(Odometry, "odom")
+    sim.wait_first()
+    sim.run_for(2.0)
+    assert ros.spin_until(lambda: fallen.last is not None and odom.last is not None, 10.0)
+    assert f"terrain {terrain}" in sim.log()
+    assert not any(mm.data for mm in fallen.msgs), f"robot fell on terrain {terrain}"
+    z = odom.last.pose.pose.position.z
+    assert 0.30 < z < 0.34, f"torso height {z:.3f} m on terrain {terrain}"
+
+
+def test_namespace_puts_every_name_under_it_and_use_sim_time_is_accepted(graph, ros):
+    ns = "/worker_3"
+    sim = start_sim(graph, ros, ns, use_sim_time=True)
+    sim.wait_first()
+    node = ros.node
+    expected_pubs = {f"{ns}/{t}" for t in ("joint_states", "odom", "imu", "fsr", "cop", "com", "fallen", "clock")}
+    expected_srvs = {f"{ns}/{s}" for s in ("reset_simulation", "pause_physics", "unpause_physics")}
+
+    def graph_info():
+        try:
+            pubs = {n for n, _ in node.get_publisher_names_and_types_by_node("sim_node", ns)}
+            subs = {n for n, _ in node.get_subscriber_names_and_types_by_node("sim_node", ns)}
+            srvs = {n for n, _ in node.get_service_names_and_types_by_node("sim_node", ns)}
+        except Exception:  # node not discovered yet
+            return None
+        return pubs, subs, srvs
+
+    assert ros.spin_until(lambda: (i := graph_info()) is not None and expected_pubs <= i[0]
+                          and expected_srvs <= i[2] and f"{ns}/joint_trajectory" in i[1], 20.0), graph_info()
+    pubs, subs, srvs = graph_info()
+    standard = {"/rosout", "/parameter_events", "/clock"}  # /clock: use_sim_time's own subscription
+    assert {n for n in pubs | subs if not n.startswith(ns + "/")} <= standard, (pubs, subs)
+    assert all(s.startswith(f"{ns}/") for s in srvs), srvs
+    # used as a user would, under the namespace
+    sim.trigger("reset_simulation")
+    sim.run_for(0.2)
+    resp = ros.call(GetParameters, f"{ns}/sim_node/get_parameters", GetParameters.Request(names=["use_sim_time"]))
+    assert resp.values[0].type == ParameterType.PARAMETER_BOOL and resp.values[0].bool_value is True
+
+
+def test_real_time_factor(graph, ros):
+    """rtf 1 runs at about real time, 0 as fast as it can (loose bounds: 2 shared cores). Each is
+    measured while the other is paused, so that they do not compete for the cores."""
+    rt1 = start_sim(graph, ros, "/rtf_1", real_time_factor=1.0)
+    rt0 = start_sim(graph, ros, "/rtf_0", real_time_factor=0)  # an integer 0, as `-p real_time_factor:=0` gives
+    rt1.wait_first()
+    rt0.wait_first()
+    ratios = []
+    for run, other in ((rt1, rt0), (rt0, rt1)):
+        other.trigger("pause_physics")
+        ros.spin_for(0.5)
+        w0, t0 = run.js.arrivals[-1], run.now
+        ros.spin_for(2.5)
+        ratios.append((run.now - t0) / (run.js.arrivals[-1] - w0))
+        other.trigger("unpause_physics")
+    print(f"sim/wall: rtf 1 -> {ratios[0]:.2f}, rtf 0 -> {ratios[1]:.2f}")
+    assert 0.7 <= ratios[0] <= 1.3, f"real_time_factor 1 ran at {ratios[0]:.2f} x real time"
+    assert ratios[1] > 1.5, f"real_time_factor 0 ran at only {ratios[1]:.2f} x real time"
+
+
+def test_sigint_and_sigterm_end_the_node_cleanly(graph, ros):
+    sims = {sig: start_sim(graph, ros, f"/sig_{sig.name.lower()}") for sig in (signal.SIGINT, signal.SIGTERM)}
+    for s in sims.values():
+        s.wait_first()
+    for sig, s in sims.items():
+        s.proc.send_signal(sig)
+    for sig, s in sims.items():
+        try:
+            rc = s.proc.wait(15.0)
+        except Exception:
+            pytest.fail(f"sim_node did not end within 15 s of {sig.name}")
+        assert rc == 0, f"exit code {rc} after {sig.name}:\n{s.log()[-3000:]}"
+        assert "Traceback" not in s.log(), f"traceback after {sig.name}:\n{s.log()[-3000:]}"
+
+
+class SineController:
+    """Answers every joint_states with a setAngles command for LShoulderPitch computed from the state's
+    stamp (the tick since the first state it answers), copying the stamp into the command's header."""
+
+    def __init__(self, sim: Sim):
+        self.sim, self.delay_s = sim, 0.0
+        self.pub = sim.publisher()
+        self.active, self.after, self.t0, self.n = False, math.inf, None, 0
+        self.stamps, self.positions, self.answers = [], [], 0
+        sim.ros.subscribe(JointState, sim.name("joint_states"), self.on_state)
+
+    @staticmethod
+    def command(t: float) -> float:
+        return 1.4 - 0.8 * math.sin(2 * math.pi * 0.7 * t) + 0.2 * math.sin(2 * math.pi * 2.3 * t)
+
+    def on_state(self, msg: JointState) -> None:
+        t = t_of(msg)
+        if not self.active or t <= self.after:
+            return
+        if self.t0 is None:
+            self.t0 = t
+        if len(self.stamps) < self.n:
+            self.stamps.append(t)
+            self.positions.append(list(msg.position))
+        if self.delay_s:
+            time.sleep(self.delay_s)
+        tick = round((t - self.t0) / TICK)  # the tick index, exact: t - t0 itself rounds differently per run
+        self.pub.publish(set_angles(["LShoulderPitch"], [self.command(tick * TICK)], stamp=msg.header.stamp))
+        self.answers += 1
+
+    @property
+    def done(self) -> bool:
+        return len(self.stamps) >= self.n
+
+
+@pytest.fixture
+def lockstep_sim(graph, ros):
+    sim = start_sim(graph, ros, "/lockstep", lockstep=True, lockstep_timeout_s=2.0)
+    sim.wait_first()
+    return sim
+
+
+def _lockstep_run(sim: Sim, ctl, n_ticks: int, timeout: float = 60.0):
+    """Paused: reset; then unpause and let ``ctl`` answer ``n_ticks`` states; pause again."""
+    ros = sim.ros
+    ctl.active = False
+    sim.trigger("pause_physics")
+    sim.trigger("reset_simulation")
+    ros.spin_for(0.3)  # drain what was published before the pause
+    ctl.after = sim.now if sim.js.last is not None else -math.inf
+    ctl.t0, ctl.stamps, ctl.positions, ctl.answers, ctl.n = None, [], [], 0, n_ticks
+    ctl.active = True
+    wall0 = time.monotonic()
+    sim.trigger("unpause_physics")
+    assert ros.spin_until(lambda: ctl.done, timeout), f"lockstep run stalled after {len(ctl.stamps)} ticks"
+    wall = time.monotonic() - wall0
+    sim.trigger("pause_physics")  # the controller keeps answering until the pause is in
+    ctl.active = False
+    ros.spin_for(0.3)
+    # each state after the first is published only once the previous one is answered
+    published = sum(1 for mm in sim.js.msgs if t_of(mm) > ctl.after)
+    assert ctl.answers <= published <= ctl.answers + 1, \
+        f"{published} states published for {ctl.answers} answers: the sim did not wait for each answer"
+    return np.array(ctl.stamps), np.array(ctl.positions), wall
+
+
+def test_lockstep_one_tick_per_answer_deterministic_and_timeout(lockstep_sim, ros):
+    sim = lockstep_sim
+    ctl = SineController(sim)
+    assert ros.wait_for_subscriber(ctl.pub), "sim_node's joint_trajectory subscription not matched"
+    ros.spin_for(0.3)  # let the sim see our publisher too
+
+    # 1. one tick per answer, and the same commands after reset_simulation give the same trajectory
+    n = 300
+    runs = [_lockstep_run(sim, ctl, n) for _ in range(2)]
+    for stamps, _, _ in runs:
+        steps = np.diff(stamps)
+        assert np.allclose(steps, TICK, atol=1e-6), f"sim stepped {sorted(set(np.round(steps, 4)))} s between answers"
+    (s1, q1, w1), (s2, q2, w2) = runs
+    k = NAMES.index("LShoulderPitch")
+    assert np.ptp(q1[:, k]) > 0.5, "the controller's commands did not move LShoulderPitch"
+    diff = np.abs(q1 - q2).max()
+    print(f"lockstep: {n} ticks in {w1:.2f} / {w2:.2f} s wall ({n / w1:.0f} / {n / w2:.0f} ticks/s); "
+          f"max |q_run1 - q_run2| = {diff:.3g} rad")
+    per_tick = np.abs(q1 - q2).max(axis=1)
+    first = int(np.argmax(per_tick > 0))
+    assert diff == 0.0, (f"two lockstep runs from reset_simulation with the same commands differ by {diff:.3g} rad "
+                         f"(from tick {first}, joint {NAMES[int(np.argmax(np.abs(q1 - q2)[first]))]})")
+
+    # 2. a slow controller (30 ms per answer): the sim waits for each answer, it does not run ahead
+    ctl.delay_s = 0.03
+    stamps, _, wall = _lockstep_run(sim, ctl, 20)
+    assert np.allclose(np.diff(stamps), TICK, atol=1e-6)
+    ctl.delay_s = 0.0
+
+    # 3. the controller stops answering: the sim waits (up to lockstep_timeout_s), then steps on
+    ctl.active = False
+    sim.trigger("unpause_physics")
+    ros.spin_for(0.3)
+    before = sim.js.count
+    ros.spin_for(1.0)  # < lockstep_timeout_s 2.0: at most the one pending tick
+    assert sim.js.count - before <= 1, f"sim stepped {sim.js.count - before} ticks with nobody answering"
+    set_param(ros, "/lockstep/sim_node", "lockstep_timeout_s", 0.2)
+    count = sim.js.count  # the wait in progress still uses the old 2.0 s
+    assert ros.spin_until(lambda: sim.js.count > count, 5.0), "the sim never stepped on without answers"
+    before, t_before = sim.js.count, sim.now
+    ros.spin_for(2.0)
+    ticks = sim.js.count - before
+    assert 4 <= ticks <= 14, f"{ticks} ticks in 2 s wall with lockstep_timeout_s 0.2 (expected ~10)"
+    assert math.isclose(sim.now - t_before, ticks * TICK, abs_tol=1e-6)
+    assert sim.wait_log("lockstep: no command"), "no warning that the lockstep wait timed out"
+
+    # 4. an answer to a state from before reset_simulation (still in flight at the reset) is dropped
+    stale = ctl.stamps[5]
+    sim.trigger("reset_simulation")
+    ros.spin_for(0.3)
+    ctl.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=rclpy.time.Time(seconds=stale).to_msg()))
+    assert sim.wait_log("dropped"), "no log line about the dropped pre-reset command"
+    ros.spin_for(1.0)  # ~5 ticks at lockstep_timeout_s 0.2
+    assert abs(sim.positions()["LShoulderPitch"] - STAND["LShoulderPitch"]) < 0.02, "a pre-reset command moved the arm"
+    ctl.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=sim.js.last.header.stamp))
+    ros.spin_for(1.0)
+    assert sim.positions()["LShoulderPitch"] < STAND["LShoulderPitch"] - 0.04, "a current command was not applied"
+
+    # 5. without a controller (no joint_trajectory publisher) lockstep free-runs
+    ros.destroy(ctl.pub)
+    ros.spin_for(0.5)
+    t_before, w_before = sim.now, time.monotonic()
+    ros.spin_for(1.0)
+    assert (sim.now - t_before) / (time.monotonic() - w_before) > 1.0, "lockstep sim without a controller stalls"
+
+
+# =========================================================== tests on one shared sim_node
+@pytest.fixture(scope="module")
+def shared_sim_proc(module_graph):
+    return module_graph.start("sim_node", params={"real_time_factor": 0.0}, log="sim_node")
+
+
+@pytest.fixture
+def sim(shared_sim_proc, module_graph, ros):
+    """The shared sim_node (no namespace), reset to StandInit at the origin and settled."""
+    s = Sim(ros, "", shared_sim_proc, module_graph)
+    s.wait_first()
+    s.trigger("unpause_physics")  # in case a failed test left it paused
+    s.reset()
+    yield s
+    s.alive()
+
+
+def test_joint_states_all_joints_stamped_with_sim_time(sim, ros):
+    clock = sim.listen(Clock, "clock")
+    sim.run_for(0.5)
+    msgs = list(sim.js.msgs)
+    last = msgs[-1]
+    assert tuple(last.name) == NAMES, "joint_states must list the 26 NAOqi joints in NAOqi's Body order"
+    assert len(NAMES) == 26
+    for field in ("position", "velocity", "effort"):
+        values = getattr(last, field)
+        assert len(values) == 26 and all(math.isfinite(v) for v in values), field
+    # standing still in StandInit: positions at the posture, small velocities, gravity torques
+    q = sim.positions()
+    assert all(abs(q[n] - STAND[n]) < 0.05 for n in NAMES), {n: round(q[n] - STAND[n], 3) for n in NAMES}
+    assert max(abs(v) for v in last.velocity) < 0.2
+    assert max(abs(e) for e in last.effort) > 0.05, "no joint carries any torque while standing?"
+    # one joint_states per control tick, stamped with sim time == the clock topic
+    stamps = np.array([t_of(mm) for mm in msgs])
+    assert np.allclose(np.diff(stamps), TICK, atol=1e-6), "joint_states skipped or repeated a tick"
+    assert ros.spin_until(lambda: clock.last is not None and t_of(clock.last) >= stamps[-1], 10.0)
+    clocks = {round(t_of(c), 6) for c in clock.msgs}
+    common = [t for t in np.round(stamps, 6) if t >= min(clocks)]
+    assert common and all(t in clocks for t in common), "clock does not carry the joint_states stamps"
+    ct = np.array([t_of(c) for c in clock.msgs])
+    assert np.all(np.diff(ct) > 0), "clock must advance"
+
+
+def test_standing_sensors(sim, ros):
+    topics = {"odom": Odometry, "imu": Imu, "fsr": Float32MultiArray, "cop": PointStamped,
+              "com": PointStamped, "fallen": Bool}
+    ls = {k: sim.listen(t, k) for k, t in topics.items()}
+    sim.run_for(0.5)
+    assert ros.spin_until(lambda: all(v.last is not None for v in ls.values()), 10.0), \
+        [k for k, v in ls.items() if v.last is None]
+    js_stamps = {round(t_of(mm), 6) for mm in sim.js.msgs}
+
+    odom = ls["odom"].last
+    assert odom.header.frame_id == "odom" and odom.child_frame_id == "base_link"
+    p = odom.pose.pose.position
+    assert 0.30 < p.z < 0.34, f"torso height {p.z:.3f} m standing"
+    assert abs(p.x) < 0.03 and abs(p.y) < 0.03, "the robot starts at the origin"
+    o = odom.pose.pose.orientation
+    assert abs(o.w) > 0.99, "the torso stands upright"
+    tw = odom.twist.twist.linear
+    assert math.sqrt(tw.x ** 2 + tw.y ** 2 + tw.z ** 2) < 0.05
+
+    imu = ls["imu"].last
+    a = imu.linear_acceleration
+    assert abs(a.z - 9.81) < 0.5 and abs(a.x) < 1.0 and abs(a.y) < 1.0, (a.x, a.y, a.z)
+    g = imu.angular_velocity
+    assert max(abs(g.x), abs(g.y), abs(g.z)) < 0.2
+    assert abs(imu.orientation.w) > 0.99
+
+    fsr = ls["fsr"].last
+    assert len(fsr.data) == 8
+    assert len(fsr.layout.dim) == 1 and fsr.layout.dim[0].size == 8
+    assert fsr.layout.dim[0].label.split(",") == FSR_NAMES, fsr.layout.dim[0].label
+    weight = model.total_mass() * 9.81
+    assert abs(sum(fsr.data) - weight) < 0.1 * weight, f"FSR sum {sum(fsr.data):.1f} N, weight {weight:.1f} N"
+    assert sum(fsr.data[:4]) > 0.3 * weight and sum(fsr.data[4:]) > 0.3 * weight, "stands on both feet"
+    assert all(v >= 0 for v in fsr.data)
+
+    cop, com = ls["cop"].last, ls["com"].last
+    for pt in (cop, com):
+        assert pt.header.frame_id == "odom"
+    assert abs(cop.point.x) < 0.08 and abs(cop.point.y) < 0.06 and abs(cop.point.z) < 0.01, cop.point
+    assert abs(com.point.x) < 0.05 and abs(com.point.y) < 0.03 and 0.2 < com.point.z < 0.35, com.point
+    assert abs(com.point.x - cop.point.x) < 0.03 and abs(com.point.y - cop.point.y) < 0.03, \
+        "standing still, the CoM is above the CoP"
+
+    assert not any(mm.data for mm in ls["fallen"].msgs), "fallen while standing"
+    print(f"standing: torso z {p.z:.4f} m, imu a_z {a.z:.3f} m/s2, fsr sum {sum(fsr.data):.2f} N "
+          f"(weight {weight:.2f} N), cop ({cop.point.x:.4f}, {cop.point.y:.4f}), "
+          f"com ({com.point.x:.4f}, {com.point.y:.4f}, {com.point.z:.4f})")
+    for k in ("odom", "imu", "cop", "com"):
+        assert round(t_of(ls[k].last), 6) in js_stamps or t_of(ls[k].last) > max(js_stamps), \
+            f"{k} is not stamped with the sim time of joint_states"
+
+
+
+
+def test_set_angles_moves_at_fraction_of_max_speed_others_keep_targets(sim, ros):
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    t_cmd = sim.now
+    pub.publish(set_angles(["LShoulderPitch"], [0.0]))
+    sim.run_for(0.15)
+    pub.publish(set_angles(["RShoulderPitch", "HeadYaw"], [0.9, 0.3]))  # does not stop the left arm
+    sim.run_for(1.0)
+    t, x = sim.series("LShoulderPitch", since=t_cmd)
+    speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
+    expected = 0.3 * JOINT["LShoulderPitch"].max_velocity  # fraction_max_speed 0.3 x 8.26797 rad/s
+    moving = crossing_time(t, x, 0.05) - crossing_time(t, x, 1.35)
+    print(f"setAngles LShoulderPitch 1.4 -> 0.0: mean speed {speed:.3f} rad/s (expected {expected:.3f}), "
+          f"{moving:.3f} s from 1.35 to 0.05 rad (expected {1.3 / expected:.3f} s)")
+    assert abs(speed - expected) < 0.15 * expected
+    assert abs(moving - 1.3 / expected) < 0.15 * 1.3 / expected
+    q = sim.positions()
+    targets = dict(STAND, LShoulderPitch=0.0, RShoulderPitch=0.9, HeadYaw=0.3)
+    off = {n: round(q[n] - targets[n], 3) for n in NAMES if abs(q[n] - targets[n]) > 0.03}
+    assert not off, f"joints away from their targets: {off}"
+    # the left arm kept moving after the second command
+    assert abs(q["LShoulderPitch"]) < 0.02
+
+
+def test_fraction_max_speed_parameter_at_run_time(sim, ros):
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    set_param(ros, "/sim_node", "fraction_max_speed", 0.6)
+    try:
+        t_cmd = sim.now
+        pub.publish(set_angles(["LShoulderPitch"], [0.0]))
+        sim.run_for(0.6)
+        t, x = sim.series("LShoulderPitch", since=t_cmd)
+        speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
+        expected = 0.6 * JOINT["LShoulderPitch"].max_velocity
+        assert abs(speed - expected) < 0.15 * expected, f"{speed:.3f} rad/s at fraction 0.6, expected {expected:.3f}"
+    finally:
+        set_param(ros, "/sim_node", "fraction_max_speed", 0.3)
+
+
+def test_timed_trajectory_reaches_each_point_at_its_time(sim, ros):
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    names = ["LShoulderPitch", "LElbowYaw"]
+    points = [(0.4, [1.0, -1.0]), (0.8, [0.6, -0.6]), (1.4, [1.2, -1.2])]  # 1 rad/s
+    # Sent while paused, the trajectory starts at a known sim time: the sim pauses after stepping
+    # past its last published state, so "now" for the trajectory is that stamp + one tick.
+    sim.trigger("pause_physics")
+    sim.drain()
+    t_cmd = sim.now
+    pub.publish(trajectory(names, points))
+    ros.spin_for(0.3)
+    sim.trigger("unpause_physics")
+    sim.run_for(1.8)
+    t0 = t_cmd + TICK
+    errors = []
+    for j, name in enumerate(names):
+        t, x = sim.series(name, since=t_cmd)
+        for tp, pos in points:
+            got = float(np.interp(t0 + tp, t, x))
+            errors.append(got - pos[j])
+            assert abs(got - pos[j]) < 0.04, f"{name} at t={tp} s: {got:.3f} rad, wanted {pos[j]}"
+        assert abs(x[-1] - points[-1][1][j]) < 0.02, f"{name} did not end at the last point"
+    print(f"timed trajectory: errors at the points' times {np.round(errors, 4).tolist()} rad")
+    q = sim.positions()
+    assert abs(q["RShoulderPitch"] - STAND["RShoulderPitch"]) < 0.03, "an unnamed joint moved"
+
+
+def test_targets_beyond_limits_are_clipped(sim, ros):
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    pub.publish(set_angles(["LShoulderPitch", "HeadYaw", "LElbowRoll"], [3.0, -5.0, 1.0]))
+    sim.run_for(1.2)
+    q = sim.positions()
+    for name, end in (("LShoulderPitch", JOINT["LShoulderPitch"].upper), ("HeadYaw", JOINT["HeadYaw"].lower),
+                      ("LElbowRoll", JOINT["LElbowRoll"].upper)):
+        assert abs(q[name] - end) < 0.03, f"{name} at {q[name]:.4f}, its limit is {end}"
+    # a timed trajectory is clipped too
+    pub.publish(trajectory(["RElbowRoll"], [(0.3, [3.0])]))
+    sim.run_for(0.8)
+    assert abs(sim.positions()["RElbowRoll"] - JOINT["RElbowRoll"].upper) < 0.03
+
+
+def test_rhipyawpitch_follows_lhipyawpitch(sim, ros):
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    pub.publish(set_angles(["LHipYawPitch"], [-0.2]))
+    sim.run_for(0.8)
+    q = sim.positions()
+    assert abs(q["LHipYawPitch"] + 0.2) < 0.03 and abs(q["RHipYawPitch"] + 0.2) < 0.03, \
+        (q["LHipYawPitch"], q["RHipYawPitch"])
+    pub.publish(set_angles(["RHipYawPitch"], [0.3]))  # the slave alone: it keeps following its master
+    sim.run_for(0.5)
+    q = sim.positions()
+    assert abs(q["RHipYawPitch"] + 0.2) < 0.03 and abs(q["LHipYawPitch"] + 0.2) < 0.03, \
+        (q["LHipYawPitch"], q["RHipYawPitch"])
+
+
+BAD_INPUT = {
+    # case: (names, points, words of the warning)
+    "unknown joint": (["LShoulderPitch", "LFoo"], [(0.0, [0.0, 0.1])], ["LFoo"]),
+    "NaN": (["LShoulderPitch", "RShoulderPitch"], [(0.0, [0.0, math.nan])], ["NaN"]),
+    "inf": (["LShoulderPitch", "RShoulderPitch"], [(0.0, [0.0, math.inf])], ["inf"]),
+    "NaN in a later point": (["LShoulderPitch"], [(0.3, [0.5]), (0.6, [math.nan])], ["NaN"]),
+    "too few positions": (["LShoulderPitch", "RShoulderPitch"], [(0.0, [0.0])], ["1 positions", "2 joint_names"]),
+    "too many positions": (["LShoulderPitch"], [(0.5, [0.0]), (1.0, [0.0, 0.3])], ["2 positions", "1 joint_names"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUT))
+def test_bad_trajectory_is_rejected_whole_with_a_warning(sim, ros, case):
+    names, points, words = BAD_INPUT[case]
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    warnings_before = sim.log().count("joint_trajectory rejected")
+    before = sim.positions()
+    pub.publish(trajectory(names, points))
+    assert ros.spin_until(lambda: sim.log().count("joint_trajectory rejected") > warnings_before, 10.0), \
+        f"no warning for a trajectory with {case}"
+    warning = [ln for ln in sim.log().splitlines() if "joint_trajectory rejected" in ln][-1]
+    assert "WARN" in warning
+    for word in words:
+        assert word in warning, f"the warning does not say {word!r}: {warning}"
+    count = sim.js.count
+    sim.run_for(0.5)  # keeps publishing ...
+    assert sim.js.count > count + 20
+    q = sim.positions()  # ... and nothing moved
+    moved = {n: round(q[n] - before[n], 3) for n in NAMES if abs(q[n] - before[n]) > 0.01}
+    assert not moved, f"joints moved after a rejected trajectory ({case}): {moved}"
+
+
+def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
+    pub = sim.publisher()
+    odom, fallen, clock = sim.listen(Odometry, "odom"), sim.listen(Bool, "fallen"), sim.listen(Clock, "clock")
+    assert ros.wait_for_subscriber(pub)
+    # throw the robot over: bend forward fast, arms up
+    pub.publish(trajectory(["LHipPitch", "RHipPitch", "LShoulderPitch", "RShoulderPitch", "LKneePitch", "RKneePitch"],
+                           [(0.25, [-1.4, -1.4, -1.0, -1.0, 0.0, 0.0])]))
+    assert ros.spin_until(lambda: fallen.last is not None and fallen.last.data, 20.0), "the robot did not fall"
+    sim.run_for(0.2)
+    pos = odom.last.pose.pose.position
+    assert math.hypot(pos.x, pos.y) > 0.03 or pos.z < 0.2, "the robot did not move away"
+    pub.publish(set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]))  # in motion at the reset
+    sim.run_for(0.05)
+    sim.trigger("reset_simulation")
+    t_reset = sim.now
+    sim.run_for(0.6)
+    q = sim.positions()
+    off = {n: round(q[n] - STAND[n], 4) for n in NAMES if abs(q[n] - STAND[n]) > 0.02}
+    assert not off, f"not back in StandInit after reset: {off}"
+    pos = odom.last.pose.pose.position
+    assert abs(pos.x) < 0.01 and abs(pos.y) < 0.01 and 0.30 < pos.z < 0.34, (pos.x, pos.y, pos.z)
+    assert not fallen.last.data, "still fallen after reset"
+    ct = np.array([t_of(c) for c in clock.msgs])
+    assert np.all(np.diff(ct) > 0), "the clock jumped back at the reset"
+    assert sim.now > t_reset
+
+
+def test_pause_and_unpause_physics(sim, ros):
+    clock = sim.listen(Clock, "clock")
+    sim.run_for(0.2)
+    sim.trigger("pause_physics")
+    sim.drain()  # what was on its way
+    ros.spin_for(0.1)
+    n_js, n_clock, t_paused = sim.js.count, clock.count, sim.now
+    ros.spin_for(0.7)
+    assert sim.js.count == n_js and clock.count == n_clock, "joint_states/clock went on while paused"
+    assert sim.now == t_paused
+    sim.trigger("unpause_physics")
+    assert ros.spin_until(lambda: sim.now > t_paused + 0.2, 10.0), "sim time did not resume"
+    assert t_of(clock.last) > t_paused
