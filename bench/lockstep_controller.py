@@ -16,6 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bench_sim import TrivialController
 from nao_cpg.nodes import messages as m
+from nao_cpg.nodes.sim_node import make_executor
 
 
 def main() -> int:
@@ -34,9 +35,11 @@ def main() -> int:
         run["t"], run["ticks"] = t, run["ticks"] + 1
 
     node.create_subscription(JointState, "joint_states", on_state, 10)
+    executor = make_executor()
+    executor.add_node(node)
     try:
         while rclpy.ok() and (run["t0"] is None or run["t"] - run["t0"] < episode_s):
-            rclpy.spin_once(node, timeout_sec=0.5)
+            executor.spin_once(timeout_sec=0.5)
     except KeyboardInterrupt:
         return 1
     wall = time.perf_counter() - run["wall0"]

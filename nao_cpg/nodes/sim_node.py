@@ -15,9 +15,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import model
-from nao_cpg.nodes import messages as m
+from nao_cpg.nodes import cdr, messages as m
 from nao_cpg.nodes.common import ParameterError, declare, run_node
 from nao_cpg.sim import CommandError, NaoSim, Terrain
+
+FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
 
 
 class SimNode(Node):
@@ -128,28 +130,43 @@ class SimNode(Node):
         return response
 
     def publish_state(self) -> None:
+        """Everything the sim senses, stamped with sim time (as CDR bytes: see nodes/cdr.py)."""
         t, sim = self.now_s(), self.sim
         self.state_stamp = t
         torso = sim.torso()
-        self.pub_clock.publish(m.clock(t))
-        self.pub_joints.publish(m.joint_state(t, sim.joint_names, *sim.joint_state()))
-        self.pub_odom.publish(m.odometry(t, torso, torso.rotation()))
-        self.pub_imu.publish(m.imu(t, sim.imu()))
-        self.pub_fsr.publish(m.fsr(sim.fsr()))
-        self.pub_cop.publish(m.point(t, sim.cop()))
-        self.pub_com.publish(m.point(t, sim.com()))
-        self.pub_fallen.publish(Bool(data=bool(sim.fallen)))
+        rot = torso.rotation()
+        reading = sim.imu()
+        self.pub_clock.publish(cdr.clock(t))
+        self.pub_joints.publish(cdr.joint_state(t, sim.joint_names, *sim.joint_state()))
+        self.pub_odom.publish(cdr.odometry(t, torso.position, torso.orientation, rot.T @ torso.linear_velocity,
+                                           rot.T @ torso.angular_velocity))
+        self.pub_imu.publish(cdr.imu(t, reading.orientation, reading.angular_velocity,
+                                     reading.linear_acceleration, "ImuTorsoAccelerometer_frame"))
+        self.pub_fsr.publish(cdr.float32_multi_array(sim.fsr(), FSR_LABEL))
+        self.pub_cop.publish(cdr.point_stamped(t, sim.cop(), "odom"))
+        self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
+        self.pub_fallen.publish(cdr.boolean(sim.fallen))
 
     def close(self) -> None:
         self.sim.close()
 
 
+def make_executor():
+    """rclpy's EventsExecutor (jazzy and newer) where it exists: a third of the single-threaded
+    executor's cost per spin, which the sim pays every tick."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:
+        return rclpy.executors.SingleThreadedExecutor()
+
+
 def spin(node: SimNode) -> None:
     """Publish the state, step one control tick, then take commands: in lockstep until the command
     answering the published state arrives (the controller computes while the physics runs, so its
-    command acts from the next tick on, as on the real robot), otherwise until the tick's wall-clock
-    deadline (real_time_factor > 0) or just the pending callbacks (0)."""
-    executor = rclpy.get_global_executor()
+    command acts from the next tick on, as on the real robot), then until the tick's wall-clock
+    deadline (real_time_factor > 0), else whatever is pending."""
+    executor = make_executor()
     executor.add_node(node)
     tick_s = 1.0 / node.sim.control_hz
     deadline = time.perf_counter()
@@ -161,29 +178,25 @@ def spin(node: SimNode) -> None:
         node.answered = False
         node.publish_state()
         node.sim.tick()
-        if node.real_time_factor > 0:
-            deadline += tick_s / node.real_time_factor
-        else:
-            deadline = time.perf_counter()
-        waiting = node.lockstep and node.count_publishers("joint_trajectory") > 0
-        give_up = time.perf_counter() + node.lockstep_timeout_s
-        while rclpy.ok():
-            now = time.perf_counter()
-            if waiting and not node.answered:
-                if now >= give_up:
+        spun = False
+        if node.lockstep and node.count_publishers("joint_trajectory") > 0:
+            give_up = time.perf_counter() + node.lockstep_timeout_s
+            while not node.answered and rclpy.ok() and not node.paused:
+                left = give_up - time.perf_counter()
+                if left <= 0:
                     node.get_logger().warning(f"lockstep: no command for t={node.state_stamp:.3f} s within "
                                               f"{node.lockstep_timeout_s} s; stepping on", throttle_duration_sec=5.0)
-                    waiting = False
-                    continue
-                executor.spin_once(timeout_sec=min(give_up - now, 0.05))
-            elif now < deadline:
-                executor.spin_once(timeout_sec=deadline - now)
-            else:
-                executor.spin_once(timeout_sec=0)
-                executor.spin_once(timeout_sec=0)
-                break
-        if time.perf_counter() - deadline > 0.5:  # far behind real time: don't try to catch up
-            deadline = time.perf_counter()
+                    break
+                executor.spin_once(timeout_sec=min(left, 0.05))
+                spun = True
+        if node.real_time_factor > 0:
+            deadline += tick_s / node.real_time_factor
+            while rclpy.ok() and (left := deadline - time.perf_counter()) > 0:
+                executor.spin_once(timeout_sec=left)
+            if time.perf_counter() - deadline > 0.5:  # far behind real time: don't try to catch up
+                deadline = time.perf_counter()
+        elif not spun:
+            executor.spin_once(timeout_sec=0)
 
 
 def main(args=None) -> int:

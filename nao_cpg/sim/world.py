@@ -32,6 +32,11 @@ def default_urdf() -> Path:
     raise FileNotFoundError("nao.urdf not found in the source tree nor in <prefix>/share/nao_cpg/urdf")
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for 3-vectors (np.cross costs ~40x more for one pair)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 @contextlib.contextmanager
 def _quiet_stdout():
     """pybullet's URDF loader prints every fixed-link merge to C stdout; keep our stdout clean."""
@@ -325,8 +330,8 @@ class NaoSim:
         pos, orn = p.multiplyTransforms(com_pos, com_orn, *self._inertial_to_link)
         pos, com_pos = np.array(pos), np.array(com_pos)
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        self._torso = TorsoState(pos, np.array(orn), lin + np.cross(ang, pos - com_pos), ang)
-        self._imu_velocity = lin + np.cross(ang, pos + rot @ IMU_OFFSET - com_pos)
+        self._torso = TorsoState(pos, np.array(orn), lin + _cross(ang, pos - com_pos), ang)
+        self._imu_velocity = lin + _cross(ang, pos + rot @ IMU_OFFSET - com_pos)
         self._contacts = None
         if not self.fallen:
             ground = float(self.terrain.height(pos[0], pos[1]))
@@ -362,19 +367,22 @@ class NaoSim:
         Each contact force is split onto the four sensors of its foot by bilinear weights of where it
         acts (points outside the sensors' rectangle go to its nearest edge), so a foot's four readings
         add up to the normal force it carries."""
-        out = np.zeros(8)
+        out = [0.0] * 8
         for k, (foot, points, forces) in enumerate(self._foot_contacts()):
             if not len(forces):
                 continue
-            pos, orn = self._link_pose(foot)
-            rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-            local = (points - np.array(pos)) @ rot  # rows: R^T (point - origin)
+            (ox, oy, oz), orn = self._link_pose(foot)
+            r = p.getMatrixFromQuaternion(orn)  # row-major R; local = R^T (point - origin)
             (x0, x1), (y0, y1) = self._fsr_box[foot]
-            u = np.clip((local[:, 0] - x0) / (x1 - x0), 0.0, 1.0)
-            v = np.clip((local[:, 1] - y0) / (y1 - y0), 0.0, 1.0)
-            out[4 * k:4 * k + 4] = [forces @ (u * v), forces @ (u * (1 - v)),  # FL, FR
-                                    forces @ ((1 - u) * v), forces @ ((1 - u) * (1 - v))]  # RL, RR
-        return out
+            for (px, py, pz), f in zip(points.tolist(), forces.tolist()):
+                dx, dy, dz = px - ox, py - oy, pz - oz
+                u = min(max((r[0] * dx + r[3] * dy + r[6] * dz - x0) / (x1 - x0), 0.0), 1.0)
+                v = min(max((r[1] * dx + r[4] * dy + r[7] * dz - y0) / (y1 - y0), 0.0), 1.0)
+                out[4 * k] += f * u * v  # FL
+                out[4 * k + 1] += f * u * (1 - v)  # FR
+                out[4 * k + 2] += f * (1 - u) * v  # RL
+                out[4 * k + 3] += f * (1 - u) * (1 - v)  # RR
+        return np.array(out)
 
     def cop(self) -> np.ndarray:
         """Centre of pressure of both feet (world, m); NaN when no foot touches the ground."""

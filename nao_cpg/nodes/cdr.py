@@ -1,0 +1,133 @@
+"""The sim's state messages serialised straight to CDR bytes (``Publisher.publish`` takes bytes).
+
+Building rclpy message objects and converting them costs the sim node more per tick than its
+physics does; packing the same fields with ``struct`` costs a few microseconds. The layouts are the
+standard ROS 2 ones (XCDR1 little endian: a 4-byte encapsulation header, every primitive aligned to
+its size from the start of the payload, strings as length + bytes + NUL, sequences as count +
+elements, the end padded to 4 bytes); test/test_cdr.py checks each against rclpy's deserialiser.
+"""
+from __future__ import annotations
+
+import struct
+from functools import lru_cache
+
+import numpy as np
+
+_HEADER = b"\x00\x01\x00\x00"  # CDR_LE
+_ZEROS9 = (0.0,) * 9
+_ZEROS36 = (0.0,) * 36
+
+
+class CdrWriter:
+    def __init__(self):
+        self.buf = bytearray(_HEADER)
+
+    def align(self, n: int) -> None:
+        pad = -(len(self.buf) - 4) % n
+        if pad:
+            self.buf += b"\x00" * pad
+
+    def u32(self, v: int) -> None:
+        self.align(4)
+        self.buf += struct.pack("<I", v)
+
+    def time(self, t: float) -> None:
+        ns = int(round(t * 1e9))
+        self.align(4)
+        self.buf += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+
+    def string(self, s: str) -> None:
+        b = s.encode() + b"\x00"
+        self.u32(len(b))
+        self.buf += b
+
+    def header(self, t: float, frame_id: str) -> None:
+        self.time(t)
+        self.string(frame_id)
+
+    def f64(self, values) -> None:
+        self.align(8)
+        self.buf += struct.pack(f"<{len(values)}d", *values)
+
+    def f64_seq(self, values: np.ndarray) -> None:
+        self.u32(len(values))
+        if len(values):
+            self.align(8)
+            self.buf += np.asarray(values, "<f8").tobytes()
+
+    def f32_seq(self, values) -> None:
+        self.u32(len(values))
+        self.buf += np.asarray(values, "<f4").tobytes()
+
+    def bytes(self) -> bytes:
+        self.align(4)
+        return bytes(self.buf)
+
+
+@lru_cache(maxsize=8)
+def _frame_and_names(names: tuple[str, ...]) -> bytes:
+    """The bytes after the stamp of a JointState: empty frame_id and the joint names (constant)."""
+    w = CdrWriter()
+    w.time(0.0)
+    w.string("")
+    w.u32(len(names))
+    for n in names:
+        w.string(n)
+    return bytes(w.buf[len(_HEADER) + 8:])
+
+
+def joint_state(t: float, names, position, velocity, effort) -> bytes:
+    w = CdrWriter()
+    w.time(t)
+    w.buf += _frame_and_names(tuple(names))
+    for values in (position, velocity, effort):
+        w.f64_seq(values)
+    return w.bytes()
+
+
+def odometry(t: float, position, orientation, linear, angular, frame="odom", child="base_link") -> bytes:
+    """nav_msgs/Odometry: pose in ``frame``, twist (``linear``, ``angular``) in ``child``; zero covariance."""
+    w = CdrWriter()
+    w.header(t, frame)
+    w.string(child)
+    w.f64((*position, *orientation))
+    w.f64(_ZEROS36)
+    w.f64((*linear, *angular))
+    w.f64(_ZEROS36)
+    return w.bytes()
+
+
+def imu(t: float, orientation, angular_velocity, linear_acceleration, frame: str) -> bytes:
+    w = CdrWriter()
+    w.header(t, frame)
+    w.f64(tuple(orientation) + _ZEROS9 + tuple(angular_velocity) + _ZEROS9 + tuple(linear_acceleration) + _ZEROS9)
+    return w.bytes()
+
+
+def float32_multi_array(values, label: str) -> bytes:
+    """std_msgs/Float32MultiArray with one dimension named ``label``."""
+    w = CdrWriter()
+    w.u32(1)
+    w.string(label)
+    w.u32(len(values))
+    w.u32(len(values))
+    w.u32(0)  # data_offset
+    w.f32_seq(values)
+    return w.bytes()
+
+
+def point_stamped(t: float, xyz, frame: str) -> bytes:
+    w = CdrWriter()
+    w.header(t, frame)
+    w.f64(tuple(float(v) for v in xyz))
+    return w.bytes()
+
+
+def boolean(value: bool) -> bytes:
+    return _HEADER + (b"\x01" if value else b"\x00") + b"\x00\x00\x00"
+
+
+def clock(t: float) -> bytes:
+    w = CdrWriter()
+    w.time(t)
+    return w.bytes()
