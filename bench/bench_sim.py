@@ -225,7 +225,8 @@ def main(argv=None) -> int:
     print(f"over ROS at {ros_cfg[0]}/{ros_cfg[1]} Hz: sim_node process in lockstep + controller process "
           f"(one-tick command delay, overlapping the DDS round trip with the physics)")
     print(f"  ROS lockstep: {best_ros['ticks_per_s']:.0f} ticks/s, RTF {best_ros['rtf']:.2f}x, "
-          f"wall {best_ros['wall_s']:.2f} s for {args.episode_s:g} s; lockstep timeouts {best_ros['timeouts']}")
+          f"wall {best_ros['wall_s']:.2f} s for {args.episode_s:g} s; lockstep timeouts {best_ros['timeouts']} "
+          f"(a timeout before the controller's first state is outside its timing)")
     print(f"  in-process:   {best_in['ticks_per_s']:.0f} ticks/s, RTF {best_in['rtf']:.2f}x, wall {best_in['wall_s']:.2f} s")
     print(f"  ROS / in-process wall time: {best_ros['wall_s'] / best_in['wall_s']:.2f}x (target <= 1.3x); "
           "all ROS RTFs: " + " ".join(f"{r['rtf']:.2f}" for r in ros))
