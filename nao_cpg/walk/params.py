@@ -1,0 +1,162 @@
+"""The walk's tunable numbers, with NAOqi's gait-parameter names and defaults where NAOqi has them."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from nao_cpg import model
+
+
+def _almotion(name: str) -> float:
+    entry = model.facts()["walk_defaults_almotion"][name]
+    return float(entry["default"] if isinstance(entry, dict) else entry)
+
+
+@dataclass(frozen=True)
+class WalkParameters:
+    """Gait parameters of ``WalkEngine`` (SI units). NAOqi's names (``control-walk.html``, the facts'
+    ``walk_defaults_almotion``) are given in brackets; "NAOqi default" means ALMotion's move config.
+
+    Footsteps (a step = pose of the swing foot relative to the support foot, as in ALMotion's planner)
+        max_step_x : float
+            [MaxStepX] farthest forward step (m). Default 0.04 (NAOqi default; NAOqi max 0.08).
+        min_step_x : float
+            [MinStepX] farthest backward step (m). Default -0.04.
+        max_step_y : float
+            [MaxStepY] largest lateral foot position (m) relative to the support foot: a sideways step
+            moves the outer foot from ``foot_separation`` to at most this. Default 0.14.
+        max_step_theta : float
+            [MaxStepTheta] largest rotation of a step (rad). Default 0.349 (20 deg).
+        foot_separation : float
+            [FootSeparation] lateral distance of the feet (ankle to ankle) when standing and walking
+            straight (m). Default 0.10.
+        min_foot_separation : float
+            [MinFootSeparation] the planner never puts the feet laterally closer than this (m).
+            Default 0.088.
+        step_period_s : float
+            Duration of one step, single + double support (s), in NAOqi's [MinStepPeriod,
+            MaxStepPeriod] = [0.42, 0.6]. Default 0.42 = NAOqi's default [MaxStepFrequency] 1.0
+            (period = MaxStepPeriod + MaxStepFrequency (MinStepPeriod - MaxStepPeriod)); it is what
+            makes NAOqi's 0.04 m steps walk 0.095 m/s on the real robot.
+        double_support_ratio : float
+            Share of a step spent on both feet. Default 1/3 (NAOqi).
+        step_height : float
+            [StepHeight] swing foot apex above the ground (m). Default 0.02.
+        start_lead_s : float
+            Before a walk starts, the ZMP reference is held where it is for this long while the
+            preview controller already sees the first step coming and starts the CoM moving smoothly
+            (s). Default 0.4 (without it the first jerk of the CoM throws the cart-table ZMP 9.6 cm
+            to the side opposite the first support foot).
+        start_double_support_s, end_double_support_s : float
+            Double support that starts and ends a walk, while the ZMP moves from between the feet to
+            the first support foot and back (s). Default 0.6 each (NAOqi: "initialized and ended with
+            a 0.6 s phase of double support").
+
+    Body
+        torso_height : float
+            Torso (frame origin) height above the ground while walking (m). Default 0.315 (NAOqi's
+            walk posture; knees ~0.83 rad).
+        com_height : float or None
+            LIPM height ``z_c`` (m). None (default): the whole-body CoM height of the walk posture
+            computed from the facts (0.269 m at torso height 0.315).
+        zmp_offset_x : float
+            Reference ZMP ahead of the ankle, in the support foot frame (m). Default 0.0.
+        zmp_offset_y : float
+            Reference ZMP moved toward the other foot (m); less lateral sway. Default 0.0.
+        sole_sink_m : float
+            How deep a sole carrying the whole weight sinks into the ground (m); each sole is commanded
+            that much times its planned share of the weight (from the ZMP reference) below the
+            ground, so the swing foot lands when planned and the weight moves between the feet as
+            planned. Default 0.002: pybullet's soft contact lets a loaded sole of this box NAO sink
+            0.5-1.5 mm; without the compensation the swing foot lands 2-3 ticks early, the weight
+            bounces between the feet and lateral steps topple the robot.
+        move_init_s : float
+            Duration of the move from the current posture to the walk posture (``moveInit``) (s).
+            Default 1.0.
+        arm_swing : bool
+            False (default): the arms hold StandInit. True: ShoulderPitch swings opposite to the legs.
+        arm_swing_rad_per_m : float
+            ShoulderPitch change per metre of foot lead when ``arm_swing`` (rad/m). Default 3.0.
+
+    Preview control (Kajita 2003)
+        preview_s : float
+            Preview horizon (s). Default 1.2 (NAOqi: 0.8 s with its QP; 1.2 s measured to walk here).
+        qe, r : float
+            Weights of the ZMP error and the jerk increment. Default 1.0 and 1e-6.
+        multibody_correction : bool
+            Predict the ZMP of the whole multibody robot along the plan (swing-leg accelerations
+            included) and subtract its difference to the cart-table ZMP from the reference the
+            preview controller tracks (Kajita's two-stage preview control, done one step period at a
+            time, one horizon ahead). Default True; without it this pybullet NAO falls within a few
+            steps.
+        com_iterations : int
+            Per tick, how many times the torso x/y is corrected so that the whole-body CoM of the
+            commanded posture equals the preview-control CoM (Newton steps with the CoM's
+            sensitivity to the torso position; the last tick's torso offset is the first guess).
+            Default 1 (residual < 0.1 mm).
+    """
+
+    max_step_x: float = _almotion("MaxStepX")
+    min_step_x: float = _almotion("MinStepX")
+    max_step_y: float = _almotion("MaxStepY")
+    max_step_theta: float = _almotion("MaxStepTheta")
+    foot_separation: float = _almotion("FootSeparation")
+    min_foot_separation: float = _almotion("MinFootSeparation")
+    step_period_s: float = _almotion("MinStepPeriod_s")
+    double_support_ratio: float = 1.0 / 3.0
+    step_height: float = _almotion("StepHeight")
+    start_lead_s: float = 0.4
+    start_double_support_s: float = 0.6
+    end_double_support_s: float = 0.6
+    torso_height: float = 0.315
+    com_height: float | None = None
+    zmp_offset_x: float = 0.0
+    zmp_offset_y: float = 0.0
+    sole_sink_m: float = 0.002
+    move_init_s: float = 1.0
+    arm_swing: bool = False
+    arm_swing_rad_per_m: float = 3.0
+    preview_s: float = 1.2
+    qe: float = 1.0
+    r: float = 1e-6
+    multibody_correction: bool = True
+    com_iterations: int = 1
+
+    def __post_init__(self):
+        bad = [f.name for f in fields(self) if isinstance(getattr(self, f.name), float)
+               and not math.isfinite(getattr(self, f.name))]
+        if bad:
+            raise ValueError(f"parameters must be finite: {bad}")
+        if not 0.0 < self.max_step_x or not self.min_step_x <= 0.0:
+            raise ValueError("need max_step_x > 0 >= min_step_x")
+        if not 0.0 < self.min_foot_separation <= self.foot_separation <= self.max_step_y:
+            raise ValueError("need 0 < min_foot_separation <= foot_separation <= max_step_y")
+        if not 0.0 < self.max_step_theta < math.pi / 2:
+            raise ValueError("max_step_theta must be in (0, pi/2)")
+        if not 0.0 < self.double_support_ratio < 1.0:
+            raise ValueError("double_support_ratio must be in (0, 1)")
+        if self.sole_sink_m < 0.0:
+            raise ValueError(f"sole_sink_m must be >= 0, got {self.sole_sink_m}")
+        if self.start_lead_s < 0.0:
+            raise ValueError(f"start_lead_s must be >= 0, got {self.start_lead_s}")
+        for name in ("step_period_s", "start_double_support_s", "end_double_support_s", "torso_height",
+                     "move_init_s", "preview_s", "step_height"):
+            if getattr(self, name) <= 0.0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.com_iterations < 0:
+            raise ValueError("com_iterations must be >= 0")
+
+    @property
+    def single_support_s(self) -> float:
+        return self.step_period_s * (1.0 - self.double_support_ratio)
+
+    @property
+    def double_support_s(self) -> float:
+        return self.step_period_s * self.double_support_ratio
+
+    def max_velocity(self) -> tuple[float, float, float]:
+        """Fastest (vx forward, vy sideways, wz) the steps allow (m/s, m/s, rad/s); backward is
+        ``min_step_x / step_period_s``. Sideways and turning move the robot on every second step."""
+        t = self.step_period_s
+        return (self.max_step_x / t, (self.max_step_y - self.foot_separation) / (2 * t),
+                self.max_step_theta / (2 * t))

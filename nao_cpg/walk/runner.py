@@ -1,0 +1,88 @@
+"""Drive an in-process simulator with a ``WalkEngine`` (for tests, benchmarks and scripts).
+
+The sim is anything with NaoSim's interface (``control_hz``, ``time``, ``tick()``,
+``follow_trajectory(names, times_from_now, positions)``, ``torso()``, ``fallen``); nothing here
+imports pybullet or ROS. Each tick the engine's angles go to the sim as a one-point timed trajectory
+that reaches them one control period later — what ``walk_node`` sends as a JointTrajectory with
+``time_from_start`` = 1 / control_hz.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def torso_pose(sim) -> tuple[float, float, float]:
+    """Measured torso (x, y, yaw) of a NaoSim (yaw from its orientation quaternion x, y, z, w)."""
+    t = sim.torso()
+    x, y, z, w = (float(v) for v in t.orientation)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return float(t.position[0]), float(t.position[1]), yaw
+
+
+def send(sim, names, angles, dt: float) -> None:
+    """One-point timed trajectory: reach ``angles`` in ``dt`` seconds."""
+    sim.follow_trajectory(list(names), [dt], [list(map(float, angles))])
+
+
+@dataclass
+class WalkRun:
+    """What one driven run recorded, one row per control tick."""
+
+    names: tuple
+    dt: float
+    commands: list = field(default_factory=list)  # commanded angles (names order)
+    times: list = field(default_factory=list)  # sim time after the tick (s)
+    torso: list = field(default_factory=list)  # measured torso (x, y, yaw) after the tick
+    torso_z: list = field(default_factory=list)
+    fallen: bool = False
+
+    def arrays(self):
+        return np.array(self.times), np.array(self.torso), np.array(self.commands)
+
+
+def drive(sim, engine, seconds: float, run: WalkRun | None = None, until_stopped: bool = False,
+          feedback: bool = False, callback=None) -> WalkRun:
+    """Tick ``sim`` with ``engine`` for up to ``seconds`` of sim time (stop at a fall, or, with
+    ``until_stopped``, when the engine no longer walks). ``feedback`` passes the measured torso pose to
+    ``engine.observe_torso`` every tick. ``callback(tick_index)`` runs before each tick (to send
+    commands mid-run). Appends to ``run`` if given."""
+    if run is None:
+        run = WalkRun(tuple(engine.names), engine.dt)
+    n = int(round(seconds * sim.control_hz))
+    for k in range(n):
+        if callback is not None:
+            callback(k)
+        if feedback:
+            engine.observe_torso(*torso_pose(sim))
+        angles = engine.step()
+        send(sim, engine.names, angles, engine.dt)
+        sim.tick()
+        run.commands.append(angles)
+        run.times.append(sim.time)
+        run.torso.append(torso_pose(sim))
+        run.torso_z.append(float(sim.torso().position[2]))
+        if sim.fallen:
+            run.fallen = True
+            break
+        if until_stopped and not engine.walking:
+            break
+    return run
+
+
+def replay(sim, names, commands, dt: float) -> WalkRun:
+    """Send recorded commands open loop, one per tick; stop at a fall."""
+    run = WalkRun(tuple(names), dt)
+    for angles in commands:
+        send(sim, names, angles, dt)
+        sim.tick()
+        run.commands.append(np.asarray(angles))
+        run.times.append(sim.time)
+        run.torso.append(torso_pose(sim))
+        run.torso_z.append(float(sim.torso().position[2]))
+        if sim.fallen:
+            run.fallen = True
+            break
+    return run
