@@ -51,6 +51,9 @@ setup(
     entry_points={
         "console_scripts": [
             "sim_node = nao_cpg.nodes.sim_node:main",
+            "walk_node = nao_cpg.nodes.walk_node:main",
+            "recorder_node = nao_cpg.nodes.recorder_node:main",
+            "replay_node = nao_cpg.nodes.replay_node:main",
             "nao-cpg = nao_cpg.cli:main",
         ],
     },

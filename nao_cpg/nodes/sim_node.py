@@ -105,14 +105,15 @@ class SimNode(Node):
             self.get_logger().info(f"joint_trajectory for t={stamp:.3f} s, from before reset_simulation at "
                                    f"t={self.reset_stamp:.3f} s: dropped", throttle_duration_sec=5.0)
             return
-        try:
-            names, times, positions = m.parse_trajectory(msg)
-            if len(times) == 1 and times[0] == 0.0:
-                self.sim.set_angles(names, positions[0])
-            else:
-                self.sim.follow_trajectory(names, times, positions)
-        except (m.TrajectoryError, CommandError) as exc:
-            self.get_logger().warning(f"joint_trajectory rejected: {exc}")
+        if msg.joint_names or msg.points:  # an empty one is an idle controller's lockstep answer
+            try:
+                names, times, positions = m.parse_trajectory(msg)
+                if len(times) == 1 and times[0] == 0.0:
+                    self.sim.set_angles(names, positions[0])
+                else:
+                    self.sim.follow_trajectory(names, times, positions)
+            except (m.TrajectoryError, CommandError) as exc:
+                self.get_logger().warning(f"joint_trajectory rejected: {exc}")
         if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
             self.answered = True
 

@@ -1,0 +1,93 @@
+"""walk_node: the reference walk (our ALMotion.moveTo / move) as a ROS 2 node.
+
+Each ``joint_states`` from the sim is answered with the engine's next angles, as a one-point
+JointTrajectory reached in one control tick and stamped like the state (lockstep-friendly). While
+the robot stands idle the node answers with an empty JointTrajectory, which commands nothing.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import fields
+
+from geometry_msgs.msg import Pose2D, Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.walk.engine import WalkEngine
+from nao_cpg.walk.params import WalkParameters
+
+
+class WalkNode(Node):
+    def __init__(self):
+        super().__init__("walk_node")
+        control_hz = declare(self, "control_hz", 100, "the sim's control rate (commands per second)")
+        feedback = declare(self, "odometry_feedback", False, "re-plan moveTo steps from measured odometry")
+        gait = {}
+        for f in fields(WalkParameters):
+            if f.default is not None:
+                gait[f.name] = declare(self, f.name, f.default, f"WalkParameters.{f.name} (see nao_cpg.walk.params)")
+        if control_hz <= 0:
+            raise ParameterError(f"control_hz must be > 0, got {control_hz}")
+        try:
+            params = WalkParameters(**gait)
+        except ValueError as exc:
+            raise ParameterError(f"walk parameters: {exc}") from None
+        self.engine = WalkEngine(params, control_hz=control_hz, odometry_feedback=feedback)
+        self.tick_ns = int(round(1e9 / control_hz))
+        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.pub_walking = self.create_publisher(Bool, "~/walking", 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.create_subscription(Pose2D, "move_to", self._on_move_to, 10)
+        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        if feedback:
+            self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.was_walking = False
+
+    def _on_move_to(self, msg: Pose2D) -> None:
+        try:
+            self.engine.move_to(msg.x, msg.y, msg.theta)
+            self.get_logger().info(f"moveTo({msg.x:.3f}, {msg.y:.3f}, {msg.theta:.3f})")
+        except ValueError as exc:
+            self.get_logger().warning(f"move_to rejected: {exc}")
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        try:
+            self.engine.move(msg.linear.x, msg.linear.y, msg.angular.z)
+        except ValueError as exc:
+            self.get_logger().warning(f"cmd_vel rejected: {exc}")
+
+    def _on_odom(self, msg: Odometry) -> None:
+        q = msg.pose.pose.orientation
+        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+        self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y, yaw)
+
+    def _on_stop(self, request, response):
+        self.engine.stop()
+        response.success, response.message = True, "stopping: feet together, then stand"
+        return response
+
+    def _on_state(self, msg: JointState) -> None:
+        cmd = JointTrajectory()
+        cmd.header.stamp = msg.header.stamp
+        walking = self.engine.walking
+        if walking or self.was_walking:  # one more tick after the walk ends: its final posture
+            point = JointTrajectoryPoint(positions=self.engine.step().tolist())
+            point.time_from_start.sec, point.time_from_start.nanosec = divmod(self.tick_ns, 1_000_000_000)
+            cmd.joint_names, cmd.points = list(self.engine.names), [point]
+        self.pub_cmd.publish(cmd)
+        self.pub_walking.publish(Bool(data=walking))
+        self.was_walking = walking
+
+
+def main(args=None) -> int:
+    return run_node(WalkNode, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,57 @@
+"""walk_node over DDS, as a user drives it: sim_node (lockstep) + walk_node processes; a Pose2D on
+`move_to` walks the robot there, `~/walking` goes true then false, odometry shows the distance."""
+import math
+
+import pytest
+from geometry_msgs.msg import Pose2D
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.graph
+WALK_TIMEOUT = 240.0  # wall s: a 0.5 m walk is ~8 s of sim time, ~2-4 s wall at 2-5x real time
+
+
+@pytest.fixture
+def walk_graph(graph, ros):
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("walk_node")
+    odom = ros.listen(Odometry, "odom")
+    walking = ros.listen(Bool, "walk_node/walking")
+    assert ros.spin_until(lambda: walking.last is not None and odom.last is not None, 60.0), (
+        graph.log("sim_node") + graph.log("walk_node"))
+    return odom, walking
+
+
+def _xy_yaw(msg):
+    q = msg.pose.pose.orientation
+    return (msg.pose.pose.position.x, msg.pose.pose.position.y,
+            math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+
+
+def test_move_to_walks_there_and_walking_goes_false(walk_graph, ros, graph):
+    odom, walking = walk_graph
+    x0, y0, _ = _xy_yaw(odom.last)
+    pub = ros.publisher(Pose2D, "move_to")
+    assert ros.wait_for_subscriber(pub)
+    pub.publish(Pose2D(x=0.5, y=0.0, theta=0.0))
+    assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
+    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
+    x, y, yaw = _xy_yaw(odom.last)
+    assert abs((x - x0) - 0.5) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
+    assert odom.last.pose.pose.position.z > 0.25  # standing, not fallen
+
+
+def test_stop_service_ends_the_walk_early(walk_graph, ros, graph):
+    odom, walking = walk_graph
+    x0 = odom.last.pose.pose.position.x
+    pub = ros.publisher(Pose2D, "move_to")
+    assert ros.wait_for_subscriber(pub)
+    pub.publish(Pose2D(x=2.0, y=0.0, theta=0.0))
+    assert ros.spin_until(lambda: walking.last.data, 30.0)
+    assert ros.spin_until(lambda: odom.last.pose.pose.position.x - x0 > 0.1, WALK_TIMEOUT)
+    response = ros.call(Trigger, "walk_node/stop")
+    assert response.success, response.message
+    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT)
+    walked = odom.last.pose.pose.position.x - x0
+    assert 0.1 < walked < 0.6 and odom.last.pose.pose.position.z > 0.25, walked
