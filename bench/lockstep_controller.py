@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from bench_sim import TrivialController
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.sim_node import make_executor
+from nao_cpg.nodes.common import make_executor
 
 
 def main() -> int:

@@ -68,3 +68,13 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = 
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def make_executor():
+    """rclpy's EventsExecutor (jazzy and newer) where it exists, else the single-threaded one: a
+    third of the single-threaded executor's cost per spin, which the sim pays every tick."""
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:
+        return rclpy.executors.SingleThreadedExecutor()

@@ -48,3 +48,33 @@ def parse_trajectory(msg: JointTrajectory):
     if not np.all(np.isfinite(positions)):
         raise TrajectoryError("positions contain NaN or inf")
     return names, times, positions
+
+
+def message_class(msgtype: str):
+    """The rclpy message class of ``pkg/msg/Type`` (``sensor_msgs/msg/JointState``)."""
+    import importlib
+    try:
+        pkg, kind, name = msgtype.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise ValueError(f"message type {msgtype!r} is not installed") from None
+
+
+def duration(t: float):
+    from builtin_interfaces.msg import Duration
+    ns = int(round(t * 1e9))
+    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def trajectory_msg(t: float, names, points, frame_id: str = "") -> JointTrajectory:
+    """A JointTrajectory stamped ``t``; ``points``: [(time_from_start_s, positions, velocities,
+    accelerations, effort), ...] (empty sequences stay empty)."""
+    msg = JointTrajectory()
+    msg.header.stamp = stamp(t)
+    msg.header.frame_id = frame_id
+    msg.joint_names = list(names)
+    floats = lambda x: np.asarray(x, float).tolist()  # noqa: E731
+    msg.points = [JointTrajectoryPoint(positions=floats(p), velocities=floats(v), accelerations=floats(a),
+                                       effort=floats(e), time_from_start=duration(tfs))
+                  for tfs, p, v, a, e in points]
+    return msg

@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import model
 from nao_cpg.nodes import cdr, messages as m
-from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
 from nao_cpg.sim import CommandError, NaoSim, Terrain
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
@@ -150,16 +150,6 @@ class SimNode(Node):
 
     def close(self) -> None:
         self.sim.close()
-
-
-def make_executor():
-    """rclpy's EventsExecutor (jazzy and newer) where it exists: a third of the single-threaded
-    executor's cost per spin, which the sim pays every tick."""
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:
-        return rclpy.executors.SingleThreadedExecutor()
 
 
 def spin(node: SimNode) -> None:

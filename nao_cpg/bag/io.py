@@ -1,0 +1,559 @@
+"""rosbag2 bags <-> numpy arrays, with the ``rosbags`` library (pure Python, no rclpy).
+
+Writing: ``BagWriter`` takes (topic, msgtype, timestamp_ns, CDR bytes) records -- the bytes of a
+``raw=True`` rclpy subscription, or of ``encode()`` -- and leaves a rosbag2 folder (metadata.yaml
+version 9 + one ``.mcap`` or ``.db3`` file) that ``ros2 bag info/play`` and rosbags read.
+
+Reading: ``info()`` lists the topics; ``joint_states()``, ``odometry()``, ``imu()``, ``points()``
+(cop, com), ``fsr()``, ``commands()`` (joint_trajectory) and ``read_topic()`` (any topic, fields
+flattened to arrays) return numpy arrays. Times: ``t`` is the message's header stamp in seconds (the
+sim time it was measured at), ``t_recv`` the bag's timestamp (when the recorder received it) in
+seconds. A topic is named as recorded (``/joint_states``, ``/worker_3/joint_states``) or by its
+relative name (``joint_states``) when exactly one recorded topic ends with it.
+
+Every problem with a bag -- missing, not a bag, not closed, truncated, empty, without the topic asked
+for -- is a ``BagError`` (a ``ValueError``) whose message names the bag and the problem.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import sqlite3
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+import yaml
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+STORAGES = ("mcap", "sqlite3")
+
+# The standard message types of the nao_cpg graph, by relative topic name (recorder_node's table).
+MSGTYPES = {
+    "joint_states": "sensor_msgs/msg/JointState",
+    "joint_trajectory": "trajectory_msgs/msg/JointTrajectory",
+    "odom": "nav_msgs/msg/Odometry",
+    "imu": "sensor_msgs/msg/Imu",
+    "cop": "geometry_msgs/msg/PointStamped",
+    "com": "geometry_msgs/msg/PointStamped",
+    "fsr": "std_msgs/msg/Float32MultiArray",
+    "fallen": "std_msgs/msg/Bool",
+    "clock": "rosgraph_msgs/msg/Clock",
+    "cmd_vel": "geometry_msgs/msg/Twist",
+    "move_to": "geometry_msgs/msg/Pose2D",
+    "walk_node/walking": "std_msgs/msg/Bool",
+    "cpg_node/output": "sensor_msgs/msg/JointState",
+}
+DEFAULT_TOPICS = ("joint_states", "joint_trajectory", "odom", "imu", "cop", "com", "fsr")
+
+_TYPESTORE = None
+
+
+class BagError(ValueError):
+    """A bag that cannot be written or read as asked; the message names the bag and the problem."""
+
+
+def typestore():
+    """The rosbags type store of ROS 2 kilted (its type hashes are the ones rclpy kilted uses)."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        _TYPESTORE = get_typestore(getattr(Stores, "ROS2_KILTED", Stores.LATEST))
+    return _TYPESTORE
+
+
+def topic_type(topic: str) -> str:
+    """The message type of ``topic`` (relative or absolute name, or ``name=pkg/msg/Type``).
+
+    Raises BagError for a name that is not in MSGTYPES and gives no type."""
+    if "=" in topic:
+        name, msgtype = topic.split("=", 1)
+        if msgtype not in typestore().types:
+            raise BagError(f"topic {name}: unknown message type {msgtype!r}")
+        return msgtype
+    rel = topic.strip("/")
+    for name, msgtype in MSGTYPES.items():
+        if rel == name or rel.endswith("/" + name):
+            return msgtype
+    raise BagError(f"topic {topic!r} has no known type (known: {', '.join(MSGTYPES)}; "
+                   f"or give it as name=pkg/msg/Type)")
+
+
+def new_bag_path(output_dir: str | Path, prefix: str = "rosbag2", now: _dt.datetime | None = None) -> Path:
+    """A folder name under ``output_dir`` that does not exist yet: ``rosbag2_YYYY_MM_DD-HH_MM_SS``
+    (``ros2 bag record``'s naming), with ``_2``, ``_3``... appended when taken."""
+    stamp = (now or _dt.datetime.now()).strftime("%Y_%m_%d-%H_%M_%S")
+    base = Path(output_dir) / f"{prefix}_{stamp}"
+    path, k = base, 1
+    while path.exists():
+        k += 1
+        path = base.with_name(f"{base.name}_{k}")
+    return path
+
+
+# ------------------------------------------------------------------------------------------ writing
+class BagWriter:
+    """A rosbag2 bag being written: ``open()``, ``write()`` records, ``close()`` (or use ``with``).
+
+    ``path`` is the bag folder to create (it must not exist; its parents are created); ``storage`` is
+    ``mcap`` (default) or ``sqlite3``. A topic's connection is added on its first record. ``counts``
+    holds the messages written per topic. Until ``close()`` the folder holds no metadata.yaml (as with
+    ``ros2 bag record``): a bag whose writer was killed is reported as not closed."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap"):
+        if storage not in STORAGES:
+            raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+        self.path = Path(path)
+        self.storage = storage
+        self.counts: dict[str, int] = {}
+        self._writer: Writer | None = None
+        self._connections: dict[tuple[str, str], object] = {}
+
+    @property
+    def is_open(self) -> bool:
+        return self._writer is not None
+
+    def open(self) -> "BagWriter":
+        if self.path.exists():
+            raise BagError(f"cannot write bag {self.path}: it exists already")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
+            writer = Writer(self.path, version=9, storage_plugin=plugin)
+            writer.open()
+        except (OSError, sqlite3.Error) as exc:
+            raise BagError(f"cannot write bag {self.path}: {exc.strerror or exc}"
+                           if isinstance(exc, OSError) else f"cannot write bag {self.path}: {exc}") from None
+        except Exception as exc:  # rosbags' WriterError
+            raise BagError(f"cannot write bag {self.path}: {exc}") from None
+        self._writer = writer
+        return self
+
+    def write(self, topic: str, msgtype: str, timestamp_ns: int, data) -> None:
+        """Append one message: its topic (as it should appear in the bag), type, time and CDR bytes."""
+        if self._writer is None:
+            raise BagError(f"bag {self.path} is not open for writing")
+        conn = self._connections.get((topic, msgtype))
+        if conn is None:
+            try:
+                conn = self._writer.add_connection(topic, msgtype, typestore=typestore())
+            except KeyError:
+                raise BagError(f"bag {self.path}: unknown message type {msgtype!r} for topic {topic}") from None
+            self._connections[(topic, msgtype)] = conn
+            self.counts.setdefault(topic, 0)
+        self._writer.write(conn, int(timestamp_ns), data)
+        self.counts[topic] += 1
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def close(self) -> Path:
+        """Finish the storage file and write metadata.yaml; the bag is readable from then on."""
+        writer, self._writer = self._writer, None
+        if writer is not None:
+            try:
+                writer.close()
+            except (OSError, sqlite3.Error) as exc:
+                raise BagError(f"cannot close bag {self.path}: {exc}") from None
+        return self.path
+
+    def __enter__(self) -> "BagWriter":
+        return self.open() if not self.is_open else self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def write_bag(path: str | Path, records: Iterable[tuple[str, str, int, bytes]], storage: str = "mcap") -> Path:
+    """Write ``records`` (topic, msgtype, timestamp_ns, CDR bytes) to a new bag at ``path``."""
+    with BagWriter(path, storage) as writer:
+        for topic, msgtype, stamp_ns, data in records:
+            writer.write(topic, msgtype, stamp_ns, data)
+    return Path(path)
+
+
+# ------------------------------------------------------------------------- CDR bytes from arrays
+def _time(t: float):
+    ns = int(round(t * 1e9))
+    return typestore().types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(t: float, frame_id: str = ""):
+    return typestore().types["std_msgs/msg/Header"](stamp=_time(t), frame_id=frame_id)
+
+
+def encode(msg, msgtype: str | None = None) -> bytes:
+    """CDR bytes of a rosbags message object (what a raw subscription would have received)."""
+    return bytes(typestore().serialize_cdr(msg, msgtype or msg.__msgtype__))
+
+
+def encode_joint_state(t: float, names, position, velocity=(), effort=()) -> bytes:
+    T = typestore().types
+    return encode(T["sensor_msgs/msg/JointState"](
+        header=_header(t), name=list(names), position=np.asarray(position, float),
+        velocity=np.asarray(velocity, float), effort=np.asarray(effort, float)))
+
+
+def encode_joint_trajectory(t: float, names, points) -> bytes:
+    """``points``: [(time_from_start_s, positions), ...]."""
+    T = typestore().types
+    pts = []
+    for tfs, pos in points:
+        ns = int(round(tfs * 1e9))
+        pts.append(T["trajectory_msgs/msg/JointTrajectoryPoint"](
+            positions=np.asarray(pos, float), velocities=np.zeros(0), accelerations=np.zeros(0),
+            effort=np.zeros(0), time_from_start=T["builtin_interfaces/msg/Duration"](
+                sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+    return encode(T["trajectory_msgs/msg/JointTrajectory"](header=_header(t), joint_names=list(names), points=pts))
+
+
+def encode_odometry(t: float, position, orientation_xyzw, linear=(0, 0, 0), angular=(0, 0, 0)) -> bytes:
+    T = typestore().types
+    g = lambda n: T[f"geometry_msgs/msg/{n}"]  # noqa: E731
+    pose = g("PoseWithCovariance")(pose=g("Pose")(position=g("Point")(*map(float, position)),
+                                                  orientation=g("Quaternion")(*map(float, orientation_xyzw))),
+                                   covariance=np.zeros(36))
+    twist = g("TwistWithCovariance")(twist=g("Twist")(linear=g("Vector3")(*map(float, linear)),
+                                                      angular=g("Vector3")(*map(float, angular))),
+                                     covariance=np.zeros(36))
+    return encode(T["nav_msgs/msg/Odometry"](header=_header(t, "odom"), child_frame_id="base_link",
+                                             pose=pose, twist=twist))
+
+
+def encode_point_stamped(t: float, xyz, frame_id: str = "odom") -> bytes:
+    T = typestore().types
+    return encode(T["geometry_msgs/msg/PointStamped"](header=_header(t, frame_id),
+                                                      point=T["geometry_msgs/msg/Point"](*map(float, xyz))))
+
+
+def encode_float32_array(values, label: str = "") -> bytes:
+    T = typestore().types
+    dim = T["std_msgs/msg/MultiArrayDimension"](label=label, size=len(values), stride=len(values))
+    return encode(T["std_msgs/msg/Float32MultiArray"](
+        layout=T["std_msgs/msg/MultiArrayLayout"](dim=[dim], data_offset=0), data=np.asarray(values, np.float32)))
+
+
+# ------------------------------------------------------------------------------------------ reading
+@dataclass
+class TopicInfo:
+    name: str
+    msgtype: str
+    count: int
+
+
+@dataclass
+class BagInfo:
+    path: Path
+    storage: str
+    start_ns: int
+    duration_s: float
+    message_count: int
+    topics: dict[str, TopicInfo] = field(default_factory=dict)
+
+    def find(self, topic: str) -> TopicInfo:
+        """The recorded topic named ``topic`` (absolute), or ending with ``/topic`` (relative)."""
+        if topic in self.topics:
+            return self.topics[topic]
+        rel = "/" + topic.strip("/")
+        found = [t for name, t in self.topics.items() if name == rel or name.endswith(rel)]
+        if len(found) == 1:
+            return found[0]
+        if not self.topics:
+            raise BagError(f"bag {self.path} is empty: no messages at all (so no {topic})")
+        listing = ", ".join(f"{t.name} [{t.msgtype}, {t.count}]" for t in self.topics.values())
+        if not found:
+            raise BagError(f"bag {self.path} has no topic {topic} (its topics: {listing})")
+        raise BagError(f"bag {self.path}: topic {topic} is ambiguous ({', '.join(t.name for t in found)})")
+
+
+def _check_folder(path: Path) -> None:
+    if not path.exists():
+        raise BagError(f"no bag at {path}: the path does not exist")
+    if not path.is_dir():
+        raise BagError(f"{path} is a file, not a rosbag2 bag folder (a folder with metadata.yaml)")
+    if not (path / "metadata.yaml").exists():
+        files = sorted(p.name for p in path.iterdir())
+        if any(f.endswith((".mcap", ".db3")) for f in files):
+            raise BagError(f"bag {path} was not closed (no metadata.yaml next to {', '.join(files)}): "
+                           f"its recorder was killed before it could finish the bag")
+        raise BagError(f"{path} is not a rosbag2 bag: no metadata.yaml "
+                       f"(it holds {', '.join(files[:5]) or 'nothing'}{' ...' if len(files) > 5 else ''})")
+
+
+class _OpenBag:
+    """rosbags' Reader, with every failure turned into a BagError that names the bag."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        _check_folder(self.path)
+        try:
+            self.reader = Reader(self.path)
+            self.reader.open()
+        except BagError:
+            raise
+        except Exception as exc:
+            raise BagError(f"bag {self.path} cannot be read (damaged or not a rosbag2 bag): {exc}") from None
+
+    def info(self) -> BagInfo:
+        r = self.reader
+        topics = {c.topic: TopicInfo(c.topic, c.msgtype, c.msgcount) for c in r.connections}
+        try:
+            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            storage = str(meta["storage_identifier"])
+        except Exception:
+            storage = "unknown"
+        count = r.message_count
+        return BagInfo(self.path, storage, r.start_time if count else 0, r.duration * 1e-9 if count else 0.0,
+                       count, topics)
+
+    def raw(self, topic: str) -> Iterator[tuple[int, bytes]]:
+        conns = [c for c in self.reader.connections if c.topic == topic]
+        try:
+            for _, stamp_ns, data in self.reader.messages(conns):
+                yield stamp_ns, data
+        except Exception as exc:
+            raise BagError(f"bag {self.path} is damaged (truncated?) reading {topic}: {exc}") from None
+
+    def close(self) -> None:
+        try:
+            self.reader.close()
+        except Exception:
+            pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def info(path: str | Path) -> BagInfo:
+    """Storage, start, duration and the topics (type, message count) of the bag at ``path``."""
+    with _OpenBag(path) as bag:
+        return bag.info()
+
+
+def read_raw(path: str | Path, topic: str) -> tuple[str, str, list[tuple[int, bytes]]]:
+    """(recorded topic name, msgtype, [(timestamp_ns, CDR bytes), ...]) of one topic."""
+    with _OpenBag(path) as bag:
+        ti = bag.info().find(topic)
+        return ti.name, ti.msgtype, list(bag.raw(ti.name))
+
+
+def read_messages(path: str | Path, topic: str, msgtype: str | None = None,
+                  required: bool = True) -> tuple[np.ndarray, list]:
+    """(bag timestamps in s, decoded rosbags messages) of ``topic``; a topic without messages (or,
+    with ``required``, not in the bag) is a BagError."""
+    with _OpenBag(path) as bag:
+        try:
+            ti = bag.info().find(topic)
+        except BagError:
+            if required:
+                raise
+            return np.zeros(0), []
+        if msgtype is not None and ti.msgtype != msgtype:
+            raise BagError(f"bag {path}: topic {ti.name} is {ti.msgtype}, not {msgtype}")
+        store = typestore()
+        stamps, msgs = [], []
+        for stamp_ns, data in bag.raw(ti.name):
+            try:
+                msgs.append(store.deserialize_cdr(data, ti.msgtype))
+            except Exception as exc:
+                raise BagError(f"bag {path}: message {len(msgs)} of {ti.name} is not a valid "
+                               f"{ti.msgtype}: {exc}") from None
+            stamps.append(stamp_ns)
+    if not msgs and required:
+        raise BagError(f"bag {path} has no messages on {ti.name}")
+    return np.array(stamps, np.int64) * 1e-9, msgs
+
+
+def _stamp_s(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+@dataclass
+class JointStates:
+    """Recorded joint_states: ``t`` (T,) header stamps [s], ``names`` (J,), ``position``,
+    ``velocity``, ``effort`` (T, J) (NaN where a message lacked the field), ``t_recv`` (T,) [s]."""
+    t: np.ndarray
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    t_recv: np.ndarray
+
+    def joint(self, name: str) -> np.ndarray:
+        return self.position[:, self.names.index(name)]
+
+    def select(self, names) -> np.ndarray:
+        """Positions (T, len(names)) of the named joints."""
+        missing = [n for n in names if n not in self.names]
+        if missing:
+            raise BagError(f"joint_states has no joint(s) {missing}")
+        return self.position[:, [self.names.index(n) for n in names]]
+
+
+def joint_states(path: str | Path, topic: str = "joint_states") -> JointStates:
+    t_recv, msgs = read_messages(path, topic, "sensor_msgs/msg/JointState")
+    names = tuple(msgs[0].name)
+    J = len(names)
+
+    def column(field_name):
+        out = np.full((len(msgs), J), np.nan)
+        for k, m in enumerate(msgs):
+            v = getattr(m, field_name)
+            if len(v) == J:
+                out[k] = v
+        return out
+    if any(tuple(m.name) != names for m in msgs):
+        raise BagError(f"bag {path}: the joint names of {topic} change during the recording")
+    t = np.array([_stamp_s(m.header.stamp) for m in msgs])
+    return JointStates(t, names, column("position"), column("velocity"), column("effort"), t_recv)
+
+
+@dataclass
+class Odometry:
+    """Recorded odom: ``t`` (T,) [s], ``xyz`` (T, 3) [m], ``quaternion`` (T, 4) x y z w,
+    ``linear`` and ``angular`` (T, 3) twist (in the child frame), ``t_recv`` (T,)."""
+    t: np.ndarray
+    xyz: np.ndarray
+    quaternion: np.ndarray
+    linear: np.ndarray
+    angular: np.ndarray
+    t_recv: np.ndarray
+
+
+def _xyz(v) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def odometry(path: str | Path, topic: str = "odom") -> Odometry:
+    t_recv, msgs = read_messages(path, topic, "nav_msgs/msg/Odometry")
+    return Odometry(np.array([_stamp_s(m.header.stamp) for m in msgs]),
+                    np.array([_xyz(m.pose.pose.position) for m in msgs]),
+                    np.array([_xyz(m.pose.pose.orientation) + [m.pose.pose.orientation.w] for m in msgs]),
+                    np.array([_xyz(m.twist.twist.linear) for m in msgs]),
+                    np.array([_xyz(m.twist.twist.angular) for m in msgs]), t_recv)
+
+
+@dataclass
+class ImuData:
+    t: np.ndarray
+    orientation: np.ndarray  # (T, 4) x y z w
+    angular_velocity: np.ndarray  # (T, 3) rad/s
+    linear_acceleration: np.ndarray  # (T, 3) m/s^2
+    t_recv: np.ndarray
+
+
+def imu(path: str | Path, topic: str = "imu") -> ImuData:
+    t_recv, msgs = read_messages(path, topic, "sensor_msgs/msg/Imu")
+    return ImuData(np.array([_stamp_s(m.header.stamp) for m in msgs]),
+                   np.array([_xyz(m.orientation) + [m.orientation.w] for m in msgs]),
+                   np.array([_xyz(m.angular_velocity) for m in msgs]),
+                   np.array([_xyz(m.linear_acceleration) for m in msgs]), t_recv)
+
+
+def points(path: str | Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    """(t (T,) [s], xyz (T, 3)) of a PointStamped topic (cop, com)."""
+    _, msgs = read_messages(path, topic, "geometry_msgs/msg/PointStamped")
+    return np.array([_stamp_s(m.header.stamp) for m in msgs]), np.array([_xyz(m.point) for m in msgs])
+
+
+def fsr(path: str | Path, topic: str = "fsr") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(t_recv (T,) [s], forces (T, 8) [N], labels) -- the FSR message has no header: its time is
+    when the recorder received it."""
+    t_recv, msgs = read_messages(path, topic, "std_msgs/msg/Float32MultiArray")
+    dims = msgs[0].layout.dim
+    labels = dims[0].label.split(",") if dims and dims[0].label else []
+    return t_recv, np.array([np.asarray(m.data, float) for m in msgs]), labels
+
+
+@dataclass
+class Command:
+    """One recorded JointTrajectory: ``t`` the sim time it was given at (its header stamp when that
+    is a sim time of the recording, else its receive time mapped to sim time through the
+    joint_states received around it), ``names``, ``points`` [(time_from_start_s, positions,
+    velocities, accelerations, effort)], ``stamp`` its header stamp [s], ``t_recv`` [s], ``frame_id``."""
+    t: float
+    names: tuple[str, ...]
+    points: list[tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+    stamp: float
+    t_recv: float
+    frame_id: str = ""
+
+
+def sim_time_of(t_recv: np.ndarray, states: JointStates | None) -> np.ndarray:
+    """Map receive times [s] to sim time through the (receive time, stamp) pairs of joint_states."""
+    t_recv = np.asarray(t_recv, float)
+    if states is None or len(states.t) < 2:
+        return t_recv
+    order = np.argsort(states.t_recv, kind="stable")
+    return np.interp(t_recv, states.t_recv[order], states.t[order])
+
+
+def commands(path: str | Path, topic: str = "joint_trajectory", states: JointStates | None = None,
+             required: bool = True) -> list[Command]:
+    """The recorded JointTrajectory commands, in order of arrival, each with its sim time."""
+    t_recv, msgs = read_messages(path, topic, "trajectory_msgs/msg/JointTrajectory", required=required)
+    if states is None:
+        try:
+            states = joint_states(path)
+        except BagError:
+            states = None
+    mapped = sim_time_of(t_recv, states)
+    lo, hi = (states.t[0] - 1.0, states.t[-1] + 1.0) if states is not None else (np.inf, -np.inf)
+    out = []
+    for k, m in enumerate(msgs):
+        stamp = _stamp_s(m.header.stamp)
+        t = stamp if lo <= stamp <= hi and stamp > 0 else float(mapped[k])
+        pts = [(_stamp_s(p.time_from_start), np.asarray(p.positions, float), np.asarray(p.velocities, float),
+                np.asarray(p.accelerations, float), np.asarray(p.effort, float)) for p in m.points]
+        out.append(Command(t, tuple(m.joint_names), pts, stamp, float(t_recv[k]), m.header.frame_id))
+    return out
+
+
+def _flatten(msg, prefix: str, out: dict) -> None:
+    for name in msg.__dataclass_fields__:
+        if name == "__msgtype__":
+            continue
+        v = getattr(msg, name)
+        key = f"{prefix}{name}"
+        if hasattr(v, "__dataclass_fields__"):
+            if getattr(v, "__msgtype__", "") == "builtin_interfaces/msg/Time":
+                out[key] = _stamp_s(v)
+            else:
+                _flatten(v, key + ".", out)
+        else:
+            out[key] = v
+
+
+@dataclass
+class TopicData:
+    """Any topic: ``t`` (header stamps where the type has a header, else receive times) [s],
+    ``t_recv``, and ``fields``: every field by dotted name (``linear_acceleration.z``), as an array
+    (T,) or (T, N) where each message holds a number or an equally long numeric sequence, else a list."""
+    topic: str
+    msgtype: str
+    t: np.ndarray
+    t_recv: np.ndarray
+    fields: dict
+
+
+def read_topic(path: str | Path, topic: str) -> TopicData:
+    t_recv, msgs = read_messages(path, topic)
+    rows = []
+    for m in msgs:
+        flat: dict = {}
+        _flatten(m, "", flat)
+        rows.append(flat)
+    fields = {}
+    for key in rows[0]:
+        values = [r[key] for r in rows]
+        try:
+            arr = np.array(values)
+            fields[key] = arr if arr.dtype.kind in "biuf" else values
+        except ValueError:
+            fields[key] = values
+    t = np.asarray(fields.get("header.stamp", t_recv), float)
+    return TopicData(topic, msgs[0].__msgtype__, t, t_recv, fields)

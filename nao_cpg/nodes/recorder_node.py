@@ -1,0 +1,127 @@
+"""recorder_node: records the graph's topics into rosbag2 bags (see DESIGN.md, "recorder_node").
+
+Each topic is subscribed with ``raw=True`` (its type from ``nao_cpg.bag.MSGTYPES``) and the CDR bytes
+go to the bag unchanged, stamped with the time they were received (the node's clock: wall time, or
+sim time with ``use_sim_time``). ``~/start`` opens a new bag folder under ``output_dir``; ``~/stop``
+closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is.
+"""
+from __future__ import annotations
+
+import signal
+from functools import partial
+
+import rclpy
+
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
+
+from nao_cpg import bag
+from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
+from nao_cpg.nodes.messages import message_class
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__("recorder_node")
+        self.label = self.get_fully_qualified_name()
+        output_dir = declare(self, "output_dir", "bags", "folder under which each ~/start makes a new bag", False)
+        self.storage = declare(self, "storage", "mcap", "rosbag2 storage: mcap or sqlite3")
+        topics = declare(self, "topics", list(bag.DEFAULT_TOPICS),
+                         "topics to record (relative names; name=pkg/msg/Type for a type not in the table)")
+        autostart = declare(self, "autostart", False, "start recording at once")
+        if self.storage not in bag.STORAGES:
+            raise ParameterError(f"storage must be one of {', '.join(bag.STORAGES)}, got {self.storage!r}")
+        if not topics or topics == [""]:
+            raise ParameterError("topics: give at least one topic to record")
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.writer: bag.BagWriter | None = None
+        self.topics = []
+        for spec in topics:
+            try:
+                msgtype = bag.topic_type(spec)
+                cls = message_class(msgtype)
+            except ValueError as exc:
+                raise ParameterError(f"topics: {exc}") from None
+            name = self.resolve_topic_name(spec.split("=")[0])  # the resolved name goes in the bag
+            events = SubscriptionEventCallbacks(matched=partial(self._on_matched, name))
+            self.create_subscription(cls, name, partial(self._on_message, name, msgtype), qos, raw=True,
+                                     event_callbacks=events)
+            self.topics.append(name)
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.get_logger().info(f"recorder for {', '.join(self.topics)} ({self.storage}), bags under {output_dir}")
+        if autostart:
+            ok, message = self.start()
+            if not ok:
+                raise ParameterError(f"autostart: {message}")
+
+    def _on_matched(self, topic: str, info) -> None:
+        if info.current_count_change > 0 and info.current_count == info.current_count_change:
+            self.get_logger().info(f"{topic}: {info.current_count} publisher(s) found")
+
+    def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
+        if self.writer is not None:
+            self.writer.write(topic, msgtype, self.get_clock().now().nanoseconds, data)
+
+    def start(self) -> tuple[bool, str]:
+        if self.writer is not None:
+            return False, f"already recording to {self.writer.path}"
+        try:
+            output_dir = self.get_parameter("output_dir").value
+            writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage).open()
+        except bag.BagError as exc:
+            self.get_logger().error(str(exc))
+            return False, str(exc)
+        self.writer = writer
+        self.get_logger().info(f"recording to {writer.path}")
+        return True, f"recording to {writer.path}"
+
+    def stop(self) -> tuple[bool, str]:
+        writer, self.writer = self.writer, None
+        if writer is None:
+            return False, "not recording"
+        try:
+            path = writer.close()
+        except bag.BagError as exc:
+            return False, str(exc)
+        counts = ", ".join(f"{t} {n}" for t, n in writer.counts.items()) or "nothing"
+        message = f"bag {path}: {writer.message_count} messages ({counts})"
+        if rclpy.ok():
+            self.get_logger().info(message)
+        else:  # the end of the process: rosout (and the node's handle) are gone
+            print(f"[INFO] [{self.label}]: {message}", flush=True)
+        return True, message
+
+    def _on_start(self, request, response):
+        response.success, response.message = self.start()
+        return response
+
+    def _on_stop(self, request, response):
+        response.success, response.message = self.stop()
+        return response
+
+    def close(self) -> None:
+        """The end of the process (Ctrl-C, SIGTERM): the bag is closed, readable."""
+        if self.writer is not None:
+            self.stop()
+
+
+def spin(node: RecorderNode) -> None:
+    executor = make_executor()
+    executor.add_node(node)
+    while rclpy.ok():  # (EventsExecutor.spin() does not return on SIGTERM: loop on spin_once)
+        executor.spin_once(timeout_sec=0.1)
+
+
+def main(args=None) -> int:
+    # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: the EventsExecutor would
+    # otherwise raise KeyboardInterrupt inside a callback, possibly in the middle of a bag write.
+    # (Installed before rclpy.init, whose own handler then runs first and calls this one.)
+    signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
+    return run_node(RecorderNode, spin, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""replay_node: plays a recorded bag into ``joint_trajectory`` on sim time (see DESIGN.md, "replay_node").
+
+Every ``clock`` tick of the sim while playing, it sends what ``nao_cpg.bag.Replay`` schedules for that
+tick -- the recorded angles as a one-point trajectory (``source: joint_states``) or the recorded
+commands at their recorded offsets (``source: joint_trajectory``) -- each stamped with the sim time
+of the tick it answers (so a lockstep sim steps on as soon as it arrives). ``~/playing`` says whether
+it plays (latched). ``bag`` and ``source`` are read again by every ``~/start``.
+"""
+from __future__ import annotations
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from nao_cpg import bag
+from nao_cpg.nodes import messages as m
+from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
+
+
+class ReplayNode(Node):
+    def __init__(self):
+        super().__init__("replay_node")
+        declare(self, "bag", "", "the rosbag2 folder to play ('' = none yet: set it, then call ~/start)", False)
+        declare(self, "source", "joint_states", "joint_states (the measured angles) or joint_trajectory "
+                                                "(the recorded commands)", False)
+        declare(self, "loop", False, "start over at the end of the recording", False)
+        autostart = declare(self, "autostart", False, "start playing at once (needs bag)")
+        source = self.get_parameter("source").value
+        if source not in bag.SOURCES:
+            raise ParameterError(f"source must be one of {', '.join(bag.SOURCES)}, got {source!r}")
+        self.replay: bag.Replay | None = None
+        self.loaded = None  # (bag, source, loop) of self.replay
+        self.playing = False
+        if self.get_parameter("bag").value:
+            try:
+                self.load()
+            except bag.BagError as exc:
+                raise ParameterError(f"bag: {exc}") from None
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.pub_playing = self.create_publisher(Bool, "~/playing", latched)
+        self.create_subscription(Clock, "clock", self._on_clock, 10)
+        self.create_service(Trigger, "~/start", self._on_start)
+        self.create_service(Trigger, "~/stop", self._on_stop)
+        self.set_playing(False)
+        if autostart:
+            ok, message = self.start()
+            if not ok:
+                raise ParameterError(f"autostart: {message}")
+
+    def load(self) -> bag.Replay:
+        want = tuple(self.get_parameter(n).value for n in ("bag", "source", "loop"))
+        if self.replay is None or self.loaded != want:
+            self.replay, self.loaded = bag.Replay(want[0], source=want[1], loop=want[2]), want
+            r = self.replay
+            self.get_logger().info(f"{want[0]}: {r.duration_s:.2f} s of {want[1]} ({len(r.commands)} commands), "
+                                   f"tick {r.tick_s * 1000:.1f} ms")
+        return self.replay
+
+    def set_playing(self, playing: bool) -> None:
+        self.playing = playing
+        self.pub_playing.publish(Bool(data=playing))
+
+    def start(self) -> tuple[bool, str]:
+        if not self.get_parameter("bag").value:
+            return False, "no bag to play: set the bag parameter first"
+        try:
+            replay = self.load()
+        except bag.BagError as exc:
+            self.get_logger().error(str(exc))
+            return False, str(exc)
+        replay.start()
+        self.set_playing(True)
+        return True, f"playing {replay.bag} ({replay.source}, {replay.duration_s:.2f} s) from the next clock tick"
+
+    def _on_clock(self, msg: Clock) -> None:
+        if not self.playing:
+            return
+        t = m.seconds(msg.clock)
+        step = self.replay.step(t)
+        for cmd in step.commands:
+            self.pub.publish(m.trajectory_msg(t, cmd.names, cmd.points, cmd.frame_id))
+        if step.finished:
+            self.set_playing(False)
+            self.get_logger().info(f"replay of {self.replay.bag} finished at t={t:.3f} s")
+
+    def _on_start(self, request, response):
+        response.success, response.message = self.start()
+        return response
+
+    def _on_stop(self, request, response):
+        was = self.playing
+        self.set_playing(False)
+        response.success, response.message = True, "stopped" if was else "was not playing"
+        return response
+
+
+def spin(node: ReplayNode) -> None:
+    executor = make_executor()
+    executor.add_node(node)
+    while rclpy.ok():  # (EventsExecutor.spin() does not return on SIGTERM: loop on spin_once)
+        executor.spin_once(timeout_sec=0.1)
+
+
+def main(args=None) -> int:
+    return run_node(ReplayNode, spin, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

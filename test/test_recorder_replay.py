@@ -1,0 +1,539 @@
+"""Graph tests of recorder_node and replay_node with a real sim_node (see DESIGN.md).
+
+One sim_node (real_time_factor 1, so that commands land at the tick they were sent for) and one
+recorder_node are shared by the module, all under the namespace /rr; the tests that need start-up
+parameters of their own start their own processes. Bags are read back with nao_cpg.bag. Every wait
+is bounded by a wall-clock timeout.
+"""
+from __future__ import annotations
+
+import signal
+import time
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PointStamped
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Bool, Float32MultiArray
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from nao_cpg import bag, model
+from nao_cpg.nodes.messages import set_angles_msg
+
+pytestmark = pytest.mark.graph
+
+NS = "/rr"
+NAMES = model.joint_names()
+STAND = model.posture("StandInit")
+TICK = 0.01
+START_TIMEOUT = 60.0
+TOPICS = {"joint_states": JointState, "joint_trajectory": JointTrajectory, "odom": Odometry, "imu": Imu,
+          "cop": PointStamped, "com": PointStamped, "fsr": Float32MultiArray}
+STAMPED = ("joint_states", "odom", "imu", "cop", "com")
+
+# posture changes (sim s after the start of the recording -> setAngles), the robot stays standing
+ARMS = {"LShoulderPitch": 0.6, "RShoulderPitch": 1.0, "LElbowRoll": -1.2, "RElbowRoll": 1.0,
+        "LShoulderRoll": 0.5, "HeadYaw": 0.4}
+BEND = {"LHipPitch": -0.5, "RHipPitch": -0.5, "LKneePitch": 0.9, "RKneePitch": 0.9,
+        "LAnklePitch": -0.5, "RAnklePitch": -0.5}
+BACK = {"LShoulderPitch": 1.4, "RShoulderPitch": 1.4, "LElbowRoll": -0.5, "RElbowRoll": 0.5, "HeadYaw": -0.3,
+        "LHipRoll": 0.05, "RHipRoll": -0.05}
+STAND_LEGS = {n: STAND[n] for n in ("LHipPitch", "RHipPitch", "LKneePitch", "RKneePitch", "LAnklePitch",
+                                    "RAnklePitch")} | {"LHipRoll": 0.0, "RHipRoll": 0.0}
+POSTURES = [(0.2, ARMS), (0.9, BEND), (1.9, BACK), (2.7, STAND_LEGS)]
+RECORD_S = 3.6
+
+
+def t_of(msg) -> float:
+    s = msg.header.stamp
+    return s.sec + s.nanosec * 1e-9
+
+
+def name(rel: str) -> str:
+    return f"{NS}/{rel}"
+
+
+class Sim:
+    def __init__(self, ros, proc, graph):
+        self.ros, self.proc, self.graph = ros, proc, graph
+        self.js = ros.listen(JointState, name("joint_states"))
+
+    def alive(self):
+        if self.proc.poll() is not None:
+            pytest.fail(f"sim_node exited ({self.proc.returncode}):\n{self.graph.log('sim_node')[-3000:]}")
+
+    @property
+    def now(self) -> float:
+        return t_of(self.js.last)
+
+    def wait_first(self):
+        assert self.ros.spin_until(lambda: self.alive() or self.js.last is not None, START_TIMEOUT), \
+            f"no joint_states within {START_TIMEOUT} s:\n{self.graph.log('sim_node')[-3000:]}"
+
+    def catch_up(self, timeout: float = 5.0) -> None:
+        """Take what is queued for us (e.g. while the test was busy), so that ``now`` is the sim's
+        time, not that of a backlog: until 20 spins in a row bring no joint_states."""
+        quiet, count, deadline = 0, self.js.count, time.monotonic() + timeout
+        while quiet < 20 and time.monotonic() < deadline:
+            self.ros.spin_once(0.0)
+            quiet, count = (quiet + 1, count) if self.js.count == count else (0, self.js.count)
+
+    def run_for(self, sim_s: float, timeout: float = 60.0):
+        self.wait_first()
+        self.catch_up()
+        end = self.now + sim_s - 1e-6
+        assert self.ros.spin_until(lambda: self.now >= end, timeout), f"sim time stuck at {self.now}"
+
+    def reset(self, call, settle_s: float = 0.5):
+        trigger(call, "reset_simulation", retries=2)
+        self.run_for(settle_s)
+
+
+class Calls:
+    """Service calls with one client per service, kept for the test. A new client waits a moment
+    after the service looks ready: Fast DDS drops the first answers of a server that has not yet
+    matched the client's response reader ("failed to send response (timeout)"), which happens on a
+    loaded machine. ``retries`` re-sends requests that are safe to repeat."""
+
+    def __init__(self, ros):
+        self.ros, self.clients = ros, {}
+
+    def __call__(self, srv_type, service: str, request=None, timeout: float = 15.0, retries: int = 0):
+        client = self.clients.get(service)
+        if client is None:
+            client = self.clients[service] = self.ros.node.create_client(srv_type, service)
+            if not self.ros.spin_until(client.service_is_ready, START_TIMEOUT):
+                pytest.fail(f"service {service} not available within {START_TIMEOUT} s")
+            self.ros.spin_for(0.3)
+        for _ in range(retries + 1):
+            future = client.call_async(request if request is not None else srv_type.Request())
+            if self.ros.spin_until(future.done, timeout / (retries + 1)):
+                return future.result()
+        pytest.fail(f"service {service} did not answer within {timeout} s ({retries + 1} tries)")
+
+    def close(self):
+        for client in self.clients.values():
+            self.ros.node.destroy_client(client)
+
+
+@pytest.fixture
+def call(ros):
+    c = Calls(ros)
+    yield c
+    c.close()
+
+
+def trigger(call, service: str, expect: bool | None = True, timeout: float = 15.0, retries: int = 0):
+    resp = call(Trigger, name(service), timeout=timeout, retries=retries)
+    if expect is not None:
+        assert resp.success == expect, f"{service}: success {resp.success}, {resp.message}"
+    return resp
+
+
+def set_param(call, node: str, pname: str, value) -> None:
+    if isinstance(value, bool):
+        v = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    elif isinstance(value, float):
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    else:
+        v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value))
+    resp = call(SetParameters, name(f"{node}/set_parameters"), SetParameters.Request(
+        parameters=[Parameter(name=pname, value=v)]), retries=2)
+    assert resp.results[0].successful, resp.results[0].reason
+
+
+def wait_log(graph, log: str, text: str, ros, timeout: float = START_TIMEOUT) -> None:
+    assert ros.spin_until(lambda: text in graph.log(log), timeout), \
+        f"{log} never logged {text!r}:\n{graph.log(log)[-3000:]}"
+
+
+@pytest.fixture(scope="module")
+def procs(module_graph):
+    sim = module_graph.start("sim_node", params={"real_time_factor": 1.0}, namespace=NS, log="sim_node")
+    rec = module_graph.start("recorder_node", params={"output_dir": str(module_graph.workdir / "bags")},
+                             namespace=NS, log="recorder_node")
+    return sim, rec
+
+
+@pytest.fixture
+def sim(procs, module_graph, ros, call):
+    s = Sim(ros, procs[0], module_graph)
+    s.wait_first()
+    s.reset(call)
+    yield s
+    s.alive()
+
+
+def record(ros, call, sim, postures, duration_s) -> str:
+    """~/start the shared recorder, send ``postures`` at their sim times, ~/stop; the bag's path."""
+    pub = ros.publisher(JointTrajectory, name("joint_trajectory"))
+    assert ros.wait_for_subscriber(pub)
+    resp = trigger(call, "recorder_node/start")
+    assert "recording to" in resp.message
+    sim.catch_up()
+    t0 = sim.now
+    for at, posture in postures:
+        sim.run_for(t0 + at - sim.now)
+        pub.publish(set_angles_msg(0.0, list(posture), list(posture.values())))  # unstamped, as from a script
+    sim.run_for(t0 + duration_s - sim.now)
+    resp = trigger(call, "recorder_node/stop")
+    path = resp.message.split()[1].rstrip(":")
+    assert path in resp.message and bag.info(path), resp.message
+    return path
+
+
+# ------------------------------------------------------------------------------------ recording
+def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph):
+    listeners = {k: ros.listen(t, name(k)) for k, t in TOPICS.items()}
+    published = [k for k in TOPICS if k != "joint_trajectory"]
+    assert ros.spin_until(lambda: all(listeners[k].last is not None for k in published), 20.0), \
+        {k: v.count for k, v in listeners.items()}
+    pub = ros.publisher(JointTrajectory, name("joint_trajectory"))
+    assert ros.wait_for_subscriber(pub)
+    ros.spin_for(0.2)  # our joint_trajectory publisher discovered by the recorder too
+    before = {k: v.count for k, v in listeners.items()}
+    resp = trigger(call, "recorder_node/start")
+    start = {k: v.count for k, v in listeners.items()}
+    sent = []
+    for k, posture in enumerate([{"LShoulderPitch": 0.3}, {"RShoulderPitch": 0.5, "HeadYaw": 0.3},
+                                 {"LShoulderPitch": 1.4, "LElbowRoll": -0.6}, {"RShoulderPitch": 1.4}]):
+        sim.run_for(0.3)
+        pub.publish(set_angles_msg(0.0, list(posture), list(posture.values())))
+        sent.append(posture)
+    sim.run_for(0.5)
+    end = {k: v.count for k, v in listeners.items()}
+    resp = trigger(call, "recorder_node/stop")
+    after = {k: v.count for k, v in listeners.items()}
+    path = resp.message.split()[1].rstrip(":")
+    print(f"stop: {resp.message}")
+    assert str(module_graph.workdir / "bags") in path
+
+    info = bag.info(path)
+    assert info.storage == "mcap"
+    counts = {k.rsplit("/", 1)[1]: v.count for k, v in info.topics.items()}
+    assert set(counts) == set(TOPICS), counts
+    for k in TOPICS:  # received by us between start's answer and the stop call, give or take the edges
+        lo, hi = end[k] - start[k], after[k] - before[k]
+        print(f"{k}: bag {counts[k]}, this process {lo}..{hi}")
+        assert lo - 2 <= counts[k] <= hi + 2, (k, counts[k], lo, hi)
+    assert counts["joint_trajectory"] == len(sent)
+
+    # stamped topics: the bag holds exactly the messages we received over its interval, unchanged
+    js = bag.joint_states(path)
+    assert np.allclose(np.diff(js.t), TICK, atol=1e-6), "the recording skipped or repeated a tick"
+    ours = {round(t_of(m), 6): m for m in listeners["joint_states"].msgs}
+    in_range = sorted(t for t in ours if js.t[0] - 1e-6 <= t <= js.t[-1] + 1e-6)
+    assert np.allclose(in_range, js.t, atol=1e-6), "bag and subscriber saw different joint_states"
+    for k in range(len(js.t)):
+        m = ours[round(js.t[k], 6)]
+        assert tuple(m.name) == js.names
+        assert np.array_equal(np.array(m.position), js.position[k]) and np.array_equal(np.array(m.effort), js.effort[k])
+    od = bag.odometry(path)
+    ours_od = {round(t_of(m), 6): m for m in listeners["odom"].msgs}
+    for k in range(0, len(od.t), 17):
+        p = ours_od[round(od.t[k], 6)].pose.pose.position
+        assert np.array_equal(od.xyz[k], [p.x, p.y, p.z])
+    for topic in ("imu", "cop", "com"):
+        t_topic = bag.read_topic(path, topic).t
+        assert np.array_equal(np.round(t_topic, 6), np.round(js.t, 6)) or abs(len(t_topic) - len(js.t)) <= 2
+    # the commands, as sent, and the motion they caused
+    cmds = bag.commands(path)
+    for c, posture in zip(cmds, sent):
+        assert c.names == tuple(posture) and np.allclose(c.points[0][1], list(posture.values()))
+        assert js.t[0] <= c.t <= js.t[-1]
+    assert np.ptp(js.joint("LShoulderPitch")) > 0.8, "the recorded arm did not move"
+
+    # a second start writes a new folder
+    again = trigger(call, "recorder_node/start").message.split()[-1]
+    assert again != path
+    sim.run_for(0.2)
+    second = trigger(call, "recorder_node/stop")
+    assert again in second.message and bag.joint_states(again).t.size > 5
+    assert not trigger(call, "recorder_node/stop", expect=False).success  # not recording
+
+
+@pytest.fixture(scope="module")
+def bad_parameter_runs(module_graph, tmp_path_factory):
+    foreign = tmp_path_factory.mktemp("foreign")
+    (foreign / "notes.txt").write_text("not a bag")
+    cases = {
+        "recorder storage": ("recorder_node", {"storage": "rosbag1"}, ["storage", "rosbag1"]),
+        "recorder topic": ("recorder_node", {"topics": ["joint_states", "camera"]}, ["topics", "camera"]),
+        "replay missing bag": ("replay_node", {"bag": "/nonexistent/bag"},
+                               ["bag", "/nonexistent/bag", "does not exist"]),
+        "replay foreign bag": ("replay_node", {"bag": str(foreign)}, ["bag", str(foreign), "not a rosbag2 bag"]),
+        "replay source": ("replay_node", {"source": "odom"}, ["source", "odom"]),
+    }
+    procs = {case: module_graph.start(exe, params=params, namespace=f"/bad_{k}", log=f"bad_{k}")
+             for k, (case, (exe, params, _)) in enumerate(cases.items())}
+    deadline = time.monotonic() + START_TIMEOUT
+    runs = {}
+    for k, (case, proc) in enumerate(procs.items()):
+        try:
+            rc = proc.wait(max(deadline - time.monotonic(), 1.0))
+        except Exception:
+            rc = None
+            module_graph.end(proc)
+        runs[case] = (rc, module_graph.log(f"bad_{k}"), cases[case][2])
+    return runs
+
+
+@pytest.mark.parametrize("case", ["recorder storage", "recorder topic", "replay missing bag",
+                                  "replay foreign bag", "replay source"])
+def test_bad_parameter_stops_node_with_exit_code_2(bad_parameter_runs, case):
+    rc, log, words = bad_parameter_runs[case]
+    assert rc == 2, f"{case}: exit code {rc}, wanted 2:\n{log[-2000:]}"
+    fatal = [ln for ln in log.splitlines() if "bad parameter" in ln]
+    assert fatal, log[-2000:]
+    for w in words:
+        assert w in fatal[-1], f"{case}: {fatal[-1]!r} does not say {w!r}"
+    assert "Traceback" not in log
+
+
+@pytest.mark.parametrize("sig, storage", [(signal.SIGINT, "mcap"), (signal.SIGTERM, "sqlite3")],
+                         ids=["SIGINT-mcap", "SIGTERM-sqlite3"])
+def test_signal_leaves_a_readable_bag(procs, graph, ros, sig, storage):
+    """A recorder, autostarted, ended by the signal sent to its process: its bag is closed, readable."""
+    n = f"rec_{sig.name.lower()}"
+    proc = graph.start("recorder_node", name=n, namespace=NS, log=n, params={
+        "output_dir": str(graph.workdir / n), "storage": storage, "autostart": True})
+    wait_log(graph, n, "recording to", ros)
+    # recording from the sim (DDS discovery takes seconds on a busy machine)
+    wait_log(graph, n, f"{name('joint_states')}: 1 publisher(s) found", ros)
+    ros.spin_for(1.0)
+    proc.send_signal(sig)
+    try:
+        rc = proc.wait(15.0)
+    except Exception:
+        pytest.fail(f"recorder_node did not end within 15 s of {sig.name}")
+    log = graph.log(n)
+    assert rc == 0 and "Traceback" not in log, f"{sig.name}: exit code {rc}\n{log[-3000:]}"
+    (path,) = list((graph.workdir / n).iterdir())
+    assert f"bag {path}" in log, log[-2000:]
+    info = bag.info(path)
+    js = bag.joint_states(path)
+    print(f"{sig.name}: {storage} bag {path.name}, {info.message_count} messages, "
+          f"{len(js.t)} joint_states over {js.t[-1] - js.t[0]:.2f} s sim")
+    assert info.storage == storage
+    assert len(js.t) > 30 and np.allclose(np.diff(js.t), TICK, atol=1e-6)
+    assert {k.rsplit("/", 1)[1] for k in info.topics} >= set(STAMPED) | {"fsr"}
+
+
+def test_unwritable_output_dir_start_answers_false(procs, graph, ros, call, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("a file where the output folder should be")
+    out = blocker / "bags"
+    graph.start("recorder_node", name="rec_blocked", namespace=NS, log="rec_blocked", params={"output_dir": str(out)})
+    resp = call(Trigger, name("rec_blocked/start"), timeout=START_TIMEOUT)
+    print(f"start with output_dir {out}: {resp.success}, {resp.message}")
+    assert not resp.success
+    assert str(out) in resp.message and "Not a directory" in resp.message
+    resp = call(Trigger, name("rec_blocked/stop"))
+    assert not resp.success and "not recording" in resp.message
+    # the node stays up and records once the folder can be made
+    set_param(call, "rec_blocked", "output_dir", str(tmp_path / "ok"))
+    assert call(Trigger, name("rec_blocked/start")).success
+    ros.spin_for(0.3)
+    resp = call(Trigger, name("rec_blocked/stop"))
+    assert resp.success and bag.joint_states(resp.message.split()[1].rstrip(":")).t.size > 5
+
+
+# ------------------------------------------------------------------------------------ replay
+def _replay_once(ros, call, sim, cmds_seen, playing, timeout=60.0):
+    """Reset the sim, ~/start the replay, wait until ~/playing goes false; the replay's commands."""
+    sim.reset(call)
+    cmds_seen.clear()
+    n_playing = playing.count
+    resp = trigger(call, "replay_node/start")
+    assert "playing" in resp.message
+    assert ros.spin_until(lambda: any(m.data for m in list(playing.msgs)[n_playing:]), 10.0), "never played"
+    assert ros.spin_until(lambda: playing.last is not None and not playing.last.data, timeout), "replay never ended"
+    sim.run_for(0.1)
+    return list(cmds_seen.msgs)
+
+
+def _compare(rec: bag.JointStates, sim, t0: float, joints) -> tuple[float, float, dict]:
+    """RMS and max |q_replay(T0 + s) - q_recorded(t_rec0 + s)| over the recording, and per-joint RMS."""
+    got = {round(t_of(m) - t0, 6): m for m in sim.js.msgs if t_of(m) >= t0 - 1e-6}
+    idx = [NAMES.index(j) for j in joints]
+    rows_rec, rows_rep = [], []
+    for k, t in enumerate(rec.t):
+        m = got.get(round(t - rec.t[0], 6))
+        if m is not None:
+            rows_rec.append(rec.position[k, idx])
+            rows_rep.append(np.array(m.position)[idx])
+    assert len(rows_rec) >= 0.95 * len(rec.t), f"only {len(rows_rec)} of {len(rec.t)} replayed ticks seen"
+    err = np.array(rows_rep) - np.array(rows_rec)
+    per_joint = {j: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, j in enumerate(joints)}
+    return float(np.sqrt(np.mean(err ** 2))), float(np.abs(err).max()), per_joint
+
+
+def _check_replay(path, source, cmds, rec, sim, moved, lockstep=False, wall=0.0) -> tuple[float, float]:
+    """The replay's commands (what, when) and how close the replayed run came: (RMS over all joints,
+    RMS over the moving joints)."""
+    schedule = bag.Replay(path, source)
+    assert cmds, "the replay sent nothing"
+    if source == "joint_trajectory":
+        # the recorded commands, unchanged, each at its recorded offset from the recording's start
+        assert len(cmds) == len(schedule.commands)
+        t0 = t_of(cmds[0]) - schedule.send_offset(0)
+        for k, (c, r) in enumerate(zip(cmds, schedule.commands)):
+            assert tuple(c.joint_names) == r.names and np.allclose(c.points[0].positions, r.points[0][1])
+            assert abs(t_of(c) - t0 - schedule.send_offset(k)) < 1e-6, "a command was sent at another offset"
+    else:
+        # one command per tick, stamped with the tick it answers, all joints, time_from_start one tick
+        t0 = t_of(cmds[0])
+        stamps = np.array([t_of(c) for c in cmds])
+        assert np.allclose(np.diff(stamps), TICK, atol=1e-6)
+        assert len(cmds) == len(rec.t)
+        assert tuple(cmds[0].joint_names) == NAMES
+        tfs = cmds[0].points[0].time_from_start
+        assert len(cmds[0].points) == 1 and tfs.sec == 0 and tfs.nanosec == 10_000_000
+    if lockstep:  # the sim stepped once per answer: every replayed tick there, none skipped
+        stamps = np.array([t_of(c) for c in cmds])
+        replayed = sorted(t_of(m) for m in sim.js.msgs if stamps[0] - 1e-6 <= t_of(m) <= stamps[-1] + 1e-6)
+        assert np.allclose(np.diff(replayed), TICK, atol=1e-6), "lockstep sim skipped a tick"
+    rms, worst, per_joint = _compare(rec, sim, t0, NAMES)
+    rms_moved, _, _ = _compare(rec, sim, t0, moved)
+    worst_joints = [(j, round(e, 4)) for j, e in sorted(per_joint.items(), key=lambda kv: -kv[1])[:3]]
+    print(f"replay of {source}{' into a lockstep sim' if lockstep else ''} ({wall:.1f} s wall incl. reset): "
+          f"RMS {rms:.4f} rad over all joints, {rms_moved:.4f} rad over the {len(moved)} moving joints, "
+          f"max {worst:.4f} rad; worst joints {worst_joints}")
+    return rms, rms_moved
+
+
+def _moving_joints(rec: bag.JointStates) -> list[str]:
+    moved = [j for j in NAMES if np.ptp(rec.joint(j)) > 0.1]
+    assert {"LShoulderPitch", "RElbowRoll", "LKneePitch", "RKneePitch", "LAnklePitch"} <= set(moved), moved
+    return moved
+
+
+@pytest.fixture
+def replay(procs, module_graph, ros):
+    """Start replay_node (``start(bag, source)``), with listeners on its commands and ~/playing."""
+    state = {}
+
+    def start(path, source):
+        state["proc"] = module_graph.start("replay_node", namespace=NS, log="replay_node",
+                                           params={"bag": path, "source": source})
+        return ros.listen(JointTrajectory, name("joint_trajectory")), ros.listen(Bool, name("replay_node/playing"))
+    yield start
+    if "proc" in state:
+        assert state["proc"].poll() is None, module_graph.log("replay_node")[-3000:]
+        module_graph.end(state["proc"])
+
+
+def test_replay_reproduces_a_free_running_recording(sim, ros, call, replay):
+    """setAngles from a script (unstamped) into a real-time sim; replayed from both sources."""
+    fallen = ros.listen(Bool, name("fallen"))
+    path = record(ros, call, sim, POSTURES, RECORD_S)
+    rec = bag.joint_states(path)
+    moved = _moving_joints(rec)
+    assert not any(m.data for m in fallen.msgs), "the recorded robot fell"
+    cmds_seen, playing = replay(path, "joint_trajectory")
+    results = {}
+    for source in ("joint_trajectory", "joint_states"):
+        set_param(call, "replay_node", "source", source)
+        fallen.clear()
+        wall = time.monotonic()
+        cmds = _replay_once(ros, call, sim, cmds_seen, playing)
+        results[source] = _check_replay(path, source, cmds, rec, sim, moved, wall=time.monotonic() - wall)
+        assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
+    # an unstamped command's tick is known to the recorder only from when it came: one may be a tick off
+    assert results["joint_trajectory"][1] < 0.02, results
+    assert results["joint_states"][1] < 0.03, results
+
+
+class PostureController:
+    """A lockstep controller: answers every joint_states with setAngles toward the postures due by
+    then (from ``begin()``), stamped with the state's stamp; before that it holds HeadYaw."""
+
+    def __init__(self, ros):
+        self.pub = ros.publisher(JointTrajectory, name("joint_trajectory"))
+        self.targets = {"HeadYaw": STAND["HeadYaw"]}
+        self.schedule, self.t0, self.active, self.last = [], None, False, None
+        ros.subscribe(JointState, name("joint_states"), self.on_state)
+
+    def begin(self, postures) -> None:
+        self.schedule, self.t0 = list(postures), None
+
+    def on_state(self, msg: JointState) -> None:
+        if not self.active:
+            return
+        t = t_of(msg)
+        if self.t0 is None and self.schedule:
+            self.t0 = t
+        while self.schedule and self.schedule[0][0] <= t - self.t0 + 1e-9:
+            self.targets.update(self.schedule.pop(0)[1])
+        cmd = set_angles_msg(0.0, list(self.targets), list(self.targets.values()))
+        cmd.header.stamp = msg.header.stamp
+        self.pub.publish(cmd)
+        self.last = t
+
+
+def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
+    """Recorded and replayed in lockstep (the sim waits for each tick's command): independent of
+    the machine's load, the replay of the commands gives the recorded run back."""
+    ctl = PostureController(ros)
+    assert ros.wait_for_subscriber(ctl.pub)
+    fallen = ros.listen(Bool, name("fallen"))
+    lockstep = (("lockstep_timeout_s", 0.01), ("real_time_factor", 0.0), ("lockstep", True))
+    try:
+        for pname, value in lockstep:
+            set_param(call, "sim_node", pname, value)
+        ctl.active = True
+        sim.reset(call)
+        trigger(call, "recorder_node/start")
+        ctl.begin(POSTURES)
+        wall = time.monotonic()
+        assert ros.spin_until(lambda: ctl.t0 is not None and ctl.last - ctl.t0 >= RECORD_S, 60.0)
+        print(f"lockstep recording: {RECORD_S} s of sim time in {time.monotonic() - wall:.2f} s wall")
+        path = trigger(call, "recorder_node/stop").message.split()[1].rstrip(":")
+        ctl.active = False
+        rec = bag.joint_states(path)
+        moved = _moving_joints(rec)
+        assert not any(m.data for m in fallen.msgs), "the recorded robot fell"
+        cmds = bag.commands(path)
+        assert all(c.stamp == c.t for c in cmds) and len(cmds) >= len(rec.t) - 2, "one stamped command per tick"
+
+        cmds_seen, playing = replay(path, "joint_trajectory")
+        results = {}
+        for source in ("joint_trajectory", "joint_states"):
+            set_param(call, "replay_node", "source", source)
+            fallen.clear()
+            wall = time.monotonic()
+            got = _replay_once(ros, call, sim, cmds_seen, playing)
+            results[source] = _check_replay(path, source, got, rec, sim, moved, lockstep=True,
+                                            wall=time.monotonic() - wall)
+            assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
+    finally:
+        ctl.active = False
+        for pname, value in (("lockstep", False), ("real_time_factor", 1.0), ("lockstep_timeout_s", 1.0)):
+            set_param(call, "sim_node", pname, value)
+    assert results["joint_trajectory"][0] < 0.002, results
+    assert results["joint_states"][1] < 0.03, results
+
+
+def test_replay_start_without_a_readable_bag_answers_false(procs, ros, call, module_graph, tmp_path):
+    module_graph.start("replay_node", name="replay_empty", namespace=NS, log="replay_empty")
+    resp = call(Trigger, name("replay_empty/start"), timeout=START_TIMEOUT)
+    assert not resp.success and "no bag" in resp.message, resp.message
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "random.bin").write_bytes(np.random.default_rng(3).bytes(500))
+    no_js = bag.write_bag(tmp_path / "odom_only", [("/rr/odom", "nav_msgs/msg/Odometry", 1 + k,
+                                                    bag.encode_odometry(k * TICK, (0, 0, 0.3), (0, 0, 0, 1)))
+                                                   for k in range(10)])
+    for path, words in ((tmp_path / "missing", ["does not exist"]), (foreign, ["not a rosbag2 bag", "random.bin"]),
+                        (no_js, ["no topic joint_states", "/rr/odom"])):
+        set_param(call, "replay_empty", "bag", str(path))
+        resp = call(Trigger, name("replay_empty/start"))
+        print(f"start with bag {path.name}: {resp.success}, {resp.message}")
+        assert not resp.success
+        for w in words:
+            assert w in resp.message, (w, resp.message)
+    assert "Traceback" not in module_graph.log("replay_empty")
