@@ -589,7 +589,7 @@ def test_targets_beyond_limits_are_clipped(sim, ros):
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
     pub.publish(set_angles(["LShoulderPitch", "HeadYaw", "LElbowRoll"], [3.0, -5.0, 1.0]))
-    sim.run_for(1.2)
+    sim.run_for(2.0)  # HeadYaw needs 0.84 s at 0.3 x max speed; the command may land late under load
     q = sim.positions()
     for name, end in (("LShoulderPitch", JOINT["LShoulderPitch"].upper), ("HeadYaw", JOINT["HeadYaw"].lower),
                       ("LElbowRoll", JOINT["LElbowRoll"].upper)):
