@@ -78,3 +78,12 @@ def make_executor():
         return EventsExecutor()
     except ImportError:
         return rclpy.executors.SingleThreadedExecutor()
+
+
+def spin_until_shutdown(node: Node) -> None:
+    """Spin ``node`` until rclpy shuts down (Ctrl-C, SIGTERM). EventsExecutor.spin() does not return
+    on SIGTERM, so this loops on spin_once."""
+    executor = make_executor()
+    executor.add_node(node)
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.1)

@@ -18,7 +18,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from nao_cpg import bag
-from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
+from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 from nao_cpg.nodes.messages import message_class
 
 
@@ -108,19 +108,12 @@ class RecorderNode(Node):
             self.stop()
 
 
-def spin(node: RecorderNode) -> None:
-    executor = make_executor()
-    executor.add_node(node)
-    while rclpy.ok():  # (EventsExecutor.spin() does not return on SIGTERM: loop on spin_once)
-        executor.spin_once(timeout_sec=0.1)
-
-
 def main(args=None) -> int:
     # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: the EventsExecutor would
     # otherwise raise KeyboardInterrupt inside a callback, possibly in the middle of a bag write.
     # (Installed before rclpy.init, whose own handler then runs first and calls this one.)
     signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
-    return run_node(RecorderNode, spin, args)
+    return run_node(RecorderNode, spin_until_shutdown, args)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import bag
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
+from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 
 
 class ReplayNode(Node):
@@ -99,15 +99,8 @@ class ReplayNode(Node):
         return response
 
 
-def spin(node: ReplayNode) -> None:
-    executor = make_executor()
-    executor.add_node(node)
-    while rclpy.ok():  # (EventsExecutor.spin() does not return on SIGTERM: loop on spin_once)
-        executor.spin_once(timeout_sec=0.1)
-
-
 def main(args=None) -> int:
-    return run_node(ReplayNode, spin, args)
+    return run_node(ReplayNode, spin_until_shutdown, args)
 
 
 if __name__ == "__main__":

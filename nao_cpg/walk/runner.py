@@ -39,6 +39,15 @@ class WalkRun:
     torso_z: list = field(default_factory=list)
     fallen: bool = False
 
+    def record(self, sim, angles) -> bool:
+        """Log the tick just run; True when the robot has fallen (the run ends)."""
+        self.commands.append(angles)
+        self.times.append(sim.time)
+        self.torso.append(torso_pose(sim))
+        self.torso_z.append(float(sim.torso().position[2]))
+        self.fallen = bool(sim.fallen)
+        return self.fallen
+
     def arrays(self):
         return np.array(self.times), np.array(self.torso), np.array(self.commands)
 
@@ -60,12 +69,7 @@ def drive(sim, engine, seconds: float, run: WalkRun | None = None, until_stopped
         angles = engine.step()
         send(sim, engine.names, angles, engine.dt)
         sim.tick()
-        run.commands.append(angles)
-        run.times.append(sim.time)
-        run.torso.append(torso_pose(sim))
-        run.torso_z.append(float(sim.torso().position[2]))
-        if sim.fallen:
-            run.fallen = True
+        if run.record(sim, angles):
             break
         if until_stopped and not engine.walking:
             break
@@ -78,11 +82,6 @@ def replay(sim, names, commands, dt: float) -> WalkRun:
     for angles in commands:
         send(sim, names, angles, dt)
         sim.tick()
-        run.commands.append(np.asarray(angles))
-        run.times.append(sim.time)
-        run.torso.append(torso_pose(sim))
-        run.torso_z.append(float(sim.torso().position[2]))
-        if sim.fallen:
-            run.fallen = True
+        if run.record(sim, np.asarray(angles)):
             break
     return run
