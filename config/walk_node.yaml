@@ -11,4 +11,4 @@
     step_height: 0.02           # NAOqi StepHeight (m)
     foot_separation: 0.1        # NAOqi FootSeparation (m)
     torso_height: 0.315         # torso above the soles while walking (m)
-    arm_swing: false            # false: arms hold StandInit; true: ShoulderPitch swings
+    arm_swing: false            # false: arms hold StandInit; true: ShoulderPitch swings, the elbow bends as its arm comes forward

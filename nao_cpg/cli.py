@@ -1,70 +1,40 @@
 """The ``nao-cpg`` command: runs the pipeline as a graph of node processes.
 
-    nao-cpg demo      start the sim node, watch the robot stand, write a picture (the README's main job)
+    nao-cpg demo      the whole pipeline so far, as node processes, into one folder (the README's main job)
+    nao-cpg record    record the reference gait (sim, walk and recorder nodes) to a bag, with figures
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
 """
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import time
 from pathlib import Path
 
 
+def _record(args) -> int:
+    from nao_cpg.stages.record import record_reference
+    r = record_reference(args.output, distance_m=args.distance, arm_swing=not args.no_arm_swing,
+                         storage=args.storage, domain_id=args.domain_id)
+    print(f"[record] walked {r.distance_m:.3f} m forward ({r.lateral_m:+.3f} m sideways, heading "
+          f"{r.heading_deg:+.1f} deg) in {r.walk_s:.2f} s of sim time: {r.speed_m_s:.3f} m/s, no fall")
+    print(f"[record] gait period {r.period_s:.3f} s, {r.steady_cycles} steady cycles; bag {r.bag} "
+          f"({sum(r.messages.values())} messages)")
+    for f in r.figures:
+        print(f"[record] figure {f}")
+    return 0
+
+
 def _demo(args) -> int:
-    import rclpy
-    from nav_msgs.msg import Odometry
-    from std_msgs.msg import Bool
-
-    from nao_cpg.graph import NodeGraph
+    """The pipeline, stage after stage, into one output folder."""
     from nao_cpg.sim.picture import write_picture
-
     out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    with NodeGraph(domain_id=args.domain_id, workdir=out / "graph") as graph:
-        print(f"[demo] starting sim_node on ROS_DOMAIN_ID={graph.domain_id} (discovery: localhost only)")
-        sim = graph.start("sim_node", params={"real_time_factor": args.real_time_factor})
-        os.environ.update({k: graph.env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-        rclpy.init()
-        node = rclpy.create_node("nao_cpg_demo")
-        state = {"odom": None, "fallen": False}
-        node.create_subscription(Odometry, "odom", lambda m: state.__setitem__("odom", m), 10)
-        node.create_subscription(Bool, "fallen", lambda m: state.__setitem__("fallen", m.data), 10)
-        try:
-            wall0, first, last_print, z0 = time.monotonic(), None, -1.0, None
-            while True:
-                rclpy.spin_once(node, timeout_sec=0.1)
-                if sim.poll() is not None:
-                    print(graph.log("sim_node"), file=sys.stderr)
-                    print(f"[demo] sim_node exited with code {sim.returncode}", file=sys.stderr)
-                    return 1
-                msg = state["odom"]
-                if msg is None:
-                    if time.monotonic() - wall0 > 30:
-                        print("[demo] no odometry from sim_node within 30 s", file=sys.stderr)
-                        return 1
-                    continue
-                t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                z = msg.pose.pose.position.z
-                first = t if first is None else first
-                z0 = z if z0 is None and t - first >= 1.0 else z0
-                if t - last_print >= 2.0:
-                    print(f"[demo] t={t:6.2f} s  torso z={z:.4f} m  fallen={state['fallen']}")
-                    last_print = t
-                if t - first >= args.seconds:
-                    break
-            wall = time.monotonic() - wall0
-            drift = (z - z0) * 1000 if z0 is not None else float("nan")
-            print(f"[demo] stood {t - first:.1f} s of sim time in {wall:.1f} s wall; torso height {z:.4f} m, "
-                  f"drift {drift:+.2f} mm; fallen: {state['fallen']}")
-        finally:
-            node.destroy_node()
-            rclpy.shutdown()
-    png = write_picture(out / "nao_standing.png")
-    print(f"[demo] picture: {png}")
-    return 1 if state["fallen"] else 0
+    print(f"[demo] stage 1/1: record the reference gait into {out}")
+    status = _record(args)
+    if status:
+        return status
+    print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
+    return 0
 
 
 def _picture(args) -> int:
@@ -81,12 +51,15 @@ def _urdf(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="start the sim, watch the robot stand, write a picture")
-    demo.add_argument("--output", default="out", help="output folder (default: out)")
-    demo.add_argument("--seconds", type=float, default=10.0, help="sim seconds to watch (default 10)")
-    demo.add_argument("--real-time-factor", type=float, default=0.0, help="0 = as fast as possible")
-    demo.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
-    demo.set_defaults(func=_demo)
+    for name, func, text in (("demo", _demo, "the whole pipeline so far: record the reference gait, write a picture"),
+                             ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
+        p = sub.add_parser(name, help=text)
+        p.add_argument("--output", default="out", help="output folder (default: out)")
+        p.add_argument("--distance", type=float, default=1.0, help="moveTo distance straight ahead (m, default 1.0)")
+        p.add_argument("--no-arm-swing", action="store_true", help="arms hold StandInit (default: they swing)")
+        p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"), help="rosbag2 storage")
+        p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+        p.set_defaults(func=func)
     pic = sub.add_parser("picture", help="render the robot to a PNG")
     pic.add_argument("--output", default="docs/nao_standing.png")
     pic.add_argument("--posture", default="StandInit")
@@ -95,8 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     ur.add_argument("--check", action="store_true", help="exit 1 if the committed file is stale")
     ur.set_defaults(func=_urdf)
     args = ap.parse_args(argv)
+    from nao_cpg.stages import StageError
     try:
         return args.func(args)
+    except StageError as exc:
+        print(f"[nao-cpg] {args.command} failed: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("[nao-cpg] interrupted; every process it started has been stopped", file=sys.stderr)
         return 130

@@ -7,7 +7,7 @@ on the machine — including other pytest runs (each pytest-xdist worker is its 
 its own id). rclpy is imported only by the fixtures that need it: the pure-module tests run without it.
 
 Fixtures
-    ros_node      (session)  the test-side rclpy node on its own context (rclpy.init once, shut down at the end)
+    ros_node      (session)  the test-side nao_cpg.client.GraphClient (own rclpy context, shut down at the end)
     ros           (function) helpers around it — listen / publisher / call / spin_until — whose
                              subscriptions, publishers and clients are destroyed after the test
     spin_until    (function) ``spin_until(condition, timeout) -> bool``: spin the test node until
@@ -29,7 +29,6 @@ import sys
 import tempfile
 import time
 import weakref
-from collections import deque
 from pathlib import Path
 
 import pytest
@@ -122,132 +121,36 @@ def pytest_runtest_makereport(item, call):
 
 
 # ------------------------------------------------------------------ the test-side ROS node
-class RosSession:
-    """The test process's rclpy context, node and executor (one per pytest run)."""
-
-    def __init__(self):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
-
-        self.context = rclpy.Context()
-        # no rclpy signal handlers: Ctrl-C stays pytest's (it then runs the teardowns that end the nodes)
-        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("nao_cpg_test", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        if self.context.ok():
-            self.context.shutdown()
-
-
 @pytest.fixture(scope="session")
 def ros_node():
-    session = RosSession()
+    from nao_cpg.client import GraphClient
+    session = GraphClient("nao_cpg_test")
     try:
         yield session
     finally:
         session.close()
 
 
-class Listener:
-    """Messages of one topic as they arrive: ``msgs`` (a bounded deque), their ``arrivals`` and ``last``."""
-
-    def __init__(self, maxlen: int):
-        self.msgs: deque = deque(maxlen=maxlen)
-        self.arrivals: deque = deque(maxlen=maxlen)  # time.monotonic() at each message
-        self.count = 0
-
-    def __call__(self, msg) -> None:
-        self.msgs.append(msg)
-        self.arrivals.append(time.monotonic())
-        self.count += 1
-
-    @property
-    def last(self):
-        return self.msgs[-1] if self.msgs else None
-
-    def clear(self) -> None:
-        self.msgs.clear()
-        self.arrivals.clear()
-
-
 class Ros:
-    """Test-side helpers; everything created through it is destroyed when the test ends."""
+    """The session's GraphClient for one test: a service that does not answer fails the test, and
+    everything created through it is destroyed when the test ends."""
 
-    def __init__(self, session: RosSession):
+    def __init__(self, session):
         self.session = session
         self.node = session.node
-        self._entities: list = []
 
-    # -- spinning, always bounded by a wall-clock timeout
-    def spin_once(self, timeout: float = 0.05) -> None:
-        self.session.executor.spin_once(timeout_sec=timeout)
+    def __getattr__(self, name):
+        return getattr(self.session, name)
 
-    def spin_until(self, condition, timeout: float, poll: float = 0.05) -> bool:
-        """Spin until ``condition()`` is true (returns True) or ``timeout`` wall seconds pass (False)."""
-        deadline = time.monotonic() + timeout
-        while True:
-            if condition():
-                return True
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return bool(condition())
-            self.spin_once(min(poll, left))
-
-    def spin_for(self, seconds: float) -> None:
-        self.spin_until(lambda: False, seconds)
-
-    # -- entities
-    def listen(self, msg_type, topic: str, maxlen: int = 100_000, depth: int = 1000) -> Listener:
-        listener = Listener(maxlen)
-        self._entities.append(("sub", self.node.create_subscription(msg_type, topic, listener, depth)))
-        return listener
-
-    def subscribe(self, msg_type, topic: str, callback, depth: int = 1000):
-        sub = self.node.create_subscription(msg_type, topic, callback, depth)
-        self._entities.append(("sub", sub))
-        return sub
-
-    def destroy(self, entity) -> None:
-        """Destroy a subscription/publisher/client made here before the test ends."""
-        for item in [e for e in self._entities if e[1] is entity]:
-            self._entities.remove(item)
-            {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
-             "client": self.node.destroy_client}[item[0]](entity)
-
-    def publisher(self, msg_type, topic: str, depth: int = 100):
-        pub = self.node.create_publisher(msg_type, topic, depth)
-        self._entities.append(("pub", pub))
-        return pub
-
-    def wait_for_subscriber(self, pub, timeout: float = 10.0) -> bool:
-        return self.spin_until(lambda: pub.get_subscription_count() > 0, timeout)
-
-    def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
-        """Call service ``name`` and return its response; fails the test if it does not answer in time."""
-        client = self.node.create_client(srv_type, name)
-        self._entities.append(("client", client))
-        deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                pytest.fail(f"service {name} not available within {timeout} s")
-            self.spin_once(0.05)
-        future = client.call_async(request if request is not None else srv_type.Request())
-        if not self.spin_until(future.done, max(deadline - time.monotonic(), 0.5)):
-            pytest.fail(f"service {name} did not answer within {timeout} s")
-        return future.result()
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0, retries: int = 0):
+        from nao_cpg.client import ClientError
+        try:
+            return self.session.call(srv_type, name, request, timeout, retries)
+        except ClientError as exc:
+            pytest.fail(str(exc))
 
     def close(self) -> None:
-        for kind, entity in reversed(self._entities):
-            {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
-             "client": self.node.destroy_client}[kind](entity)
-        self._entities.clear()
-        # drop what those subscriptions had queued, so the next test starts clean
-        self.spin_once(0.0)
+        self.session.release()
 
 
 @pytest.fixture

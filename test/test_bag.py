@@ -56,11 +56,11 @@ def synthetic_records(n: int = 300, t0: float = 12.5, recv0_ns: int = 1_700_000_
 
 
 # ------------------------------------------------------------------------------ round trips
-@pytest.mark.parametrize("storage", bag.STORAGES)
-def test_write_read_round_trip(tmp_path, storage):
+@pytest.mark.parametrize("storage,compression", [(s, "none") for s in bag.STORAGES] + [("mcap", "zstd")])
+def test_write_read_round_trip(tmp_path, storage, compression):
     recs, t, q, sent = synthetic_records()
     path = tmp_path / "run"
-    w = bag.BagWriter(path, storage).open()
+    w = bag.BagWriter(path, storage, compression).open()
     for r in recs[:500]:  # opened, appended to in two goes, closed
         w.write(*r)
     assert not (path / "metadata.yaml").exists(), "metadata.yaml appears only when the bag is closed"
@@ -85,7 +85,8 @@ def test_write_read_round_trip(tmp_path, storage):
     assert meta["message_count"] == len(recs)
     files = meta["relative_file_paths"]
     assert len(files) == 1 and (path / files[0]).is_file()
-    assert files[0].endswith(".mcap" if storage == "mcap" else ".db3")
+    assert files[0].endswith((".mcap" if storage == "mcap" else ".db3") + (".zstd" if compression == "zstd" else ""))
+    assert meta["compression_format"] == ("zstd" if compression == "zstd" else "")
     by_topic = {x["topic_metadata"]["name"]: x for x in meta["topics_with_message_count"]}
     assert {k: v["message_count"] for k, v in by_topic.items()} == counts
     for x in by_topic.values():
@@ -172,6 +173,8 @@ def test_writer_refuses_existing_unwritable_and_bad_storage(tmp_path):
         bag.BagWriter(blocker / "sub" / "bag").open()
     with pytest.raises(bag.BagError, match="storage"):
         bag.BagWriter(tmp_path / "b", storage="rosbag1")
+    with pytest.raises(bag.BagError, match="compression must be one of none, zstd"):
+        bag.BagWriter(tmp_path / "b", compression="lz4")
     with pytest.raises(bag.BagError, match="not open"):
         bag.BagWriter(tmp_path / "c").write("/x", "std_msgs/msg/Bool", 1, b"")
 

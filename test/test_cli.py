@@ -1,5 +1,6 @@
-"""The README's main job, `nao-cpg demo`, run as a user would: it exits 0, prints what it saw,
-writes a picture that decodes, and leaves no node process behind, also when interrupted."""
+"""The README's main job, `nao-cpg demo`, run as a user would: it exits 0, prints what it measured,
+writes a bag that reads back, figures and a picture that decode, and leaves no node process behind,
+also when interrupted (the bag recorded so far stays readable)."""
 import signal
 import subprocess
 import sys
@@ -7,7 +8,11 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from matplotlib import image
+
+from nao_cpg import bag
+from nao_cpg.figures.gait import FIGURE_FILES
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
 pytestmark = pytest.mark.graph
@@ -17,26 +22,30 @@ def _node_processes_under(folder: Path) -> str:
     return subprocess.run(["pgrep", "-af", str(folder)], capture_output=True, text=True).stdout.strip()
 
 
-def test_demo_stands_the_robot_and_writes_a_picture(tmp_path):
+def test_demo_records_the_reference_gait_with_figures_and_a_picture(tmp_path):
     out = tmp_path / "out"
-    run = subprocess.run([str(NAO_CPG), "demo", "--seconds", "3", "--output", str(out)],
-                         capture_output=True, text=True, timeout=180)
+    run = subprocess.run([str(NAO_CPG), "demo", "--output", str(out)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "fallen: False" in run.stdout and "torso height 0.3" in run.stdout, run.stdout
-    png = image.imread(out / "nao_standing.png")
-    assert png.ndim == 3 and png.shape[0] > 100 and png.shape[1] > 100 and png.std() > 0.05
+    assert "no fall" in run.stdout and "steady cycles" in run.stdout, run.stdout
+    summary = yaml.safe_load((out / "record.yaml").read_text())
+    assert not summary["fallen"] and abs(summary["distance_m"] - 1.0) < 0.10 and summary["steady_cycles"] >= 8
+    states = bag.joint_states(out / "reference_walk")
+    assert len(states.t) == summary["messages"]["/joint_states"] and set(bag.WALK_JOINTS) <= set(states.names)
+    for png in [out / "nao_standing.png"] + [out / "figures" / f for f in FIGURE_FILES]:
+        pixels = image.imread(png)
+        assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100 and pixels.std() > 0.05, png
     assert _node_processes_under(out) == ""
 
 
-def test_demo_interrupted_stops_everything_it_started(tmp_path):
+def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen([str(NAO_CPG), "demo", "--seconds", "600", "--output", str(out)],
+    proc = subprocess.Popen([str(NAO_CPG), "demo", "--distance", "20", "--output", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
-        while "t=" not in (line := proc.stdout.readline()) and time.monotonic() < deadline:
-            assert line or proc.poll() is None, "demo ended before it started watching"
-        assert _node_processes_under(out), "the demo's sim_node is not running"
+        while " x=" not in (line := proc.stdout.readline()) and time.monotonic() < deadline:
+            assert line or proc.poll() is None, "demo ended before the robot walked"
+        assert _node_processes_under(out), "the demo's nodes are not running"
         proc.send_signal(signal.SIGINT)
         rest, _ = proc.communicate(timeout=60)
     finally:
@@ -44,3 +53,5 @@ def test_demo_interrupted_stops_everything_it_started(tmp_path):
             proc.kill()
     assert proc.returncode == 130, rest
     assert _node_processes_under(out) == ""
+    (partial,) = [p for p in (out / "graph" / "bags").iterdir()]
+    assert len(bag.joint_states(partial).t) > 100  # the recorder closed what it had on Ctrl-C

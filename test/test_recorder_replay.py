@@ -93,38 +93,13 @@ class Sim:
         self.run_for(settle_s)
 
 
-class Calls:
-    """Service calls with one client per service, kept for the test. A new client waits a moment
-    after the service looks ready: Fast DDS drops the first answers of a server that has not yet
-    matched the client's response reader ("failed to send response (timeout)"), which happens on a
-    loaded machine. ``retries`` re-sends requests that are safe to repeat."""
-
-    def __init__(self, ros):
-        self.ros, self.clients = ros, {}
-
-    def __call__(self, srv_type, service: str, request=None, timeout: float = 15.0, retries: int = 0):
-        client = self.clients.get(service)
-        if client is None:
-            client = self.clients[service] = self.ros.node.create_client(srv_type, service)
-            if not self.ros.spin_until(client.service_is_ready, START_TIMEOUT):
-                pytest.fail(f"service {service} not available within {START_TIMEOUT} s")
-            self.ros.spin_for(0.3)
-        for _ in range(retries + 1):
-            future = client.call_async(request if request is not None else srv_type.Request())
-            if self.ros.spin_until(future.done, timeout / (retries + 1)):
-                return future.result()
-        pytest.fail(f"service {service} did not answer within {timeout} s ({retries + 1} tries)")
-
-    def close(self):
-        for client in self.clients.values():
-            self.ros.node.destroy_client(client)
-
-
 @pytest.fixture
 def call(ros):
-    c = Calls(ros)
-    yield c
-    c.close()
+    """``call(srv_type, service, request, timeout, retries)``: the service may take START_TIMEOUT to
+    appear (a node process starting on a loaded machine), then ``timeout`` to answer."""
+    def call(srv_type, service: str, request=None, timeout: float = 15.0, retries: int = 0):
+        return ros.call(srv_type, service, request, START_TIMEOUT + timeout, retries)
+    return call
 
 
 def trigger(call, service: str, expect: bool | None = True, timeout: float = 15.0, retries: int = 0):
@@ -263,6 +238,7 @@ def bad_parameter_runs(module_graph, tmp_path_factory):
     cases = {
         "recorder storage": ("recorder_node", {"storage": "rosbag1"}, ["storage", "rosbag1"]),
         "recorder topic": ("recorder_node", {"topics": ["joint_states", "camera"]}, ["topics", "camera"]),
+        "recorder compression": ("recorder_node", {"compression": "lz4"}, ["compression", "lz4"]),
         "replay missing bag": ("replay_node", {"bag": "/nonexistent/bag"},
                                ["bag", "/nonexistent/bag", "does not exist"]),
         "replay foreign bag": ("replay_node", {"bag": str(foreign)}, ["bag", str(foreign), "not a rosbag2 bag"]),
@@ -282,7 +258,7 @@ def bad_parameter_runs(module_graph, tmp_path_factory):
     return runs
 
 
-@pytest.mark.parametrize("case", ["recorder storage", "recorder topic", "replay missing bag",
+@pytest.mark.parametrize("case", ["recorder storage", "recorder topic", "recorder compression", "replay missing bag",
                                   "replay foreign bag", "replay source"])
 def test_bad_parameter_stops_node_with_exit_code_2(bad_parameter_runs, case):
     rc, log, words = bad_parameter_runs[case]
@@ -356,7 +332,7 @@ def _replay_once(ros, call, sim, cmds_seen, playing, timeout=60.0):
     assert ros.spin_until(lambda: any(m.data for m in list(playing.msgs)[n_playing:]), 10.0), "never played"
     assert ros.spin_until(lambda: playing.last is not None and not playing.last.data, timeout), "replay never ended"
     sim.run_for(0.1)
-    return list(cmds_seen.msgs)
+    return [m for m in cmds_seen.msgs if m.points or m.joint_names]  # not the idle answers (empty)
 
 
 def _compare(rec: bag.JointStates, sim, t0: float, joints) -> tuple[float, float, dict]:

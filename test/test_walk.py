@@ -305,6 +305,33 @@ def test_engine_commands_the_planned_feet_and_com():
     assert not engine.walking
 
 
+def test_arm_swing_is_smooth_opposite_to_the_legs_and_bends_the_forward_elbow():
+    engine = WalkEngine(WalkParameters(arm_swing=True))
+    engine.move_to(1.0, 0.0, 0.0)
+    stand = model.posture("StandInit")
+    idx = {n: engine.names.index(n) for n in ("LShoulderPitch", "RShoulderPitch", "LElbowRoll", "RElbowRoll")}
+    q, lead = [], []
+    while engine.walking:
+        q.append(engine.step())
+        if engine.state is not None:
+            lead.append(engine.state.feet["R"][0] - engine.state.feet["L"][0])
+        else:
+            lead.append(0.0)
+    q, lead = np.array(q), np.array(lead)
+    lsp = q[:, idx["LShoulderPitch"]] - stand["LShoulderPitch"]
+    rsp = q[:, idx["RShoulderPitch"]] - stand["RShoulderPitch"]
+    assert 0.08 < lsp.max() < 0.2 and -0.2 < lsp.min() < -0.08  # about ±3 rad/m x 0.04 m of lead
+    assert np.corrcoef(lsp, rsp)[0, 1] < -0.99
+    # left arm forward (ShoulderPitch down) as the right foot leads, ~50 deg behind it (the filter's lag)
+    assert np.corrcoef(lsp, lead)[0, 1] < -0.6
+    assert np.abs(np.diff(lsp, 2)).max() < 0.002  # no corner: at most 0.2 rad/s change per 10 ms tick
+    lel = q[:, idx["LElbowRoll"]] - stand["LElbowRoll"]
+    rel = q[:, idx["RElbowRoll"]] - stand["RElbowRoll"]
+    assert np.allclose(lel[lsp >= 0], 0.0) and np.allclose(lel[lsp < 0], 0.5 * lsp[lsp < 0])
+    assert np.allclose(rel[rsp >= 0], 0.0) and np.allclose(rel[rsp < 0], -0.5 * rsp[rsp < 0])
+    assert np.allclose(q[-1], [stand[n] if n in idx else q[-1][k] for k, n in enumerate(engine.names)], atol=1e-3)
+
+
 def test_engine_rejects_bad_commands():
     engine = WalkEngine()
     for bad in ((math.nan, 0, 0), (0, math.inf, 0)):

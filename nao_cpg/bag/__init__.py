@@ -16,7 +16,7 @@ Every unreadable bag (missing, not a bag, not closed, truncated, empty, lacking 
 """
 from .analysis import (Cycles, autocorrelation, cut_cycles, dominant_frequencies, gait_period,  # noqa: F401
                        interp_lowpass, resample, spectrum)
-from .io import (DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagInfo, BagWriter, Command,  # noqa: F401
+from .io import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagInfo, BagWriter, Command,  # noqa: F401
                  ImuData, JointStates, Odometry, TopicData, TopicInfo, commands, encode,
                  encode_float32_array, encode_joint_state, encode_joint_trajectory, encode_odometry,
                  encode_point_stamped, fsr, imu, info, joint_states, new_bag_path, odometry, points,

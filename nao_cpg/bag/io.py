@@ -25,9 +25,11 @@ from typing import Iterable, Iterator
 import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 from rosbags.typesys import Stores, get_typestore
 
 STORAGES = ("mcap", "sqlite3")
+COMPRESSIONS = ("none", "zstd")  # zstd: rosbag2 file mode (ros2 bag record --compression-mode file --compression-format zstd)
 
 # The standard message types of the nao_cpg graph, by relative topic name (recorder_node's table).
 MSGTYPES = {
@@ -96,15 +98,19 @@ class BagWriter:
     """A rosbag2 bag being written: ``open()``, ``write()`` records, ``close()`` (or use ``with``).
 
     ``path`` is the bag folder to create (it must not exist; its parents are created); ``storage`` is
-    ``mcap`` (default) or ``sqlite3``. A topic's connection is added on its first record. ``counts``
+    ``mcap`` (default) or ``sqlite3``; ``compression`` ``none`` (default) or ``zstd`` (rosbag2's file
+    mode: the storage file is compressed when the bag is closed, as ``ros2 bag record
+    --compression-mode file --compression-format zstd`` does; readers decompress it). A topic's connection is added on its first record. ``counts``
     holds the messages written per topic. Until ``close()`` the folder holds no metadata.yaml (as with
     ``ros2 bag record``): a bag whose writer was killed is reported as not closed."""
 
-    def __init__(self, path: str | Path, storage: str = "mcap"):
+    def __init__(self, path: str | Path, storage: str = "mcap", compression: str = "none"):
         if storage not in STORAGES:
             raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+        if compression not in COMPRESSIONS:
+            raise BagError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         self.path = Path(path)
-        self.storage = storage
+        self.storage, self.compression = storage, compression
         self.counts: dict[str, int] = {}
         self._writer: Writer | None = None
         self._connections: dict[tuple[str, str], object] = {}
@@ -120,6 +126,8 @@ class BagWriter:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
             writer = Writer(self.path, version=9, storage_plugin=plugin)
+            if self.compression == "zstd":
+                writer.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
             writer.open()
         except (OSError, sqlite3.Error) as exc:
             raise BagError(f"cannot write bag {self.path}: {exc.strerror or exc}"
@@ -165,9 +173,10 @@ class BagWriter:
         self.close()
 
 
-def write_bag(path: str | Path, records: Iterable[tuple[str, str, int, bytes]], storage: str = "mcap") -> Path:
+def write_bag(path: str | Path, records: Iterable[tuple[str, str, int, bytes]], storage: str = "mcap",
+              compression: str = "none") -> Path:
     """Write ``records`` (topic, msgtype, timestamp_ns, CDR bytes) to a new bag at ``path``."""
-    with BagWriter(path, storage) as writer:
+    with BagWriter(path, storage, compression) as writer:
         for topic, msgtype, stamp_ns, data in records:
             writer.write(topic, msgtype, stamp_ns, data)
     return Path(path)

@@ -28,16 +28,22 @@ class RecorderNode(Node):
         self.label = self.get_fully_qualified_name()
         output_dir = declare(self, "output_dir", "bags", "folder under which each ~/start makes a new bag", False)
         self.storage = declare(self, "storage", "mcap", "rosbag2 storage: mcap or sqlite3")
+        self.compression = declare(self, "compression", "none",
+                                   "none, or zstd: rosbag2 file-mode compression when the bag is closed")
         topics = declare(self, "topics", list(bag.DEFAULT_TOPICS),
                          "topics to record (relative names; name=pkg/msg/Type for a type not in the table)")
         autostart = declare(self, "autostart", False, "start recording at once")
         if self.storage not in bag.STORAGES:
             raise ParameterError(f"storage must be one of {', '.join(bag.STORAGES)}, got {self.storage!r}")
+        if self.compression not in bag.COMPRESSIONS:
+            raise ParameterError(f"compression must be one of {', '.join(bag.COMPRESSIONS)}, "
+                                 f"got {self.compression!r}")
         if not topics or topics == [""]:
             raise ParameterError("topics: give at least one topic to record")
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.writer: bag.BagWriter | None = None
         self.topics = []
+        self.matched: dict[str, int] = {}  # topic -> publishers matched with
         for spec in topics:
             try:
                 msgtype = bag.topic_type(spec)
@@ -51,6 +57,7 @@ class RecorderNode(Node):
             self.topics.append(name)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
+        self.create_service(Trigger, "~/status", self._on_status)
         self.get_logger().info(f"recorder for {', '.join(self.topics)} ({self.storage}), bags under {output_dir}")
         if autostart:
             ok, message = self.start()
@@ -58,6 +65,7 @@ class RecorderNode(Node):
                 raise ParameterError(f"autostart: {message}")
 
     def _on_matched(self, topic: str, info) -> None:
+        self.matched[topic] = info.current_count
         if info.current_count_change > 0 and info.current_count == info.current_count_change:
             self.get_logger().info(f"{topic}: {info.current_count} publisher(s) found")
 
@@ -70,7 +78,7 @@ class RecorderNode(Node):
             return False, f"already recording to {self.writer.path}"
         try:
             output_dir = self.get_parameter("output_dir").value
-            writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage).open()
+            writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage, self.compression).open()
         except bag.BagError as exc:
             self.get_logger().error(str(exc))
             return False, str(exc)
@@ -93,6 +101,17 @@ class RecorderNode(Node):
         else:  # the end of the process: rosout (and the node's handle) are gone
             print(f"[INFO] [{self.label}]: {message}", flush=True)
         return True, message
+
+    def status(self) -> str:
+        """Per topic: the publishers this recorder is matched with, and the messages in the open bag."""
+        counts = self.writer.counts if self.writer is not None else {}
+        state = f"recording to {self.writer.path}" if self.writer is not None else "not recording"
+        return state + "; " + ", ".join(f"{t}: {self.matched.get(t, 0)} publisher(s), {counts.get(t, 0)} messages"
+                                        for t in self.topics)
+
+    def _on_status(self, request, response):
+        response.success, response.message = self.writer is not None, self.status()
+        return response
 
     def _on_start(self, request, response):
         response.success, response.message = self.start()

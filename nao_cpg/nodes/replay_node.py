@@ -3,8 +3,9 @@
 Every ``clock`` tick of the sim while playing, it sends what ``nao_cpg.bag.Replay`` schedules for that
 tick -- the recorded angles as a one-point trajectory (``source: joint_states``) or the recorded
 commands at their recorded offsets (``source: joint_trajectory``) -- each stamped with the sim time
-of the tick it answers (so a lockstep sim steps on as soon as it arrives). ``~/playing`` says whether
-it plays (latched). ``bag`` and ``source`` are read again by every ``~/start``.
+of the tick it answers (so a lockstep sim steps on as soon as it arrives); while it does not play, an
+empty JointTrajectory (which commands nothing) answers each tick. ``~/playing`` says whether it plays
+(latched). ``bag`` and ``source`` are read again by every ``~/start``.
 """
 from __future__ import annotations
 
@@ -78,9 +79,12 @@ class ReplayNode(Node):
         return True, f"playing {replay.bag} ({replay.source}, {replay.duration_s:.2f} s) from the next clock tick"
 
     def _on_clock(self, msg: Clock) -> None:
-        if not self.playing:
-            return
         t = m.seconds(msg.clock)
+        if not self.playing:  # an empty trajectory answers the tick: a lockstep sim steps on at once
+            idle = JointTrajectory()
+            idle.header.stamp = msg.clock
+            self.pub.publish(idle)
+            return
         step = self.replay.step(t)
         for cmd in step.commands:
             self.pub.publish(m.trajectory_msg(t, cmd.names, cmd.points, cmd.frame_id))

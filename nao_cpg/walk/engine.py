@@ -272,6 +272,7 @@ class WalkEngine:
         self._zmp = ZmpReference(0.0, self._stand_zmp(self._feet))
         self._offset = self._ready_offset.copy()
         self._torso_pose = self._ready_torso
+        self._arm_lead = np.zeros(2)  # filtered foot lead (m) and its rate (m/s), for the arm swing
         self._corr_t = np.zeros(0)
         self._corr_v = np.zeros((0, 2))
         self._corr_until = 0.0
@@ -598,14 +599,25 @@ class WalkEngine:
         return q
 
     def _swing_arms(self, q: np.ndarray, feet: dict[str, Foot]) -> np.ndarray:
-        """ShoulderPitch opposite to the legs: the left arm forward when the right foot leads."""
+        """ShoulderPitch opposite to the legs (the left arm forward when the right foot leads), the
+        elbow bending as its arm comes forward. The foot lead goes through a critically damped
+        second-order filter first: it moves only while a foot swings, and a pendulum-like arm keeps
+        swinging through double support instead of stopping with the feet."""
+        p = self.params
         yaw = self._torso_pose[3]
         c, s = math.cos(yaw), math.sin(yaw)
         lead = {k: c * f[0] + s * f[1] for k, f in feet.items()}
-        d = lead["R"] - lead["L"]
-        k = self.params.arm_swing_rad_per_m
+        w = 2.0 * math.pi * p.arm_swing_filter_hz
+        d, rate = self._arm_lead
+        rate += self.dt * (w * w * (lead["R"] - lead["L"] - d) - 2.0 * w * rate)  # semi-implicit Euler
+        d += self.dt * rate
+        self._arm_lead = np.array([d, rate])
         q = q.copy()
-        q[self._index["LShoulderPitch"]] = self._stand_init["LShoulderPitch"] - k * d
-        q[self._index["RShoulderPitch"]] = self._stand_init["RShoulderPitch"] + k * d
+        for side, sign in (("L", -1.0), ("R", 1.0)):
+            swing = sign * p.arm_swing_rad_per_m * d  # < 0: this arm forward
+            q[self._index[f"{side}ShoulderPitch"]] = self._stand_init[f"{side}ShoulderPitch"] + swing
+            # ElbowRoll bends towards negative (left) / positive (right) angles
+            bend = p.elbow_swing_ratio * min(swing, 0.0)
+            q[self._index[f"{side}ElbowRoll"]] = self._stand_init[f"{side}ElbowRoll"] - sign * bend
         self._body_com.set_upper_body({n: q[self._index[n]] for n in self._upper_body})
         return q

@@ -77,6 +77,12 @@ class WalkParameters:
             False (default): the arms hold StandInit. True: ShoulderPitch swings opposite to the legs.
         arm_swing_rad_per_m : float
             ShoulderPitch change per metre of foot lead when ``arm_swing`` (rad/m). Default 3.0.
+        arm_swing_filter_hz : float
+            Natural frequency of the critically damped filter the foot lead passes through before it
+            drives the arms (Hz). Default 2.5: a smooth swing, about 0.8 of the lead at the 1.2 Hz gait.
+        elbow_swing_ratio : float
+            Extra ElbowRoll bend per radian of forward ShoulderPitch swing (the elbow bends as the arm
+            comes forward; no change as it goes back). Default 0.5.
 
     Preview control (Kajita 2003)
         preview_s : float
@@ -116,6 +122,8 @@ class WalkParameters:
     move_init_s: float = 1.0
     arm_swing: bool = False
     arm_swing_rad_per_m: float = 3.0
+    arm_swing_filter_hz: float = 2.5
+    elbow_swing_ratio: float = 0.5
     preview_s: float = 1.2
     qe: float = 1.0
     r: float = 1e-6
@@ -143,6 +151,10 @@ class WalkParameters:
                      "move_init_s", "preview_s", "step_height"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if not 0.0 < self.arm_swing_filter_hz <= 10.0:
+            raise ValueError(f"arm_swing_filter_hz must be in (0, 10], got {self.arm_swing_filter_hz}")
+        if self.elbow_swing_ratio < 0.0:
+            raise ValueError(f"elbow_swing_ratio must be >= 0, got {self.elbow_swing_ratio}")
         if self.com_iterations < 0:
             raise ValueError("com_iterations must be >= 0")
 

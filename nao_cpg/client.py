@@ -1,0 +1,153 @@
+"""A user-side ROS 2 client of a nao_cpg graph: listen to topics, publish, call services, spin until
+something happens — every wait bounded by a wall-clock timeout.
+
+The ``nao-cpg`` stages drive the graph through it exactly as a user would with ``ros2 topic`` and
+``ros2 service``, and the graph tests use it as their test-side node. It has an rclpy context of its
+own and installs no signal handlers, so Ctrl-C stays with the program (which then ends the graph).
+"""
+from __future__ import annotations
+
+import time
+from collections import deque
+
+
+class ClientError(RuntimeError):
+    """A service was not there or did not answer in time."""
+
+
+class Listener:
+    """Messages of one topic as they arrive: ``msgs`` (a bounded deque), their ``arrivals``
+    (time.monotonic()), ``count`` and ``last``."""
+
+    def __init__(self, maxlen: int):
+        self.msgs: deque = deque(maxlen=maxlen)
+        self.arrivals: deque = deque(maxlen=maxlen)
+        self.count = 0
+
+    def __call__(self, msg) -> None:
+        self.msgs.append(msg)
+        self.arrivals.append(time.monotonic())
+        self.count += 1
+
+    @property
+    def last(self):
+        return self.msgs[-1] if self.msgs else None
+
+    def clear(self) -> None:
+        self.msgs.clear()
+        self.arrivals.clear()
+
+
+class GraphClient:
+    """An rclpy context + node + single-threaded executor; ``close()`` ends all three."""
+
+    def __init__(self, name: str = "nao_cpg_client", env: dict | None = None):
+        """``env``: a graph's environment (``NodeGraph.env``) whose ROS_DOMAIN_ID and discovery range
+        this process takes on (in os.environ: rclpy reads them at init), so it joins that graph."""
+        import os
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+            if env is not None and key in env:
+                os.environ[key] = env[key]
+        self.context = rclpy.Context()
+        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._entities: list = []
+        self._clients: dict = {}  # service name -> client
+
+    # -- spinning, always bounded by a wall-clock timeout
+    def spin_once(self, timeout: float = 0.05) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def spin_until(self, condition, timeout: float, poll: float = 0.05) -> bool:
+        """Spin until ``condition()`` is true (returns True) or ``timeout`` wall seconds pass (False)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if condition():
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return bool(condition())
+            self.spin_once(min(poll, left))
+
+    def spin_for(self, seconds: float) -> None:
+        self.spin_until(lambda: False, seconds)
+
+    # -- entities (``release()`` destroys them all; ``destroy(e)`` one)
+    def listen(self, msg_type, topic: str, maxlen: int = 100_000, depth: int = 1000, qos=None) -> Listener:
+        listener = Listener(maxlen)
+        self.subscribe(msg_type, topic, listener, depth if qos is None else qos)
+        return listener
+
+    def subscribe(self, msg_type, topic: str, callback, depth=1000):
+        sub = self.node.create_subscription(msg_type, topic, callback, depth)
+        self._entities.append(("sub", sub))
+        return sub
+
+    def publisher(self, msg_type, topic: str, depth: int = 100):
+        pub = self.node.create_publisher(msg_type, topic, depth)
+        self._entities.append(("pub", pub))
+        return pub
+
+    def wait_for_subscriber(self, pub, timeout: float = 10.0) -> bool:
+        return self.spin_until(lambda: pub.get_subscription_count() > 0, timeout)
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 10.0, retries: int = 0):
+        """Call service ``name`` and return its response; ClientError if it is not there or does not
+        answer within ``timeout`` wall seconds (shared by ``retries + 1`` tries: only for requests
+        that are safe to repeat). One client per service is kept. A new client waits a moment after
+        the service looks ready: Fast DDS drops the answers of a server that has not yet matched the
+        client's response reader ("failed to send response (timeout)"), which happens under load."""
+        deadline = time.monotonic() + timeout
+        client = self._clients.get(name)
+        if client is None:
+            client = self.node.create_client(srv_type, name)
+            self._entities.append(("client", client))
+            if not self.spin_until(client.service_is_ready, timeout):
+                self.destroy(client)
+                raise ClientError(f"service {name} not available within {timeout} s")
+            self._clients[name] = client
+            self.spin_for(min(0.3, max(deadline - time.monotonic(), 0.0)))
+        share = max(deadline - time.monotonic(), 0.5) / (retries + 1)
+        for _ in range(retries + 1):
+            future = client.call_async(request if request is not None else srv_type.Request())
+            if self.spin_until(future.done, share):
+                return future.result()
+        raise ClientError(f"service {name} did not answer within {timeout} s ({retries + 1} tries)")
+
+    def destroy(self, entity) -> None:
+        for item in [e for e in self._entities if e[1] is entity]:
+            self._entities.remove(item)
+            self._clients = {k: c for k, c in self._clients.items() if c is not entity}
+            self._destroy(*item)
+
+    def _destroy(self, kind: str, entity) -> None:
+        {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
+         "client": self.node.destroy_client}[kind](entity)
+
+    def release(self) -> None:
+        """Destroy every subscription, publisher and client made here, and drop what they had queued."""
+        for item in reversed(self._entities):
+            self._destroy(*item)
+        self._entities.clear()
+        self._clients.clear()
+        self.spin_once(0.0)
+
+    def close(self) -> None:
+        self.release()
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            self.context.shutdown()
+
+    def __enter__(self) -> "GraphClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

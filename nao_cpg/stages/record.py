@@ -1,0 +1,185 @@
+"""Stage ``record``: the reference gait the CPG learns from (thesis ch. 4.1).
+
+Starts sim_node (lockstep), walk_node and recorder_node as processes on a domain of their own,
+resets the sim, starts the recorder, stands ``settle_s``, sends one ``move_to`` straight ahead,
+waits for ``walk_node/walking`` to go true and then false, stands ``settle_s`` again and stops the
+recorder. The bag goes to ``<output>/reference_walk``; the thesis' Fig. 4.1.1-4.1.4 analogues to
+``<output>/figures``; the measured numbers to ``<output>/record.yaml``.
+"""
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import yaml
+
+from nao_cpg.graph import NodeGraph
+from nao_cpg.stages import StageError
+
+BAG_NAME = "reference_walk"
+START_TIMEOUT = 60.0  # wall s for the node processes to come up and discover each other
+
+
+@dataclass
+class Recording:
+    bag: Path
+    goal_x_m: float
+    distance_m: float  # torso x travelled from the move_to to the end (odometry)
+    lateral_m: float
+    heading_deg: float
+    walk_s: float  # sim time from move_to until walking went false
+    speed_m_s: float
+    fallen: bool
+    messages: dict  # topic -> count in the bag
+    period_s: float
+    steady_cycles: int
+    figures: list
+
+    def to_yaml(self) -> str:
+        d = asdict(self)
+        d["bag"], d["figures"] = str(self.bag), [str(f) for f in self.figures]
+        return yaml.safe_dump(d, sort_keys=False)
+
+
+def _pose(msg) -> tuple[float, float, float]:
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return p.x, p.y, math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@dataclass
+class Walked:
+    """What ``walk_and_record`` saw on odometry (sim time in s, poses (x, y, yaw) in the odom frame)."""
+    bag: Path  # as the recorder closed it
+    start: tuple
+    end: tuple
+    t_goal: float
+    t_end: float  # walking went false (or the fall)
+    fallen: bool
+
+
+def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage: str = "mcap",
+                compression: str = "zstd") -> None:
+    """sim_node (lockstep, as fast as it goes), walk_node and recorder_node (both on sim time)."""
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("walk_node", params={"use_sim_time": True, "arm_swing": arm_swing})
+    graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,
+                                         "compression": compression})
+
+
+def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 1.0,
+                    walk_timeout_s: float = 600.0, log=print) -> Walked:
+    """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: reset the
+    sim, start the recorder, stand, moveTo(distance_m, 0, 0), wait for the walk to end, stand, stop
+    the recorder. StageError if a node dies, a service fails or something does not happen in time."""
+    from geometry_msgs.msg import Pose2D
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import Bool
+    from std_srvs.srv import Trigger
+
+    from nao_cpg.client import ClientError
+
+    def failed(why: str) -> StageError:
+        dead = [f"{Path(p.args[0]).name} exited with {p.returncode}" for p in graph.procs if p.poll() is not None]
+        return StageError(f"{why}{' (' + ', '.join(dead) + ')' if dead else ''}; node logs in {graph.workdir}")
+
+    odom = ros.listen(Odometry, "odom", maxlen=10)
+    walking = ros.listen(Bool, "walk_node/walking", maxlen=10)
+    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    pub = ros.publisher(Pose2D, "move_to")
+    alive = lambda: all(p.poll() is None for p in graph.procs)  # noqa: E731
+    has_fallen = lambda: fallen.last is not None and fallen.last.data  # noqa: E731
+
+    def wait(condition, timeout: float, what: str) -> None:
+        if not ros.spin_until(lambda: condition() or not alive(), timeout) or not alive():
+            raise failed(f"{what} within {timeout:.0f} s")
+
+    def stand(seconds: float) -> None:
+        t0 = _stamp(odom.last)
+        wait(lambda: _stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
+
+    def trigger(service: str, timeout: float) -> str:
+        response = ros.call(Trigger, service, timeout=timeout)
+        if not response.success:
+            raise failed(f"{service}: {response.message}")
+        log(f"[record] {service}: {response.message or 'ok'}")
+        return response.message
+
+    try:
+        wait(lambda: odom.last is not None and walking.last is not None, START_TIMEOUT,
+             "no odometry from sim_node or no answer from walk_node")
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:  # the recorder must hear every publisher before the recording starts
+            status = ros.call(Trigger, "recorder_node/status", timeout=START_TIMEOUT).message
+            unmatched = [t for t, n in re.findall(r"(\S+): (\d+) publisher", status) if int(n) == 0]
+            if not unmatched:
+                break
+            if time.monotonic() > deadline:
+                raise failed(f"recorder_node matched no publisher on {', '.join(unmatched)}")
+            ros.spin_for(0.2)
+        trigger("reset_simulation", START_TIMEOUT)
+        message = trigger("recorder_node/start", START_TIMEOUT)
+        stand(settle_s)
+        start = _pose(odom.last)
+        wait(lambda: pub.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
+        pub.publish(Pose2D(x=float(distance_m), y=0.0, theta=0.0))
+        t_goal = last_print = _stamp(odom.last)
+        log(f"[record] moveTo({distance_m}, 0, 0) at t={t_goal:.2f} s")
+        wait(lambda: walking.last.data, 30.0, "walk_node did not start walking")
+        while walking.last.data and not has_fallen():
+            wait(lambda: _stamp(odom.last) - last_print >= 2.0 or not walking.last.data or has_fallen(),
+                 walk_timeout_s, "the walk did not end")
+            last_print = _stamp(odom.last)
+            x, y, _ = _pose(odom.last)
+            log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
+        t_end = _stamp(odom.last)
+        if not has_fallen():
+            stand(settle_s)
+        end = _pose(odom.last)
+        trigger("recorder_node/stop", 30.0)
+    except ClientError as exc:
+        raise failed(str(exc)) from None
+    return Walked(Path(message.removeprefix("recording to ")), start, end, t_goal, t_end, has_fallen())
+
+
+def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: float = 1.0,
+                     arm_swing: bool = True, storage: str = "mcap", compression: str = "zstd",
+                     domain_id: int | None = None, log=print) -> Recording:
+    """Walk ``distance_m`` straight ahead with the reference engine and bag it (see the module doc)."""
+    from nao_cpg import bag
+    from nao_cpg.client import GraphClient
+    from nao_cpg.figures.gait import reference_gait_figures
+
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / BAG_NAME
+    if target.exists():
+        shutil.rmtree(target)
+    with NodeGraph(domain_id=domain_id, workdir=out / "graph") as graph:
+        log(f"[record] sim_node, walk_node, recorder_node on ROS_DOMAIN_ID={graph.domain_id} (localhost only)")
+        start_nodes(graph, out / "graph" / "bags", arm_swing, storage, compression)
+        with GraphClient("nao_cpg_record", env=graph.env) as ros:
+            walked = walk_and_record(graph, ros, distance_m, settle_s, log=log)
+    shutil.move(str(walked.bag), target)
+    if walked.fallen:
+        raise StageError(f"the robot fell during the reference walk (bag kept in {target})")
+    (x0, y0, yaw0), (x1, y1, yaw1) = walked.start, walked.end
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    forward, lateral = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
+    summary = reference_gait_figures(target, out / "figures")
+    walk_s = walked.t_end - walked.t_goal
+    result = Recording(
+        bag=target, goal_x_m=float(distance_m), distance_m=forward, lateral_m=lateral,
+        heading_deg=math.degrees(math.remainder(yaw1 - yaw0, math.tau)), walk_s=walk_s,
+        speed_m_s=forward / max(walk_s, 1e-9), fallen=walked.fallen,
+        messages={t.name: t.count for t in bag.info(target).topics.values()}, period_s=summary.period_s,
+        steady_cycles=summary.n_cycles, figures=list(summary.figures))
+    (out / "record.yaml").write_text(result.to_yaml())
+    return result

@@ -1,0 +1,112 @@
+"""The reference gait over DDS, as a user records and replays it: sim_node (lockstep) + walk_node +
+recorder_node processes walk a moveTo into a bag that holds exactly what was published; the bag
+shipped in data/ is a whole steady walk; replayed open loop into a fresh sim by replay_node it walks
+(nearly) as far as the recording did."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from nao_cpg import bag
+from nao_cpg.figures.gait import reference_gait_figures
+from nao_cpg.stages.record import start_nodes, walk_and_record
+
+pytestmark = pytest.mark.graph
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
+WALK_TIMEOUT = 300.0  # wall s for a 1 m walk (~15 s of sim time at 2-10x real time)
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def _forward(start, end) -> float:
+    return math.cos(start[2]) * (end[0] - start[0]) + math.sin(start[2]) * (end[1] - start[1])
+
+
+def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path):
+    start_nodes(graph, tmp_path / "bags", compression="none")
+    js = ros.listen(JointState, "joint_states")
+    odom = ros.listen(Odometry, "odom")
+    cmds = ros.listen(JointTrajectory, "joint_trajectory")
+    walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
+
+    assert not walked.fallen
+    forward = _forward(walked.start, walked.end)
+    assert abs(forward - 0.6) < 0.10, forward
+    assert walked.end[2] - walked.start[2] < math.radians(10)
+
+    states = bag.joint_states(walked.bag)
+    t0, t1 = states.t[0], states.t[-1]
+    assert t1 - t0 >= walked.t_end - walked.t_goal + 0.5  # the walk and the standing around it
+    assert np.allclose(np.diff(states.t), 0.01, atol=1e-6), "one joint_states per 10 ms tick, none lost"
+
+    seen = {round(_stamp(m), 6): m for m in js.msgs if t0 - 1e-6 <= _stamp(m) <= t1 + 1e-6}
+    assert sorted(seen) == list(np.round(states.t, 6))
+    sent = np.array([seen[round(t, 6)].position for t in states.t])
+    assert np.array_equal(states.position, sent), "the bag holds the published angles, bit for bit"
+    assert states.names == tuple(js.last.name)
+
+    o = bag.odometry(walked.bag)
+    seen_odom = {round(_stamp(m), 6): m for m in odom.msgs if t0 - 1e-6 <= _stamp(m) <= t1 + 1e-6}
+    assert sorted(seen_odom) == list(np.round(o.t, 6))
+    assert np.array_equal(o.xyz, [[seen_odom[round(t, 6)].pose.pose.position.x,
+                                   seen_odom[round(t, 6)].pose.pose.position.y,
+                                   seen_odom[round(t, 6)].pose.pose.position.z] for t in o.t])
+
+    recorded = bag.commands(walked.bag)
+    moving = [c for c in recorded if c.points]
+    got = {round(_stamp(m), 6): m for m in cmds.msgs if m.points and t0 - 1e-6 <= _stamp(m) <= t1 + 1e-6}
+    assert len(moving) == len(got) >= (walked.t_end - walked.t_goal) * 100 - 5
+    for c in moving:
+        assert np.array_equal(c.points[0][1], got[round(c.stamp, 6)].points[0].positions)
+
+    counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
+    assert set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
+    for topic in ("/odom", "/imu", "/cop", "/com", "/fsr"):  # published once per tick, like joint_states
+        # (the recording may start or stop between two topics of one tick: one message either way)
+        assert abs(counts[topic] - len(states.t)) <= 1, (topic, counts[topic], len(states.t))
+
+
+def test_shipped_reference_bag_is_a_steady_walk(tmp_path):
+    info = bag.info(SHIPPED)
+    assert {t for t in info.topics} >= {"/" + t for t in bag.DEFAULT_TOPICS}
+    summary = reference_gait_figures(SHIPPED, tmp_path)
+    print(summary.format())
+    assert summary.n_cycles >= 8
+    assert abs(summary.period_s - 2 * 0.42) < 0.02  # two steps of NAOqi's 0.42 s step period
+    states = bag.joint_states(SHIPPED)
+    assert set(bag.WALK_JOINTS) <= set(states.names)
+    o = bag.odometry(SHIPPED)
+    assert o.xyz[-1, 0] - o.xyz[0, 0] > 0.9 and o.xyz[:, 2].min() > 0.29  # walked, never fell
+
+
+@pytest.mark.parametrize("source", ["joint_trajectory"])
+def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, source):
+    o = bag.odometry(SHIPPED)
+    recorded = o.xyz[-1, 0] - o.xyz[0, 0]
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
+    odom = ros.listen(Odometry, "odom", maxlen=10)
+    playing = ros.listen(Bool, "replay_node/playing", maxlen=10,
+                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
+        graph.log("sim_node") + graph.log("replay_node"))
+    assert ros.call(Trigger, "reset_simulation", timeout=30.0).success
+    ros.spin_for(0.5)
+    x0 = odom.last.pose.pose.position.x
+    assert ros.call(Trigger, "replay_node/start", timeout=30.0).success
+    assert ros.spin_until(lambda: playing.last.data, 30.0)
+    assert ros.spin_until(lambda: not playing.last.data or fallen.last.data, WALK_TIMEOUT), graph.log("replay_node")
+    walked = odom.last.pose.pose.position.x - x0
+    print(f"replay ({source}): {walked:.3f} m of the recorded {recorded:.3f} m ({walked / recorded:.1%})")
+    assert not fallen.last.data and odom.last.pose.pose.position.z > 0.29
+    assert walked >= 0.8 * recorded
