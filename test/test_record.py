@@ -36,7 +36,9 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     js = ros.listen(JointState, "joint_states")
     odom = ros.listen(Odometry, "odom")
     cmds = ros.listen(JointTrajectory, "joint_trajectory")
+    assert ros.spin_until(lambda: js.last and odom.last and cmds.last, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
+    ros.spin_for(1.0)  # what was still on its way to this node when the recorder stopped
 
     assert not walked.fallen
     forward = _forward(walked.start, walked.end)

@@ -7,6 +7,7 @@ is bounded by a wall-clock timeout.
 """
 from __future__ import annotations
 
+import re
 import signal
 import time
 
@@ -316,7 +317,11 @@ def test_unwritable_output_dir_start_answers_false(procs, graph, ros, call, tmp_
     # the node stays up and records once the folder can be made
     set_param(call, "rec_blocked", "output_dir", str(tmp_path / "ok"))
     assert call(Trigger, name("rec_blocked/start")).success
-    ros.spin_for(0.3)
+
+    def recorded_states() -> int:
+        status = call(Trigger, name("rec_blocked/status")).message
+        return int(re.search(r"joint_states: \d+ publisher\(s\), (\d+) messages", status).group(1))
+    assert ros.spin_until(lambda: recorded_states() > 5, START_TIMEOUT)
     resp = call(Trigger, name("rec_blocked/stop"))
     assert resp.success and bag.joint_states(resp.message.split()[1].rstrip(":")).t.size > 5
 
