@@ -17,7 +17,8 @@ def _record(args) -> int:
     r = record_reference(args.output, distance_m=args.distance, arm_swing=not args.no_arm_swing,
                          storage=args.storage, domain_id=args.domain_id)
     print(f"[record] walked {r.distance_m:.3f} m forward ({r.lateral_m:+.3f} m sideways, heading "
-          f"{r.heading_deg:+.1f} deg) in {r.walk_s:.2f} s of sim time: {r.speed_m_s:.3f} m/s, no fall")
+          f"{r.heading_deg:+.1f} deg) in {r.walk_s:.2f} s of sim time: {r.speed_m_s:.3f} m/s "
+          f"({r.steady_speed_m_s:.3f} m/s steady), no fall")
     print(f"[record] gait period {r.period_s:.3f} s, {r.steady_cycles} steady cycles; bag {r.bag} "
           f"({sum(r.messages.values())} messages)")
     for f in r.figures:

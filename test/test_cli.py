@@ -29,6 +29,7 @@ def test_demo_records_the_reference_gait_with_figures_and_a_picture(tmp_path):
     assert "no fall" in run.stdout and "steady cycles" in run.stdout, run.stdout
     summary = yaml.safe_load((out / "record.yaml").read_text())
     assert not summary["fallen"] and abs(summary["distance_m"] - 1.0) < 0.10 and summary["steady_cycles"] >= 8
+    assert summary["steady_speed_m_s"] >= 0.08  # NAOqi: 0.095 m/s on the real robot
     states = bag.joint_states(out / "reference_walk")
     assert len(states.t) == summary["messages"]["/joint_states"] and set(bag.WALK_JOINTS) <= set(states.names)
     for png in [out / "nao_standing.png"] + [out / "figures" / f for f in FIGURE_FILES]:

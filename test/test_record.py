@@ -1,5 +1,6 @@
 """The reference gait over DDS, as a user records and replays it: sim_node (lockstep) + walk_node +
-recorder_node processes walk a moveTo into a bag that holds exactly what was published; the bag
+recorder_node processes walk a moveTo into a bag that holds exactly what was published (and the
+same bag again when asked again); the bag
 shipped in data/ is a whole steady walk; replayed open loop into a fresh sim by replay_node it walks
 (nearly) as far as the recording did."""
 import math
@@ -51,7 +52,8 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     assert np.allclose(np.diff(states.t), 0.01, atol=1e-6), "one joint_states per 10 ms tick, none lost"
 
     seen = {round(_stamp(m), 6): m for m in js.msgs if t0 - 1e-6 <= _stamp(m) <= t1 + 1e-6}
-    assert sorted(seen) == list(np.round(states.t, 6))
+    in_bag = set(np.round(states.t, 6))
+    assert sorted(seen) == sorted(in_bag), (sorted(set(seen) - in_bag), sorted(in_bag - set(seen)), len(states.t))
     sent = np.array([seen[round(t, 6)].position for t in states.t])
     assert np.array_equal(states.position, sent), "the bag holds the published angles, bit for bit"
     assert states.names == tuple(js.last.name)
@@ -73,8 +75,18 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
     assert set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
     for topic in ("/odom", "/imu", "/cop", "/com", "/fsr"):  # published once per tick, like joint_states
-        # (the recording may start or stop between two topics of one tick: one message either way)
+        # (the recording may stop between two topics of one tick: one message either way)
         assert abs(counts[topic] - len(states.t)) <= 1, (topic, counts[topic], len(states.t))
+
+    # the same command again records the same walk, bit for bit (only the standing after it, timed
+    # by this node's wall clock, may be longer or shorter)
+    walked2 = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
+    again = bag.joint_states(walked2.bag)
+    n = min(len(again.t), len(states.t))
+    differ = np.flatnonzero(np.any(again.position[:n] != states.position[:n], axis=1))
+    assert differ.size == 0, (f"{differ.size} of {n} ticks differ, the first at {differ[0]} "
+                              f"({states.t[differ[0]] - states.t[0]:.2f} s); {walked}, {walked2}")
+    assert states.t[n - 1] - states.t[0] >= walked.t_end - walked.t_goal
 
 
 def test_shipped_reference_bag_is_a_steady_walk(tmp_path):
@@ -90,25 +102,29 @@ def test_shipped_reference_bag_is_a_steady_walk(tmp_path):
     assert o.xyz[-1, 0] - o.xyz[0, 0] > 0.9 and o.xyz[:, 2].min() > 0.29  # walked, never fell
 
 
-@pytest.mark.parametrize("source", ["joint_trajectory"])
+@pytest.mark.parametrize("source", bag.SOURCES)
 def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, source):
     o = bag.odometry(SHIPPED)
-    recorded = o.xyz[-1, 0] - o.xyz[0, 0]
+    recorded = float(np.hypot(*(o.xyz[-1, :2] - o.xyz[0, :2])))
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
     graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
-    odom = ros.listen(Odometry, "odom", maxlen=10)
+    odom = ros.listen(Odometry, "odom")
     playing = ros.listen(Bool, "replay_node/playing", maxlen=10,
                          qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     fallen = ros.listen(Bool, "fallen", maxlen=10)
     assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("replay_node"))
-    assert ros.call(Trigger, "reset_simulation", timeout=30.0).success
-    ros.spin_for(0.5)
-    x0 = odom.last.pose.pose.position.x
-    assert ros.call(Trigger, "replay_node/start", timeout=30.0).success
+    for service in ("pause_physics", "reset_simulation", "replay_node/start"):  # from the reset on: repeatable
+        assert ros.call(Trigger, service, timeout=30.0).success, service
     assert ros.spin_until(lambda: playing.last.data, 30.0)
+    n = odom.count
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
+    assert ros.spin_until(lambda: odom.count > n, 30.0)
+    start = odom.msgs[n].pose.pose.position
     assert ros.spin_until(lambda: not playing.last.data or fallen.last.data, WALK_TIMEOUT), graph.log("replay_node")
-    walked = odom.last.pose.pose.position.x - x0
-    print(f"replay ({source}): {walked:.3f} m of the recorded {recorded:.3f} m ({walked / recorded:.1%})")
+    end = odom.last.pose.pose.position
+    walked = math.hypot(end.x - start.x, end.y - start.y)  # the thesis' walkDistance
+    print(f"replay ({source}): {walked:.3f} m of the recorded {recorded:.3f} m ({walked / recorded:.1%}), "
+          f"fallen {fallen.last.data}")
     assert not fallen.last.data and odom.last.pose.pose.position.z > 0.29
     assert walked >= 0.8 * recorded

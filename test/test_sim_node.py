@@ -182,18 +182,21 @@ BAD_PARAMETERS = {
 
 @pytest.fixture(scope="module")
 def bad_parameter_runs(module_graph):
-    """Start sim_node once per bad parameter set, all at once, and wait (bounded) for each to exit."""
-    procs = {case: module_graph.start("sim_node", params=params, namespace=f"/bad_{k}", log=f"bad_{k}")
-             for k, (case, (params, _)) in enumerate(BAD_PARAMETERS.items())}
-    deadline = time.monotonic() + START_TIMEOUT
+    """Start sim_node once per bad parameter set, three at a time (nine pybullet + rclpy start-ups at
+    once starve two cores), and wait (bounded) for each to exit."""
     runs = {}
-    for k, (case, proc) in enumerate(procs.items()):
-        try:
-            rc = proc.wait(max(deadline - time.monotonic(), 1.0))
-        except Exception:  # still running: the bad parameter was accepted
-            rc = None
-            module_graph.end(proc)
-        runs[case] = (rc, module_graph.log(f"bad_{k}"))
+    cases = list(BAD_PARAMETERS.items())
+    for first in range(0, len(cases), 3):
+        batch = {case: (k, module_graph.start("sim_node", params=params, namespace=f"/bad_{k}", log=f"bad_{k}"))
+                 for k, (case, (params, _)) in enumerate(cases[first:first + 3], start=first)}
+        deadline = time.monotonic() + START_TIMEOUT
+        for case, (k, proc) in batch.items():
+            try:
+                rc = proc.wait(max(deadline - time.monotonic(), 1.0))
+            except Exception:  # still running: the bad parameter was accepted
+                rc = None
+                module_graph.end(proc)
+            runs[case] = (rc, module_graph.log(f"bad_{k}"))
     return runs
 
 

@@ -7,7 +7,11 @@ where the recording was at ``t_rec0 + s``:
 - ``source="joint_states"`` (the measured angles, as the thesis replayed them): one point, the
   recorded positions at ``t_rec0 + s + lead_ticks * tick_s``, reached ``tick_s`` after it is applied
   (``time_from_start = tick_s``). The sim applies a command that answers tick ``s`` from the tick after
-  next (it steps once between publishing the state and reading commands), hence ``lead_ticks = 2``;
+  next (it steps once between publishing the state and reading commands), hence ``lead_ticks = 2``.
+  On the recording's grid the recorded sample itself is sent (not an interpolation that would carry
+  the last bits of two runs' different sim times into the replay): a replay is repeatable. The
+  measured angles lag the commands that made them (servo lag, sag under load), so they walk a
+  little shorter than the commands do;
 - ``source="joint_trajectory"`` (the recorded commands, exactly): every recorded command whose
   recorded sim time falls in ``[t_rec0 + s, t_rec0 + s + tick_s)``, unchanged, so the sim applies
   each at the same tick of the replay as it did in the recording.
@@ -36,10 +40,10 @@ class Step:
 
 class Replay:
     def __init__(self, bag: str | Path, source: str = "joint_states", loop: bool = False,
-                 tick_s: float | None = None, lead_ticks: int = 2):
+                 tick_s: float | None = None, lead_ticks: float = 2):
         if source not in SOURCES:
             raise BagError(f"source must be one of {', '.join(SOURCES)}, got {source!r}")
-        self.bag, self.source, self.loop, self.lead_ticks = Path(bag), source, bool(loop), int(lead_ticks)
+        self.bag, self.source, self.loop, self.lead_ticks = Path(bag), source, bool(loop), float(lead_ticks)
         if source == "joint_states":
             self.states = joint_states(bag)
             if len(self.states.t) < 2:
@@ -82,6 +86,18 @@ class Replay:
         a command recorded before the recording's first joint_states goes at the first tick."""
         return max(np.floor(self.offsets[k] / self.tick_s + 1e-6), 0.0) * self.tick_s
 
+    def _recorded_at(self, at: float) -> np.ndarray:
+        """The recorded angles at ``at``: the sample stamped there (within 1 us: the sim times of two
+        runs differ in their last bits, and interpolating would carry those bits into the replay),
+        else interpolated between the two around it."""
+        t = self.states.t
+        k = int(np.clip(np.searchsorted(t, at), 1, len(t) - 1))
+        nearest = k if abs(t[k] - at) <= abs(t[k - 1] - at) else k - 1
+        if abs(t[nearest] - at) < 1e-6:
+            return self.states.position[nearest].copy()
+        w = (at - t[k - 1]) / (t[k] - t[k - 1])
+        return (1.0 - w) * self.states.position[k - 1] + w * self.states.position[k]
+
     def step(self, t_sim: float) -> Step:
         """The commands for the sim tick at ``t_sim`` (ticks must come in increasing order)."""
         if self.t0 is None:
@@ -95,9 +111,7 @@ class Replay:
         if self.source == "joint_states":
             if s > self.duration_s + 1e-9:
                 return Step([], True)
-            at = min(self.t_rec0 + s + self.lead_ticks * self.tick_s, float(self.states.t[-1]))
-            q = np.array([np.interp(at, self.states.t, self.states.position[:, j])
-                          for j in range(len(self.states.names))])
+            q = self._recorded_at(min(self.t_rec0 + s + self.lead_ticks * self.tick_s, float(self.states.t[-1])))
             cmd = Command(t_sim, self.states.names, [(self.tick_s, q, np.zeros(0), np.zeros(0), np.zeros(0))],
                           0.0, 0.0)
             return Step([cmd], not self.loop and s >= self.duration_s - 1e-9)

@@ -48,19 +48,32 @@ class WalkNode(Node):
             self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.was_walking = False
+        self.goal = None  # a goal received while standing, applied with the next joint_states
 
     def _on_move_to(self, msg: Pose2D) -> None:
-        try:
-            self.engine.move_to(msg.x, msg.y, msg.theta)
-            self.get_logger().info(f"moveTo({msg.x:.3f}, {msg.y:.3f}, {msg.theta:.3f})")
-        except ValueError as exc:
-            self.get_logger().warning(f"move_to rejected: {exc}")
+        self._goal("move_to", msg.x, msg.y, msg.theta)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
+        self._goal("move", msg.linear.x, msg.linear.y, msg.angular.z)
+
+    def _goal(self, command: str, *args: float) -> None:
+        """While walking a goal replaces the active one at once; while standing it waits for the
+        next joint_states, whose measured posture the walk then starts from (as moveInit does) -- not
+        the end of the last walk: the sim may have been reset since."""
+        if not all(math.isfinite(v) for v in args):
+            self.get_logger().warning(f"{command} rejected: needs finite numbers, got {args}")
+        elif self.engine.walking:
+            self._apply(command, args)
+        else:
+            self.goal = (command, args)
+
+    def _apply(self, command: str, args) -> None:
         try:
-            self.engine.move(msg.linear.x, msg.linear.y, msg.angular.z)
+            getattr(self.engine, command)(*args)
+            self.get_logger().info(f"{'moveTo' if command == 'move_to' else 'move'}"
+                                   f"({', '.join(f'{v:.3f}' for v in args)})")
         except ValueError as exc:
-            self.get_logger().warning(f"cmd_vel rejected: {exc}")
+            self.get_logger().warning(f"{command} rejected: {exc}")
 
     def _on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
@@ -68,6 +81,7 @@ class WalkNode(Node):
         self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y, yaw)
 
     def _on_stop(self, request, response):
+        self.goal = None
         self.engine.stop()
         response.success, response.message = True, "stopping: feet together, then stand"
         return response
@@ -75,6 +89,11 @@ class WalkNode(Node):
     def _on_state(self, msg: JointState) -> None:
         cmd = JointTrajectory()
         cmd.header.stamp = msg.header.stamp
+        if self.goal is not None:
+            known = set(self.engine.names)
+            self.engine.reset({n: q for n, q in zip(msg.name, msg.position) if n in known})
+            self._apply(*self.goal)
+            self.goal = None
         walking = self.engine.walking
         if walking or self.was_walking:  # one more tick after the walk ends: its final posture
             point = JointTrajectoryPoint(positions=self.engine.step().tolist())

@@ -15,6 +15,7 @@ import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from nao_cpg.graph import NodeGraph
@@ -32,7 +33,8 @@ class Recording:
     lateral_m: float
     heading_deg: float
     walk_s: float  # sim time from move_to until walking went false
-    speed_m_s: float
+    speed_m_s: float  # distance / walk_s (moveInit, start and stop included)
+    steady_speed_m_s: float  # over the steady gait cycles
     fallen: bool
     messages: dict  # topic -> count in the bag
     period_s: float
@@ -76,9 +78,10 @@ def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage
 
 def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 1.0,
                     walk_timeout_s: float = 600.0, log=print) -> Walked:
-    """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: reset the
-    sim, start the recorder, stand, moveTo(distance_m, 0, 0), wait for the walk to end, stand, stop
-    the recorder. StageError if a node dies, a service fails or something does not happen in time."""
+    """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with the
+    physics paused, reset the sim, start the recorder and send moveTo(distance_m, 0, 0); unpause;
+    wait for the walk to end, stand ``settle_s``, stop the recorder. StageError if a node dies, a
+    service fails or something does not happen in time."""
     from geometry_msgs.msg import Pose2D
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Bool
@@ -90,8 +93,11 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
         dead = [f"{Path(p.args[0]).name} exited with {p.returncode}" for p in graph.procs if p.poll() is not None]
         return StageError(f"{why}{' (' + ', '.join(dead) + ')' if dead else ''}; node logs in {graph.workdir}")
 
-    odom = ros.listen(Odometry, "odom", maxlen=10)
+    odom = ros.listen(Odometry, "odom")
     walking = ros.listen(Bool, "walk_node/walking", maxlen=10)
+    first_walking = []  # sim time of the first state walk_node answered as walking
+    ros.subscribe(Bool, "walk_node/walking",
+                  lambda m: first_walking.append(_stamp(odom.last)) if m.data and not first_walking else None)
     fallen = ros.listen(Bool, "fallen", maxlen=10)
     pub = ros.publisher(Pose2D, "move_to")
     alive = lambda: all(p.poll() is None for p in graph.procs)  # noqa: E731
@@ -124,14 +130,21 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
             if time.monotonic() > deadline:
                 raise failed(f"recorder_node matched no publisher on {', '.join(unmatched)}")
             ros.spin_for(0.2)
+        wait(lambda: pub.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
+        # Paused, the sim is reset, the recorder started and the goal handed to walk_node; the walk
+        # then starts on the first tick after the reset, so the same command records the same bag.
+        trigger("pause_physics", START_TIMEOUT)
+        ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
         trigger("reset_simulation", START_TIMEOUT)
         message = trigger("recorder_node/start", START_TIMEOUT)
-        stand(settle_s)
-        start = _pose(odom.last)
-        wait(lambda: pub.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
         pub.publish(Pose2D(x=float(distance_m), y=0.0, theta=0.0))
-        t_goal = last_print = _stamp(odom.last)
-        log(f"[record] moveTo({distance_m}, 0, 0) at t={t_goal:.2f} s")
+        ros.spin_for(0.5)  # delivery on this machine takes well under a millisecond
+        n_odom = odom.count
+        trigger("unpause_physics", START_TIMEOUT)
+        wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
+        start, t_goal = _pose(odom.msgs[n_odom]), _stamp(odom.msgs[n_odom])  # the reset pose
+        last_print = t_goal
+        log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
         wait(lambda: walking.last.data, 30.0, "walk_node did not start walking")
         while walking.last.data and not has_fallen():
             wait(lambda: _stamp(odom.last) - last_print >= 2.0 or not walking.last.data or has_fallen(),
@@ -140,10 +153,14 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
             x, y, _ = _pose(odom.last)
             log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
         t_end = _stamp(odom.last)
+        walking_from = first_walking[0] if first_walking else None
         if not has_fallen():
             stand(settle_s)
         end = _pose(odom.last)
         trigger("recorder_node/stop", 30.0)
+        if walking_from is None or walking_from > t_goal + 0.025:
+            log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
+                f"(t={t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")
     except ClientError as exc:
         raise failed(str(exc)) from None
     return Walked(Path(message.removeprefix("recording to ")), start, end, t_goal, t_end, has_fallen())
@@ -174,11 +191,14 @@ def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: floa
     c, s = math.cos(yaw0), math.sin(yaw0)
     forward, lateral = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
     summary = reference_gait_figures(target, out / "figures")
+    o = bag.odometry(target)
+    xy = lambda t: np.array([np.interp(t, o.t, o.xyz[:, k]) for k in (0, 1)])  # noqa: E731
+    steady = float(np.linalg.norm(xy(summary.t_end) - xy(summary.t_start)) / (summary.t_end - summary.t_start))
     walk_s = walked.t_end - walked.t_goal
     result = Recording(
         bag=target, goal_x_m=float(distance_m), distance_m=forward, lateral_m=lateral,
         heading_deg=math.degrees(math.remainder(yaw1 - yaw0, math.tau)), walk_s=walk_s,
-        speed_m_s=forward / max(walk_s, 1e-9), fallen=walked.fallen,
+        speed_m_s=forward / max(walk_s, 1e-9), steady_speed_m_s=steady, fallen=walked.fallen,
         messages={t.name: t.count for t in bag.info(target).topics.values()}, period_s=summary.period_s,
         steady_cycles=summary.n_cycles, figures=list(summary.figures))
     (out / "record.yaml").write_text(result.to_yaml())

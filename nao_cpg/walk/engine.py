@@ -124,13 +124,7 @@ class WalkEngine:
         self._index = {n: i for i, n in enumerate(self.names)}
         self._lower, self._upper, _, _ = model.limits_arrays(self.names)
         self._leg_idx = np.array([self._index[n] for n in LEG_NAMES])
-        start = dict(model.posture("StandInit"))
-        if initial_angles is not None:
-            unknown = set(initial_angles) - set(self.names)
-            if unknown:
-                raise ValueError(f"unknown joint names in initial_angles: {sorted(unknown)}")
-            start.update(initial_angles)
-        self._initial = np.array([start[n] for n in self.names], float)
+        self._initial = self._posture_from(initial_angles)
         self._stand_init = model.posture("StandInit")
         self._upper_body = {n: v for n, v in self._stand_init.items() if n not in LEG_NAMES}
         self._body_com = kin.BodyCom(self._upper_body)
@@ -159,7 +153,25 @@ class WalkEngine:
         self.footstep_log: list[Footstep] = []
         self._reset_walk_state()
 
+    def _posture_from(self, angles: dict[str, float] | None) -> np.ndarray:
+        """StandInit with ``angles`` (joint name -> rad) in place of its own, in ``names`` order."""
+        start = dict(model.posture("StandInit"))
+        if angles is not None:
+            unknown = set(angles) - set(self.names)
+            if unknown:
+                raise ValueError(f"unknown joint names in initial_angles: {sorted(unknown)}")
+            start.update(angles)
+        return np.array([start[n] for n in self.names], float)
+
     # ------------------------------------------------------------------ public API
+    def reset(self, angles: dict[str, float] | None = None) -> None:
+        """Forget any walk: idle, feet at home, the joints at ``angles`` (the measured posture;
+        joints not given: StandInit), for when the robot was put somewhere else (a sim reset, another
+        controller). The next command starts with moveInit from there."""
+        self._initial = self._posture_from(angles)
+        self.footstep_log = []
+        self._reset_walk_state()
+
     @property
     def walking(self) -> bool:
         if self._phase == "init" or self._pending is not None:
@@ -273,6 +285,7 @@ class WalkEngine:
         self._offset = self._ready_offset.copy()
         self._torso_pose = self._ready_torso
         self._arm_lead = np.zeros(2)  # filtered foot lead (m) and its rate (m/s), for the arm swing
+        self._body_com.set_upper_body(self._upper_body)  # the arms back in StandInit (the swing moves them)
         self._corr_t = np.zeros(0)
         self._corr_v = np.zeros((0, 2))
         self._corr_until = 0.0

@@ -57,12 +57,19 @@ class WalkParameters:
             Torso (frame origin) height above the ground while walking (m). Default 0.315 (NAOqi's
             walk posture; knees ~0.83 rad).
         com_height : float or None
-            LIPM height ``z_c`` (m). None (default): the whole-body CoM height of the walk posture
-            computed from the facts (0.269 m at torso height 0.315).
+            LIPM height ``z_c`` (m). Default 0.25. None: the whole-body CoM height of the walk
+            posture computed from the facts (0.269 m at torso height 0.315). The lower model height
+            plans a little more sway than the robot needs, which (with the two offsets below) keeps
+            the centre of pressure off the outer sole edge in single support.
         zmp_offset_x : float
-            Reference ZMP ahead of the ankle, in the support foot frame (m). Default 0.0.
+            Reference ZMP ahead of the ankle, in the support foot frame (m). Default 0.015: towards
+            the sole's centre (0.03 m ahead of the ankle), so there is heel left to rock back on.
         zmp_offset_y : float
-            Reference ZMP moved toward the other foot (m); less lateral sway. Default 0.0.
+            Reference ZMP moved toward the other foot (m); less lateral sway. Default 0.012.
+            With all three at 0 (the plain LIPM plan) the recorded commands walk, but replaying the
+            *measured* angles, or the commands with 0.01 rad of noise or a smooth 0.02 rad error,
+            makes this pybullet NAO fall sideways or backwards; with the defaults it walks on
+            (sweep of 40 settings, issue 3's closing note).
         sole_sink_m : float
             How deep a sole carrying the whole weight sinks into the ground (m); each sole is commanded
             that much times its planned share of the weight (from the ZMP reference) below the
@@ -115,9 +122,9 @@ class WalkParameters:
     start_double_support_s: float = 0.6
     end_double_support_s: float = 0.6
     torso_height: float = 0.315
-    com_height: float | None = None
-    zmp_offset_x: float = 0.0
-    zmp_offset_y: float = 0.0
+    com_height: float | None = 0.25
+    zmp_offset_x: float = 0.015
+    zmp_offset_y: float = 0.012
     sole_sink_m: float = 0.002
     move_init_s: float = 1.0
     arm_swing: bool = False
