@@ -426,3 +426,17 @@ def test_replay_joint_trajectory_schedule(tmp_path):
 def test_no_rclpy_in_the_library():
     code = "import sys, nao_cpg.bag; sys.exit('rclpy' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0, "nao_cpg.bag imports rclpy"
+
+
+def test_steady_cycles_of_a_walk_from_standing():
+    t = np.arange(0.0, 16.0, 0.01)
+    period = 0.84
+    moving = (t > 2.0) & (t < 14.0)
+    q = np.where(moving, 0.2 * np.sin(2 * np.pi * t / period) + 0.05 * np.sin(4 * np.pi * t / period), 0.0)
+    walk = bag.steady_cycles(t, np.column_stack([q, 0.5 * q]))
+    assert abs(walk.period_s - period) < 0.01 * period
+    # the moving-std window (1 s) widens the detected span by up to half its length
+    assert 2.0 - 0.5 < walk.walking[0] < 2.5 < walk.t_start and walk.t_end < 13.5 < walk.walking[1] < 14.0 + 0.5
+    assert walk.cycles.count >= 10 and abs(walk.t_end - walk.t_start - walk.cycles.count * walk.period_s) < 1e-6
+    with pytest.raises(ValueError, match="too little walking"):
+        bag.steady_cycles(t, np.where((t > 2.0) & (t < 3.2), q, 0.0))

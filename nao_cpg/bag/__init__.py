@@ -14,8 +14,8 @@ recorded gait (pure Python: rosbags + numpy, no rclpy).
 Every unreadable bag (missing, not a bag, not closed, truncated, empty, lacking the topic) raises
 ``BagError`` (a ValueError) with a message naming the bag and the problem.
 """
-from .analysis import (Cycles, autocorrelation, cut_cycles, dominant_frequencies, gait_period,  # noqa: F401
-                       interp_lowpass, resample, spectrum)
+from .analysis import (Cycles, SteadyWalk, autocorrelation, cut_cycles, dominant_frequencies,  # noqa: F401
+                       gait_period, interp_lowpass, resample, spectrum, steady_cycles, walking_span)
 from .io import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagInfo, BagWriter, Command,  # noqa: F401
                  ImuData, JointStates, Odometry, TopicData, TopicInfo, commands, encode,
                  encode_float32_array, encode_joint_state, encode_joint_trajectory, encode_odometry,

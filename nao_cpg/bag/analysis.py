@@ -282,3 +282,103 @@ def dominant_frequencies(t, x, n: int = 10, fmin: float = 0.0, fmax: float | Non
             d, peak = _parabolic(a, kk)
             out_f[j, m], out_a[j, m] = freqs[kk] + d * df, peak
     return out_f, out_a
+
+
+def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
+    """(T, J) standard deviation of each column over a centred window of n samples (shrunk at the ends)."""
+    kernel = np.ones(n)
+    count = np.convolve(np.ones(x.shape[0]), kernel, mode="same")[:, None]
+    x = x - x.mean(axis=0)  # keeps the variance below from cancelling catastrophically
+    s1 = np.column_stack([np.convolve(x[:, j], kernel, mode="same") for j in range(x.shape[1])]) / count
+    s2 = np.column_stack([np.convolve(x[:, j] ** 2, kernel, mode="same") for j in range(x.shape[1])]) / count
+    return np.sqrt(np.maximum(s2 - s1 ** 2, 0.0))
+
+
+def walking_span(t: np.ndarray, q: np.ndarray, smooth_s: float = 1.0,
+                 activity_fraction: float = 0.2) -> tuple[float, float]:
+    """(t0, t1): the longest span where the joints move. Activity is the sum over the joints of each
+    angle's standard deviation over a centred ``smooth_s`` window (insensitive to a constant posture
+    and to sample noise); the span is where it exceeds ``activity_fraction`` x its maximum, gaps
+    shorter than ``smooth_s`` bridged. ``t`` uniform, ``q`` (T, J)."""
+    dt = float(np.median(np.diff(t)))
+    n = max(int(round(smooth_s / dt)), 3)
+    activity = _moving_std(q, n).sum(axis=1)
+    peak = float(activity.max())
+    if not peak > 1e-6:
+        raise ValueError("the joints do not move: no walking in the recording")
+    on = np.flatnonzero(activity > activity_fraction * peak)
+    breaks = np.flatnonzero(np.diff(on) * dt > smooth_s)
+    runs = np.split(on, breaks + 1)
+    best = max(runs, key=lambda r: t[r[-1]] - t[r[0]])
+    return float(t[best[0]]), float(t[best[-1]])
+
+
+def _too_little(what: str, min_cycles: int) -> ValueError:
+    return ValueError(f"too little walking for {min_cycles} whole steady gait cycles: {what}")
+
+@dataclass
+class SteadyWalk:
+    """The steady part of a recorded walk: ``cycles`` (whole gait cycles of ``period_s``) spanning
+    ``t_start``..``t_end``; ``walking`` the detected walking span (None when the window was given)."""
+    cycles: Cycles
+    period_s: float
+    t_start: float
+    t_end: float
+    walking: tuple[float, float] | None
+
+
+def steady_cycles(t, q, reference: int = 0, steady: tuple[float, float] | None = None, drop_cycles: int = 1,
+                  min_cycles: int = 2, smooth_s: float = 1.0, activity_fraction: float = 0.2) -> SteadyWalk:
+    """The whole steady gait cycles of a walk from standing (stand, accelerate, walk, stop, stand);
+    ``t`` uniform (s), ``q`` (T, J), cycles start where column ``reference`` crosses its mean upwards.
+
+    ``steady=None``: detected. The walking span is the longest stretch where the joints move
+    (``walking_span``); the gait period is found in it (``gait_period``); ``smooth_s / 2`` (how far
+    the moving window widens the span) plus ``drop_cycles`` periods are dropped at each end (the
+    start and stop transients); the period is re-estimated on the trimmed window when it holds at
+    least three periods; the window is cut into whole cycles (``cut_cycles``).
+    ``steady=(t0, t1)``: the whole cycles within that span.
+    Fewer than ``min_cycles`` whole cycles: ValueError saying how much walking there was."""
+    t, q = np.asarray(t, float), _as_2d(q)[0]
+    walking = None
+    if steady is None:
+        w0, w1 = walking = walking_span(t, q, smooth_s, activity_fraction)
+        inside = (t >= w0) & (t <= w1)
+        try:
+            period0 = gait_period(t[inside], q[inside])
+        except ValueError as e:
+            raise _too_little(f"{w1 - w0:.2f} s of motion ({w0:.2f}-{w1:.2f} s) show no gait period ({e})",
+                              min_cycles) from e
+        a = w0 + smooth_s / 2 + drop_cycles * period0
+        b = w1 - smooth_s / 2 - drop_cycles * period0
+        if b - a < min_cycles * period0:
+            raise _too_little(f"{w1 - w0:.2f} s of motion ({w0:.2f}-{w1:.2f} s) with a period of {period0:.3f} s "
+                              f"leave {max(b - a, 0.0):.2f} s after dropping {drop_cycles} start/stop cycle(s) "
+                              f"at each end", min_cycles)
+    else:
+        a, b = (float(v) for v in steady)
+        if not b > a:
+            raise ValueError(f"steady=({a}, {b}) is not a time span")
+        period0 = None
+    window = (t >= a) & (t <= b)
+    if window.sum() < 4:
+        raise _too_little(f"the steady window {a:.2f}-{b:.2f} s holds {window.sum()} samples", min_cycles)
+    tw, qw = t[window], q[window]
+    period = period0
+    # the trimmed window's own period: its lags up to half the window must hold one whole period
+    if period0 is None or tw[-1] - tw[0] >= 3 * period0:
+        kw = {} if period0 is None else {"min_period_s": 0.5 * period0, "max_period_s": 1.5 * period0}
+        try:
+            period = gait_period(tw, qw, **kw)
+        except ValueError as e:
+            if period0 is None:
+                raise _too_little(f"the steady window {a:.2f}-{b:.2f} s shows no gait period ({e})", min_cycles) from e
+    try:
+        cycles = cut_cycles(tw, qw, period, reference=reference)
+    except ValueError as e:
+        raise _too_little(str(e), min_cycles) from e
+    if cycles.count < min_cycles:
+        raise _too_little(f"the steady window {a:.2f}-{b:.2f} s holds {cycles.count} whole cycle(s) of "
+                          f"{period:.3f} s", min_cycles)
+    t_start, t_end = float(cycles.start_s[0]), float(cycles.start_s[-1] + period)
+    return SteadyWalk(cycles, float(period), t_start, t_end, walking)

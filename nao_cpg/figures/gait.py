@@ -56,40 +56,6 @@ class GaitSummary:
         return "\n".join(lines)
 
 
-# ------------------------------------------------------------------------------ the steady window
-def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
-    """(T, J) standard deviation of each column over a centred window of n samples (shrunk at the ends)."""
-    kernel = np.ones(n)
-    count = np.convolve(np.ones(x.shape[0]), kernel, mode="same")[:, None]
-    x = x - x.mean(axis=0)  # keeps the variance below from cancelling catastrophically
-    s1 = np.column_stack([np.convolve(x[:, j], kernel, mode="same") for j in range(x.shape[1])]) / count
-    s2 = np.column_stack([np.convolve(x[:, j] ** 2, kernel, mode="same") for j in range(x.shape[1])]) / count
-    return np.sqrt(np.maximum(s2 - s1 ** 2, 0.0))
-
-
-def walking_span(t: np.ndarray, q: np.ndarray, smooth_s: float = 1.0,
-                 activity_fraction: float = 0.2) -> tuple[float, float]:
-    """(t0, t1): the longest span where the joints move. Activity is the sum over the joints of each
-    angle's standard deviation over a centred ``smooth_s`` window (insensitive to a constant posture
-    and to sample noise); the span is where it exceeds ``activity_fraction`` x its maximum, gaps
-    shorter than ``smooth_s`` bridged. ``t`` uniform, ``q`` (T, J)."""
-    dt = float(np.median(np.diff(t)))
-    n = max(int(round(smooth_s / dt)), 3)
-    activity = _moving_std(q, n).sum(axis=1)
-    peak = float(activity.max())
-    if not peak > 1e-6:
-        raise ValueError("the joints do not move: no walking in the recording")
-    on = np.flatnonzero(activity > activity_fraction * peak)
-    breaks = np.flatnonzero(np.diff(on) * dt > smooth_s)
-    runs = np.split(on, breaks + 1)
-    best = max(runs, key=lambda r: t[r[-1]] - t[r[0]])
-    return float(t[best[0]]), float(t[best[-1]])
-
-
-def _too_little(what: str, min_cycles: int) -> ValueError:
-    return ValueError(f"too little walking for {min_cycles} whole steady gait cycles: {what}")
-
-
 # ------------------------------------------------------------------------------ the figures
 def _figure(nrows: int, ncols: int, width: float, height: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -123,7 +89,7 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
 
     The steady window
         ``steady=None``: detected. The bag is a walk from standing (stand, accelerate, walk, stop,
-        stand): the walking span is the longest stretch where the joints move (``walking_span``: the
+        stand): the walking span is the longest stretch where the joints move (``bag.walking_span``: the
         summed moving standard deviation of the ``joints`` over ``smooth_s`` above
         ``activity_fraction`` x its maximum); the gait period is found in it (``bag.gait_period``);
         then ``smooth_s / 2`` (how far the moving window widens the span) plus ``drop_cycles``
@@ -161,47 +127,9 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
     t, q = bag.resample(t_raw, q_raw, rate_hz)
     reference = joints.index("LHipPitch") if "LHipPitch" in joints else 0
 
-    walking = None
-    if steady is None:
-        w0, w1 = walking = walking_span(t, q, smooth_s, activity_fraction)
-        inside = (t >= w0) & (t <= w1)
-        try:
-            period0 = bag.gait_period(t[inside], q[inside])
-        except ValueError as e:
-            raise _too_little(f"{w1 - w0:.2f} s of motion ({w0:.2f}-{w1:.2f} s) show no gait period ({e})",
-                              min_cycles) from e
-        a = w0 + smooth_s / 2 + drop_cycles * period0
-        b = w1 - smooth_s / 2 - drop_cycles * period0
-        if b - a < min_cycles * period0:
-            raise _too_little(f"{w1 - w0:.2f} s of motion ({w0:.2f}-{w1:.2f} s) with a period of {period0:.3f} s "
-                              f"leave {max(b - a, 0.0):.2f} s after dropping {drop_cycles} start/stop cycle(s) "
-                              f"at each end", min_cycles)
-    else:
-        a, b = (float(v) for v in steady)
-        if not b > a:
-            raise ValueError(f"steady=({a}, {b}) is not a time span")
-        period0 = None
-    window = (t >= a) & (t <= b)
-    if window.sum() < 4:
-        raise _too_little(f"the steady window {a:.2f}-{b:.2f} s holds {window.sum()} samples", min_cycles)
-    tw, qw = t[window], q[window]
-    period = period0
-    # the trimmed window's own period: its lags up to half the window must hold one whole period
-    if period0 is None or tw[-1] - tw[0] >= 3 * period0:
-        kw = {} if period0 is None else {"min_period_s": 0.5 * period0, "max_period_s": 1.5 * period0}
-        try:
-            period = bag.gait_period(tw, qw, **kw)
-        except ValueError as e:
-            if period0 is None:
-                raise _too_little(f"the steady window {a:.2f}-{b:.2f} s shows no gait period ({e})", min_cycles) from e
-    try:
-        cycles = bag.cut_cycles(tw, qw, period, reference=reference)
-    except ValueError as e:
-        raise _too_little(str(e), min_cycles) from e
-    if cycles.count < min_cycles:
-        raise _too_little(f"the steady window {a:.2f}-{b:.2f} s holds {cycles.count} whole cycle(s) of "
-                          f"{period:.3f} s", min_cycles)
-    t_start, t_end = float(cycles.start_s[0]), float(cycles.start_s[-1] + period)
+    walk = bag.steady_cycles(t, q, reference=reference, steady=steady, drop_cycles=drop_cycles,
+                             min_cycles=min_cycles, smooth_s=smooth_s, activity_fraction=activity_fraction)
+    cycles, period, t_start, t_end, walking = walk.cycles, walk.period_s, walk.t_start, walk.t_end, walk.walking
     steady_mask = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
     ts, qs = t[steady_mask], q[steady_mask]
 
