@@ -28,6 +28,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
         (f"share/{PACKAGE}/urdf", ["urdf/nao.urdf"]),
+        (f"share/{PACKAGE}/data/reference_walk", sorted(glob("data/reference_walk/*"))),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -54,6 +55,7 @@ setup(
             "walk_node = nao_cpg.nodes.walk_node:main",
             "recorder_node = nao_cpg.nodes.recorder_node:main",
             "replay_node = nao_cpg.nodes.replay_node:main",
+            "cpg_node = nao_cpg.nodes.cpg_node:main",
             "nao-cpg = nao_cpg.cli:main",
         ],
     },

@@ -1,0 +1,20 @@
+"""Adaptive Hopf oscillator CPGs (thesis ch. 3.1.3): learn recorded joint trajectories, reproduce
+them, save/load the learned network (numpy + PyYAML, no ROS).
+
+    from nao_cpg import bag, cpg
+    cycles = bag.cut_cycles(t, q, period)                   # whole steady gait cycles (T, J)
+    ts, qs = cycles.series()
+    net, log = cpg.learn(ts, qs, cpg.CpgParameters(), fundamental_hz=1 / cycles.period_s,
+                         joints=bag.WALK_JOINTS, source="data/reference_walk")
+    t, Q = cpg.reproduce(net.copy(), 10.0, 0.01)            # F = 0, eqs. 3.26-3.28
+    cpg.save(net, "out/cpg.yaml"); net2 = cpg.load("out/cpg.yaml")
+    net.reproduce_step(0.01); net.output()                  # one control tick at a time
+
+``network`` holds the equations (every line cites its equation) and their integration; ``state``
+the YAML file format.
+"""
+from .network import (COUPLINGS, DIVERGED_OMEGA_DT, INITS, MAX_OMEGA_DT, PHASE_REFERENCES, CpgDiverged,  # noqa: F401
+                      CpgParameters, HopfCpg, LearningLog, Snapshot, StopRule, component_phases,
+                      fundamental_frequency, initial_network, initial_omega, learn,
+                      reproduce, substeps)
+from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict  # noqa: F401

@@ -1,0 +1,208 @@
+"""cpg_node: the CPG of adaptive Hopf oscillators as a ROS 2 node (see DESIGN.md, "cpg_node").
+
+``~/learn`` reads the teaching signal of ``joints`` from ``teach_bag`` (``nao_cpg.cpg.teach``),
+learns it with the current parameters (eqs. 3.21-3.25) and writes ``model_file``; ``~/start``
+walks: every ``joint_states`` from the sim is answered with the next angles of ``CpgPlayer`` (from
+the measured posture into the gait, then the network's reproduction, eqs. 3.26-3.28) as a one-point
+JointTrajectory reached in one tick and stamped like the state (lockstep-friendly); ``~/output``
+carries Q of the network. Idle, it answers with an empty JointTrajectory (commands nothing).
+``~/stop`` holds the posture; ``~/reset`` returns the network to its learned state. Parameters
+changed with ``set_parameters`` take effect at the next learn or start.
+"""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from nao_cpg import cpg
+from nao_cpg.cpg.player import CpgPlayer
+from nao_cpg.cpg.teach import SOURCES, teaching_signal
+from nao_cpg.model import WALK_JOINTS
+from nao_cpg.nodes.common import ParameterError, declare, run_node
+
+#: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
+CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "init", "offset_rate",
+              "integration_hz")
+
+
+def default_bag() -> str:
+    """The shipped reference walk: data/reference_walk of the source tree or share/nao_cpg/data."""
+    here = Path(__file__).resolve()
+    for cand in (here.parents[2] / "data" / "reference_walk",
+                 Path(os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)[0]) / "share" / "nao_cpg"
+                 / "data" / "reference_walk"):
+        if (cand / "metadata.yaml").exists():
+            return str(cand)
+    return ""
+
+
+class CpgNode(Node):
+    def __init__(self):
+        super().__init__("cpg_node")
+        defaults = cpg.CpgParameters()
+        declare(self, "model_file", "", "learned CPG state (YAML): written by ~/learn, read by ~/start", False)
+        declare(self, "teach_bag", "", "rosbag2 bag of the reference walk to learn from "
+                                       "('' = the shipped data/reference_walk)", False)
+        declare(self, "teach_source", "joint_trajectory", "joint_trajectory (the walk's commands) or "
+                                                          "joint_states (the measured angles, as the thesis)", False)
+        declare(self, "joints", list(WALK_JOINTS), "the joints the CPG learns and drives", False)
+        rate = declare(self, "rate_hz", 100, "the sim's control rate: one command per joint_states")
+        for name in CPG_FIELDS:
+            declare(self, name, getattr(defaults, name), f"CpgParameters.{name} (see nao_cpg.cpg.network)", False)
+        declare(self, "max_learning_s", 200.0, "learning time limit (s of teaching signal)", False)
+        declare(self, "move_s", 1.0, "start: seconds from the measured posture to the learned means", False)
+        declare(self, "ramp_cycles", 2.0, "start: gait cycles over which the swing fades in", False)
+        autostart = declare(self, "autostart", False, "load model_file and walk at once")
+        if rate <= 0:
+            raise ParameterError(f"rate_hz must be > 0, got {rate}")
+        self.dt = 1.0 / rate
+        self.tick_ns = int(round(1e9 / rate))
+        try:
+            self.cpg_parameters()
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from None
+        if self.get_parameter("teach_source").value not in SOURCES:
+            raise ParameterError(f"teach_source must be one of {', '.join(SOURCES)}, "
+                                 f"got {self.get_parameter('teach_source').value!r}")
+        self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
+        self.player: CpgPlayer | None = None
+        self.measured: dict[str, float] = {}
+        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.pub_output = self.create_publisher(JointState, "~/output", 10)
+        self.pub_running = self.create_publisher(Bool, "~/running",
+                                                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.create_service(Trigger, "~/learn", self._service(self.learn))
+        self.create_service(Trigger, "~/start", self._service(self.start))
+        self.create_service(Trigger, "~/stop", self._service(self.stop))
+        self.create_service(Trigger, "~/reset", self._service(self.reset))
+        self.set_running(None)
+        if autostart:
+            try:
+                self.load()
+            except ValueError as exc:
+                raise ParameterError(f"autostart: {exc}") from None
+            self.start_pending = True
+        else:
+            self.start_pending = False
+
+    # ------------------------------------------------------------------ parameters and services
+    def cpg_parameters(self) -> cpg.CpgParameters:
+        return cpg.CpgParameters(**{n: self.get_parameter(n).value for n in CPG_FIELDS})
+
+    def _service(self, action):
+        def callback(request, response):
+            response.success, response.message = action()
+            self.report(response.success, response.message)
+            return response
+        return callback
+
+    def report(self, ok: bool, message: str) -> None:
+        if ok:
+            self.get_logger().info(message)
+        else:
+            self.get_logger().error(message)
+
+    def set_running(self, player: CpgPlayer | None) -> None:
+        self.player = player
+        self.pub_running.publish(Bool(data=player is not None))
+
+    def learn(self) -> tuple[bool, str]:
+        p = {n: self.get_parameter(n).value for n in ("teach_bag", "teach_source", "joints", "model_file",
+                                                      "max_learning_s")}
+        wall = time.perf_counter()
+        try:
+            params = self.cpg_parameters()
+            teach_bag = p["teach_bag"] or default_bag()
+            if not teach_bag:
+                raise ValueError("no teach_bag given and no shipped reference walk found")
+            signal = teaching_signal(teach_bag, p["joints"], p["teach_source"], rate_hz=1.0 / self.dt)
+            net, log = cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz,
+                                 stop=cpg.StopRule(max_time_s=p["max_learning_s"]), joints=signal.joints,
+                                 source=signal.bag)
+            if p["model_file"]:
+                cpg.save(net, p["model_file"])
+        except (ValueError, cpg.CpgDiverged, OSError) as exc:
+            return False, f"learn failed: {exc}"
+        self.stop()
+        self.learned = net
+        worst = float(log.rms_error[-1].max()) if len(log.rms_error) else float("nan")
+        saved = f"; saved to {p['model_file']}" if p["model_file"] else ""
+        return True, (f"learned {len(signal.joints)} joints x {params.n_oscillators} oscillators from "
+                      f"{signal.bag} ({p['teach_source']}, {signal.cycles} cycles of {signal.period_s:.3f} s): "
+                      f"{log.learning_s:.0f} s of learning ({log.stopped}) in {time.perf_counter() - wall:.1f} s "
+                      f"wall, last-loop RMS error <= {worst:.4f} rad{saved}")
+
+    def load(self) -> cpg.HopfCpg:
+        """The learned network; read from model_file if nothing was learned or loaded yet."""
+        if self.learned is None:
+            path = self.get_parameter("model_file").value
+            if not path or not Path(path).exists():
+                raise ValueError(f"nothing learned yet and no model_file {path!r} to load: call ~/learn first")
+            self.learned = cpg.load(path)
+        return self.learned
+
+    def start(self) -> tuple[bool, str]:
+        try:
+            net = self.load()
+        except (ValueError, OSError) as exc:
+            return False, f"start failed: {exc}"
+        missing = [j for j in net.joints if j not in self.measured]
+        if missing:
+            return False, f"start failed: no joint_states with {missing} received yet"
+        try:
+            player = CpgPlayer(net.copy(), [self.measured[j] for j in net.joints], self.dt,
+                               move_s=self.get_parameter("move_s").value,
+                               ramp_cycles=self.get_parameter("ramp_cycles").value)
+        except ValueError as exc:
+            return False, f"start failed: {exc}"
+        self.set_running(player)
+        return True, f"walking with the CPG of {len(net.joints)} joints from the next joint_states"
+
+    def stop(self) -> tuple[bool, str]:
+        was = self.player is not None
+        self.set_running(None)
+        return True, "stopped: holding the posture" if was else "was not running"
+
+    def reset(self) -> tuple[bool, str]:
+        self.set_running(None)
+        return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
+
+    # ------------------------------------------------------------------ one tick
+    def _on_state(self, msg: JointState) -> None:
+        self.measured = dict(zip(msg.name, msg.position))
+        if self.start_pending:
+            self.start_pending = False
+            self.report(*self.start())
+        cmd = JointTrajectory()
+        cmd.header.stamp = msg.header.stamp
+        if self.player is not None:
+            try:
+                q = self.player.step()
+            except cpg.CpgDiverged as exc:
+                self.get_logger().error(f"the CPG diverged ({exc}): stopped, holding the posture")
+                self.set_running(None)
+            else:
+                point = JointTrajectoryPoint(positions=q.tolist())
+                point.time_from_start.sec, point.time_from_start.nanosec = divmod(self.tick_ns, 1_000_000_000)
+                cmd.joint_names, cmd.points = list(self.player.cpg.joints), [point]
+                out = JointState(name=list(self.player.cpg.joints), position=self.player.cpg.output().tolist())
+                out.header.stamp = msg.header.stamp
+                self.pub_output.publish(out)
+        self.pub_cmd.publish(cmd)
+
+
+def main(args=None) -> int:
+    return run_node(CpgNode, args=args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,87 @@
+"""cpg_node over DDS, as a user runs it: sim_node (lockstep) + cpg_node processes; ~/learn from the
+shipped reference walk writes the model file, ~/start walks the robot from StandInit with the CPG
+alone, bad requests fail with a reason and the node lives on."""
+import math
+
+import pytest
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+from nao_cpg import cpg
+from nao_cpg.model import WALK_JOINTS
+
+pytestmark = pytest.mark.graph
+WALK_TIMEOUT = 300.0  # wall s for 20 s of sim time
+
+
+@pytest.fixture(scope="module")
+def cpg_graph(module_graph, tmp_path_factory):
+    model = tmp_path_factory.mktemp("cpg") / "cpg.yaml"
+    module_graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    module_graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model)})
+    return module_graph, model
+
+
+def _set(ros, name, value):
+    v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+    response = ros.call(SetParameters, "cpg_node/set_parameters",
+                        SetParameters.Request(parameters=[Parameter(name=name, value=v)]), timeout=60.0)
+    assert response.results[0].successful, response.results[0].reason
+
+
+def test_bad_requests_fail_with_a_reason_and_the_node_lives_on(cpg_graph, ros, tmp_path):
+    graph, _ = cpg_graph
+    response = ros.call(Trigger, "cpg_node/start", timeout=60.0)
+    assert not response.success and "call ~/learn first" in response.message
+    _set(ros, "teach_bag", str(tmp_path / "no_such_bag"))
+    response = ros.call(Trigger, "cpg_node/learn", timeout=60.0)
+    assert not response.success and "no_such_bag" in response.message and "does not exist" in response.message
+    _set(ros, "teach_bag", "")
+    v = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=["LHipPitch", "LTail"])
+    ros.call(SetParameters, "cpg_node/set_parameters",
+             SetParameters.Request(parameters=[Parameter(name="joints", value=v)]), timeout=60.0)
+    response = ros.call(Trigger, "cpg_node/learn", timeout=60.0)
+    assert not response.success and "LTail" in response.message
+    v = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=list(WALK_JOINTS))
+    ros.call(SetParameters, "cpg_node/set_parameters",
+             SetParameters.Request(parameters=[Parameter(name="joints", value=v)]), timeout=60.0)
+    assert all(p.poll() is None for p in graph.procs), graph.log("cpg_node")
+
+
+def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ros):
+    graph, model = cpg_graph
+    odom = ros.listen(Odometry, "odom")
+    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    output = ros.listen(JointState, "cpg_node/output", maxlen=10)
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10,
+                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    response = ros.call(Trigger, "cpg_node/learn", timeout=120.0)
+    print(response.message)
+    assert response.success, response.message + graph.log("cpg_node")
+    learned = cpg.load(model)
+    assert learned.joints == tuple(WALK_JOINTS) and learned.n_oscillators == 9
+    for service in ("pause_physics", "reset_simulation"):
+        assert ros.call(Trigger, service, timeout=30.0).success
+    n = odom.count
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
+    assert ros.spin_until(lambda: odom.count > n + 5, 30.0)
+    response = ros.call(Trigger, "cpg_node/start", timeout=30.0)
+    assert response.success, response.message
+    assert ros.spin_until(lambda: running.last is not None and running.last.data, 30.0)
+    start, t0 = odom.last.pose.pose.position, odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9
+    assert ros.spin_until(lambda: (odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9) - t0 >= 20.0
+                          or fallen.last.data, WALK_TIMEOUT)
+    end = odom.last.pose.pose.position
+    walked = math.hypot(end.x - start.x, end.y - start.y)
+    print(f"CPG walk over ROS: {walked:.3f} m in 20 s (x {end.x - start.x:+.3f}, y {end.y - start.y:+.3f}), "
+          f"fallen {fallen.last.data}")
+    assert not fallen.last.data and end.z > 0.29
+    assert walked >= 1.0  # the thesis' best: 0.71 m
+    assert output.last is not None and tuple(output.last.name) == tuple(WALK_JOINTS)
+    assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
+    assert ros.spin_until(lambda: not running.last.data, 10.0)
