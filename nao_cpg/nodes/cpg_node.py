@@ -35,10 +35,9 @@ CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling
 
 def default_bag() -> str:
     """The shipped reference walk: data/reference_walk of the source tree or share/nao_cpg/data."""
-    here = Path(__file__).resolve()
-    for cand in (here.parents[2] / "data" / "reference_walk",
-                 Path(os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)[0]) / "share" / "nao_cpg"
-                 / "data" / "reference_walk"):
+    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for cand in [Path(__file__).resolve().parents[2] / "data" / "reference_walk"] + [
+            Path(p) / "share" / "nao_cpg" / "data" / "reference_walk" for p in prefixes]:
         if (cand / "metadata.yaml").exists():
             return str(cand)
     return ""
