@@ -195,7 +195,8 @@ class CpgParameters:
         _check(self.phase_reference in PHASE_REFERENCES,
                f"phase_reference must be one of {PHASE_REFERENCES}, got {self.phase_reference!r}")
         _check(self.init in INITS, f"init must be one of {INITS}, got {self.init!r}")
-        _check(isinstance(self.init_phase, (bool, np.bool_)), f"init_phase must be True or False, got {self.init_phase!r}")
+        _check(isinstance(self.init_phase, (bool, np.bool_)),
+               f"init_phase must be True or False, got {self.init_phase!r}")
         object.__setattr__(self, "init_phase", bool(self.init_phase))
 
     def as_dict(self) -> dict:
@@ -259,12 +260,12 @@ class HopfCpg:
         self._S[2] = arr(phi, (J, N), 0.0, "phi")
         x = arr(x, (J, N), math.sqrt(params.mu), "x")
         y = arr(y, (J, N), 0.0, "y")
-        self.offset = arr(offset, (J,), 0.0, "offset")
+        self._c = arr(offset, (J,), 0.0, "offset")
         self._w = np.empty((J, N), complex)  # w = −y + i·x: θ = angle(w); the Hopf flow rotates w by e^{iωh}
         self._w.real = -y
         self._w.imag = x
-        self.theta0 = np.arctan2(x[:, 0], -y[:, 0]) if theta0 is None else arr(theta0, (J,), 0.0, "theta0")
-        self.psi = (omega / omega[:, :1]) * self.theta0[:, None] if psi is None else arr(psi, (J, N), 0.0, "psi")
+        self._th0 = np.arctan2(x[:, 0], -y[:, 0]) if theta0 is None else arr(theta0, (J,), 0.0, "theta0")
+        self._psi = (omega / omega[:, :1]) * self._th0[:, None] if psi is None else arr(psi, (J, N), 0.0, "psi")
         self.joints = tuple(joints) if joints is not None else tuple(f"joint{j}" for j in range(J))
         _check(len(self.joints) == J and all(isinstance(n, str) and n for n in self.joints)
                and len(set(self.joints)) == J, f"joints must be {J} distinct non-empty names, got {joints!r}")
@@ -281,10 +282,13 @@ class HopfCpg:
         self._buf = b
         self._D = np.empty((3, J, N))  # the Euler increments of ω, α, φ
         self._cbuf = np.empty((J, N), complex)
-        self._jbuf = {k: np.empty(J) for k in ("Q", "F", "eF", "hF", "d", "th0n", "q0")}
+        self._jbuf = {k: np.empty(J) for k in ("Q", "F", "d", "th0n", "q0")}
+        self._FS = np.empty((3, J))
         self._ones = np.ones(N)
 
     # ------------------------------------------------------------------ state access
+    # the arrays are fixed (the integration updates them in place): modify them in place or assign
+    # to the properties, which copy the values in. omega, alpha, phi are views into one array.
     @property
     def omega(self) -> np.ndarray:
         return self._S[0]
@@ -308,6 +312,30 @@ class HopfCpg:
     @phi.setter
     def phi(self, value) -> None:
         self._S[2] = value
+
+    @property
+    def offset(self) -> np.ndarray:
+        return self._c
+
+    @offset.setter
+    def offset(self, value) -> None:
+        self._c[:] = value
+
+    @property
+    def theta0(self) -> np.ndarray:
+        return self._th0
+
+    @theta0.setter
+    def theta0(self, value) -> None:
+        self._th0[:] = value
+
+    @property
+    def psi(self) -> np.ndarray:
+        return self._psi
+
+    @psi.setter
+    def psi(self, value) -> None:
+        self._psi[:] = value
 
     @property
     def n_joints(self) -> int:
@@ -412,7 +440,7 @@ class HopfCpg:
         with ``record`` ((M // record_every, J) array), Q at every ``record_every``-th sub-step start
         is stored in it. No checks here: the callers check the state for divergence."""
         p = self.params
-        w, S, c, th0u, psi = self._w, self._S, self.offset, self.theta0, self.psi
+        w, S, c, th0u, psi = self._w, self._S, self._c, self._th0, self._psi
         om, al, ph = S
         D = self._D
         D_om, D_al, D_ph = D
@@ -421,16 +449,18 @@ class HopfCpg:
         th, arg, s, cpl, tmp, r, Rb = b["th"], b["arg"], b["s"], b["cpl"], b["tmp"], b["r"], b["R"]
         cb = self._cbuf
         jb = self._jbuf
-        Q, F, eF, hF, d, th0n, q0 = jb["Q"], jb["F"], jb["eF"], jb["hF"], jb["d"], jb["th0n"], jb["q0"]
+        Q, F, d, th0n, q0 = jb["Q"], jb["F"], jb["d"], jb["th0n"], jb["q0"]
+        FS = self._FS  # (3, J): h·ε·F, h·η·F, h·offset_rate·F in one multiplication
+        eF, hF, cF = FS
         ones = self._ones
         th_0, om_0c = th[:, 0], om[:, :1]
         wr_0, wi_0 = wr[:, 0], wi[:, 0]
         eFc, hFc, q0c, dc, th0uc = eF[:, None], hF[:, None], q0[:, None], d[:, None], th0u[:, None]
-        mu = p.mu
-        E = math.exp(-2.0 * p.gamma * mu * h)
-        one_E, mu_E = 1.0 - E, mu * E
-        ih = 1j * h
-        h_eps, h_eta, h_tau, h_rate = h * p.epsilon, h * p.eta, h * p.tau, h * p.offset_rate
+        E = math.exp(-2.0 * p.gamma * p.mu * h)
+        one_E_mu = (1.0 - E) / p.mu
+        h_tau = h * p.tau
+        h_rates = np.array([[h * p.epsilon], [h * p.eta], [h * p.offset_rate]])
+        cr, ci = cb.real, cb.imag
         printed = p.coupling == "printed"
         integral = p.phase_reference == "integral"
         pi, two_pi = math.pi, TWO_PI
@@ -438,8 +468,7 @@ class HopfCpg:
         n = len(teach) if learning else record_every
         if not learning:  # ω fixed: Rᵢ and the rotation by ωᵢh are the same in every sub-step
             np.divide(om, om_0c, out=Rb)
-            np.multiply(om, ih, out=cb)
-            rot = np.exp(cb)
+            rot = np.exp(1j * h * om)
         k_rec = 0
         for k in range(n):
             np.arctan2(wi, wr, out=th)                    # θᵢ = atan2(xᵢ, −yᵢ) = sgn(xᵢ)·arccos(−yᵢ/rᵢ)
@@ -451,7 +480,7 @@ class HopfCpg:
                     np.multiply(Rb, th0uc, out=psi)
             np.subtract(psi, th, out=arg)
             arg -= ph
-            np.sin(arg, out=s)                            # sin(Rᵢθ₀ − θᵢ − φᵢ)   eqs. 3.25/3.28, 3.21 "phase"
+            np.sin(arg, out=s)                            # sin(ψᵢ − θᵢ − φᵢ)   eqs. 3.25/3.28, 3.21 "phase"
             if printed:
                 np.subtract(th, ph, out=cpl)
                 np.sin(cpl, out=cpl)                      # sin(θᵢ − φᵢ)          eq. 3.21 as printed
@@ -459,44 +488,43 @@ class HopfCpg:
             else:
                 coupling = s
             if learning:
-                np.multiply(s, h, out=D_ph)               # φ̇ᵢ = sin(Rᵢθ₀ − θᵢ − φᵢ)   eq. 3.25
+                np.multiply(s, h, out=D_ph)               # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.25
                 np.dot(np.multiply(al, wi, out=tmp), ones, out=Q)
                 Q += c                                    # Q = c + Σ αᵢ xᵢ
                 if record is not None and k % record_every == 0:
                     record[k_rec] = Q
                     k_rec += 1
                 np.subtract(teach[k], Q, out=F)           # F = Pteach − Q
-                np.multiply(F, h_eps, out=eF)
-                np.multiply(F, h_eta, out=hF)
+                np.multiply(F, h_rates, out=FS)
                 np.abs(w, out=r)                          # rᵢ
                 np.multiply(wr, eFc, out=D_om)
                 D_om /= r                                 # ω̇ᵢ = −ε F yᵢ/rᵢ   eq. 3.23 (wr = −y)
                 np.multiply(wi, hFc, out=D_al)            # α̇ᵢ = η xᵢ F   eq. 3.24
                 S += D                                    # ω, α, φ: one Euler step of 3.23-3.25
-                np.multiply(F, h_rate, out=d)
-                c += d                                    # ċ = offset_rate·F
+                c += cF                                   # ċ = offset_rate·F
                 np.multiply(coupling, h_tau, out=tmp)
                 tmp += eFc
                 wi += tmp                                 # ẋᵢ: + ε F + τ Cᵢ   eq. 3.21
             else:
                 np.multiply(s, h, out=tmp)
-                ph += tmp                                 # φ̇ᵢ = sin(Rᵢθ₀ − θᵢ − φᵢ)   eq. 3.28
+                ph += tmp                                 # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.28
                 np.multiply(coupling, h_tau, out=tmp)
                 wi += tmp                                 # ẋᵢ: + τ Cᵢ   eq. 3.26
             # exact flow of the Hopf oscillator over h, eqs. 3.9-3.10 (= 3.21-3.22 / 3.26-3.27 without
-            # the terms above): radial r² ← μr²/(r² + (μ − r²)e^{−2γμh}), rotation by ωᵢh
+            # the terms above): radial r² ← μr²/(r² + (μ − r²)e^{−2γμh}), i.e. r scaled by
+            # 1/sqrt(r²(1 − e^{−2γμh})/μ + e^{−2γμh}); rotation by ωᵢh
             np.abs(w, out=r)
             r *= r
-            r *= one_E
-            r += mu_E
-            np.divide(mu, r, out=r)
+            r *= one_E_mu
+            r += E
             np.sqrt(r, out=r)
             if learning:
-                np.multiply(om, ih, out=cb)
-                np.exp(cb, out=cb)
-                cb *= r
+                np.multiply(om, h, out=tmp)
+                np.cos(tmp, out=cr)
+                np.sin(tmp, out=ci)
+                cb /= r
             else:
-                np.multiply(rot, r, out=cb)
+                np.divide(rot, r, out=cb)
             w *= cb
             # θ₀ unwrapped: continued by the wrapped change of oscillator 0's phase over the sub-step
             np.arctan2(wi_0, wr_0, out=th0n)
@@ -511,15 +539,22 @@ class HopfCpg:
                 np.multiply(Rb, dc, out=tmp)
                 psi += tmp
 
-    def learn_step(self, teach, dt: float) -> None:
+    def learn_step(self, teach, dt: float, previous=None) -> None:
         """Learn over one control period ``dt`` (s) ending at the teaching sample ``teach`` (J,):
         eqs. 3.21-3.25 (+ ċ) in sub-steps at ``params.integration_hz``, the teaching signal linearly
-        interpolated between the previous call's sample and this one (the first call holds ``teach``)."""
-        teach = np.asarray(teach, float).reshape(-1)
+        interpolated from ``previous`` (J,) (default: the last ``learn_step``'s sample; on the first
+        call, or after ``reproduce_step``, ``teach`` itself: held) to ``teach``. Raises
+        ``CpgDiverged`` if the state blew up."""
+        teach = np.array(teach, float).reshape(-1)
         _check(teach.shape == (self.n_joints,), f"teach must have {self.n_joints} values, got {teach.shape}")
         _check(bool(np.isfinite(teach).all()), "teach holds NaN/inf")
         m, h = substeps(dt, self.params.integration_hz)
-        prev = teach if self._last_teach is None else self._last_teach
+        if previous is not None:
+            prev = np.array(previous, float).reshape(-1)
+            _check(prev.shape == teach.shape and bool(np.isfinite(prev).all()),
+                   f"previous must be {self.n_joints} finite values")
+        else:
+            prev = teach if self._last_teach is None else self._last_teach
         frac = np.arange(m)[:, None] / m
         with np.errstate(all="ignore"):
             self._run(prev + (teach - prev) * frac, h)
@@ -536,7 +571,6 @@ class HopfCpg:
         self._last_teach = None
         self.time_s += dt
         self.check_finite()
-
 
 
 # ------------------------------------------------------------------------------ initial state
@@ -603,12 +637,16 @@ def initial_omega(t, teach, params: CpgParameters, fundamental_hz: float | None 
 def component_phases(t, teach, omega) -> np.ndarray:
     """(J, N) ϕ such that teach's component at ωᵢ is |cᵢ| cos(ωᵢ(t − t₀) + ϕᵢ): the angle of the Fourier
     coefficient cᵢ = 2·mean(Pteach·e^{−iωᵢ(t − t₀)}) over the samples (exact for harmonics of a loop of
-    whole cycles)."""
+    whole cycles). Where there is no such component (|cᵢ| below 1e-9 rad or 1e-8 of the joint's
+    largest) ϕᵢ = 0 rather than the angle of rounding noise."""
     t, teach, _ = _as_signal(t, teach)
     omega = np.asarray(omega, float)
     tau = t - t[0]
-    coef = np.einsum("tj,tjn->jn", teach - teach.mean(axis=0), np.exp(-1j * omega[None, :, :] * tau[:, None, None]))
-    return np.angle(coef)
+    wave = np.exp(-1j * omega[None, :, :] * tau[:, None, None])
+    coef = 2.0 * np.einsum("tj,tjn->jn", teach - teach.mean(axis=0), wave) / len(t)
+    amp = np.abs(coef)
+    absent = (amp < 1e-9) | (amp < 1e-8 * amp.max(axis=1, keepdims=True))
+    return np.where(absent, 0.0, np.angle(coef))
 
 
 # ------------------------------------------------------------------------------ learning
@@ -626,9 +664,11 @@ class StopRule:
     min over the window, not the change between two instants) keeps a slowly oscillating ω or error
     from stopping learning when it happens to come back to the same value.
 
-    Defaults, measured: on the test signal of ENVIRONMENT.md (one joint) the rule stops at ~40 s with a
-    reproduction RMS of ~0.0012 rad; on the recorded walk (18 joints, 11 cycles) at ~45 s, when every
-    joint's error is at the floor set by the cycle-to-cycle differences (0.0097 rad for the worst).
+    Defaults, measured: on the test signal of ENVIRONMENT.md (one joint) the rule stops after 40 s with
+    a reproduction RMS of 0.0012 rad; on the recorded walk (18 joints, 11 cycles) after 55 s, when every
+    joint's error is at the floor set by the cycle-to-cycle differences (0.0097 rad for the worst);
+    on a synthetic 5-harmonic 18-joint walk after 102 s (the slowest part: the frequencies of the
+    weaker harmonics, whose ω-phase dynamics are lightly damped, ringing at ±0.02 rad/s).
     """
 
     window_s: float = 10.0
@@ -658,12 +698,17 @@ class Snapshot:
 
 @dataclass
 class LearningLog:
-    """What ``learn`` did, for figures: one row per loop of the teaching signal (k = 0..K-1).
+    """What ``learn`` did, for figures. Per loop of the teaching signal (k = 0..K-1; the stop rule's
+    unit):
 
         loop_end_s (K,)        learning time at the end of loop k (s)
         rms_error (K, J)       RMS of F = Pteach − Q over the samples of loop k (rad)
         omega, alpha (K, J, N) at the end of loop k
         offset (K, J)          c at the end of loop k
+    per gait period (the loop cut into windows of round(1 / (fundamental_hz·dt)) samples, the last
+    window of a loop shorter if the loop is not a whole number of them):
+        period_end_s (P,), period_rms_error (P, J), period_omega (P, J, N)
+    and
         snapshots              Pteach vs Q over loops 1, 2, 4, 8, ... and the last one
         omega0 (J, N)          the initial frequencies; fundamental_hz the Ω/2π they came from
         loop_s, sample_dt      the teaching loop's length and sampling interval (s)
@@ -680,6 +725,9 @@ class LearningLog:
     omega: np.ndarray
     alpha: np.ndarray
     offset: np.ndarray
+    period_end_s: np.ndarray
+    period_rms_error: np.ndarray
+    period_omega: np.ndarray
     snapshots: list[Snapshot] = field(default_factory=list)
     stopped: str = ""
     wall_s: float = 0.0
@@ -748,7 +796,8 @@ def learn(t, teach, params: CpgParameters | None = None, fundamental_hz: float |
     c_log = np.empty((n_max, J))
     q_loop = np.empty((T, J))
     snaps: list[Snapshot] = []
-    chunk = max(min(T, int(round(0.1 / dt))), 1)  # the state is checked for divergence every ~0.1 s
+    chunk = max(min(T, int(round(1.0 / (cpg.fundamental_hz * dt)))), 1)  # one gait period of samples
+    p_t, p_err, p_om = [], [], []
     stopped = "max_time"
     wall0 = time.perf_counter()
     k = 0
@@ -759,7 +808,10 @@ def learn(t, teach, params: CpgParameters | None = None, fundamental_hz: float |
             with np.errstate(all="ignore"):
                 cpg._run(teach_sub[a * m:b * m], h, record_every=m, record=q_loop[a:b])
             cpg.time_s = t_loop + b * dt
-            cpg.check_finite(h)
+            cpg.check_finite(h)  # divergence: checked every period
+            p_t.append(cpg.time_s)
+            p_err.append(np.sqrt(np.mean((teach[a:b] - q_loop[a:b]) ** 2, axis=0)))
+            p_om.append(cpg.omega.copy())
         cpg.time_s = (k + 1) * loop_s
         rms[k] = np.sqrt(np.mean((teach - q_loop) ** 2, axis=0))
         om_log[k], al_log[k], c_log[k] = cpg.omega, cpg.alpha, cpg.offset
@@ -777,7 +829,8 @@ def learn(t, teach, params: CpgParameters | None = None, fundamental_hz: float |
         snaps.append(Snapshot(K, (K - 1) * loop_s + np.arange(T) * dt, teach.copy(), q_loop.copy()))
     cpg._last_teach = teach[0].copy()  # learning ended at sample 0 of the next loop
     log = LearningLog(cpg.joints, loop_s, dt, float(cpg.fundamental_hz), omega0, (np.arange(K) + 1) * loop_s,
-                      rms[:K].copy(), om_log[:K].copy(), al_log[:K].copy(), c_log[:K].copy(), snaps, stopped, wall)
+                      rms[:K].copy(), om_log[:K].copy(), al_log[:K].copy(), c_log[:K].copy(), np.array(p_t),
+                      np.array(p_err), np.array(p_om), snaps, stopped, wall)
     return cpg, log
 
 

@@ -2,27 +2,32 @@
 gait (N, τ, η, μ and the final xᵢ, yᵢ, ωᵢ, αᵢ, φᵢ) plus everything else the integration uses, so that
 ``load(save(cpg))`` continues bit for bit where ``cpg`` was.
 
+    # nao_cpg learned CPG network ...  (a comment header)
     format: nao_cpg.cpg.HopfCpg      # what the file is
     version: 1
     source: data/reference_walk      # where the teaching signal came from (or null)
     fundamental_hz: 1.1905...        # Ω/2π the network was initialised with (or null)
     time_s: 120.12                   # network time (learning + reproduction), s
-    parameters: {n_oscillators: 9, epsilon: 0.9, eta: 0.5, gamma: 8.0, mu: 1.0, tau: 2.0,
-                 coupling: phase, init: harmonics, offset_rate: 0.5, integration_hz: 1000.0}
+    parameters:                      # every CpgParameters field: N, ε, η, γ, μ, τ, ...
+      n_oscillators: 9
+      epsilon: 0.9
+      ...
     joints:                          # in the network's order
       LHipPitch:
         offset: -0.46...             # c (rad)
-        theta0: 7531.2...            # unwrapped phase of oscillator 0 (rad)
+        theta0: 412.9...             # θ₀, unwrapped phase of oscillator 0 (rad)
         x: [...]                     # N values each
         y: [...]
-        omega: [...]                 # rad/s
-        alpha: [...]
-        phi: [...]
+        omega: [...]                 # ωᵢ, rad/s
+        alpha: [...]                 # αᵢ
+        phi: [...]                   # φᵢ, rad
+        psi: [...]                   # ψᵢ, reference phase of eq. 3.25 (rad; Rᵢθ₀ for "product")
 
 Floats are written with ``repr`` (PyYAML's float representer: the shortest string that reads back
-to the same double), so every value round-trips exactly. A file that is not such a document (not
-YAML, another format or version, missing or malformed fields, wrong lengths, NaN) raises
-``CpgFileError`` (a ValueError) naming the file and the problem.
+to the same double), so every value round-trips exactly. Not stored: the teaching sample of the last
+``learn_step`` (after loading, the first ``learn_step`` holds its sample unless given ``previous``).
+A file that is not such a document (not YAML, another format or version, missing or malformed
+fields, wrong lengths, NaN) raises ``CpgFileError`` (a ValueError) naming the file and the problem.
 """
 from __future__ import annotations
 
@@ -36,7 +41,7 @@ from .network import CpgParameters, HopfCpg
 
 FORMAT = "nao_cpg.cpg.HopfCpg"
 VERSION = 1
-ARRAYS = ("x", "y", "omega", "alpha", "phi")
+ARRAYS = ("x", "y", "omega", "alpha", "phi", "psi")
 
 
 class CpgFileError(ValueError):
@@ -46,13 +51,14 @@ class CpgFileError(ValueError):
 def to_dict(cpg: HopfCpg) -> dict:
     """The network as plain Python data (the YAML document)."""
     per_joint = {}
-    x, y = cpg.x, cpg.y
+    x, y, psi = cpg.x, cpg.y, cpg.reference_phase()
     for j, name in enumerate(cpg.joints):
         per_joint[name] = {
             "offset": float(cpg.offset[j]),
             "theta0": float(cpg.theta0[j]),
             "x": x[j].tolist(), "y": y[j].tolist(),
             "omega": cpg.omega[j].tolist(), "alpha": cpg.alpha[j].tolist(), "phi": cpg.phi[j].tolist(),
+            "psi": psi[j].tolist(),
         }
     return {
         "format": FORMAT,
@@ -138,22 +144,26 @@ def from_dict(doc, where: str = "the document") -> HopfCpg:
     try:
         return HopfCpg(params, np.array(cols["omega"]), alpha=np.array(cols["alpha"]), phi=np.array(cols["phi"]),
                        x=np.array(cols["x"]), y=np.array(cols["y"]), offset=np.array(cols["offset"]),
-                       theta0=np.array(cols["theta0"]), joints=tuple(joints), fundamental_hz=f0, source=source,
-                       time_s=time_s)
+                       theta0=np.array(cols["theta0"]), psi=np.array(cols["psi"]), joints=tuple(joints),
+                       fundamental_hz=f0, source=source, time_s=time_s)
     except ValueError as exc:
         fail(str(exc))
 
 
 HEADER = ("# nao_cpg learned CPG network (adaptive Hopf oscillators, thesis eqs. 3.21-3.28).\n"
-          "# Load with nao_cpg.cpg.load(path); per joint: offset c and unwrapped phase theta0 of oscillator 0,\n"
-          "# then one value per oscillator of x, y, omega (rad/s), alpha, phi.\n")
+          "# Load with nao_cpg.cpg.load(path). Per joint: offset c (rad), theta0 (unwrapped phase of oscillator 0),\n"
+          "# then one value per oscillator of x, y, omega (rad/s), alpha, phi, psi (reference phase of eq. 3.25).\n")
 
 
 def save(cpg: HopfCpg, path: str | Path) -> Path:
     """Write ``cpg`` to ``path`` (YAML, parent folders created); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = yaml.safe_dump(to_dict(cpg), sort_keys=False, default_flow_style=None, width=120)
+    doc = to_dict(cpg)
+    joints = {"joints": doc.pop("joints")}
+    # the header fields and parameters one per line, each joint's arrays as flow lists
+    text = (yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
+            + yaml.safe_dump(joints, sort_keys=False, default_flow_style=None, width=120))
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(HEADER + text, encoding="utf-8")
     tmp.replace(path)
