@@ -1,0 +1,61 @@
+"""The CPG on the shipped reference walk, in-process: it learns all 18 walking joints, reproduces
+them (F = 0) within the issue's error bounds at the gait's frequency, and then walks the simulated
+robot from StandInit by itself."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nao_cpg import cpg, model
+from nao_cpg.cpg.player import CpgPlayer
+from nao_cpg.cpg.teach import teaching_signal
+from nao_cpg.sim import NaoSim
+from nao_cpg.walk.runner import send, torso_pose
+
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
+
+
+@pytest.fixture(scope="module")
+def learned():
+    signal = teaching_signal(SHIPPED)
+    net, log = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                         source=signal.bag)
+    return signal, net, log
+
+
+def test_reproduction_matches_the_teaching_signal_at_the_gait_frequency(learned):
+    signal, net, log = learned
+    assert log.stopped == "converged"
+    t, Q = cpg.reproduce(net.copy(), 10 * signal.period_s, signal.dt)  # continues in phase with teach[0]
+    teach = signal.q[np.arange(len(t)) % len(signal.q)]
+    rms = dict(zip(signal.joints, np.sqrt(np.mean((Q - teach) ** 2, axis=0))))
+    legs = {j: e for j, e in rms.items() if j in model.LEG_JOINTS}
+    arms = {j: e for j, e in rms.items() if j not in model.LEG_JOINTS}
+    print(f"learned in {log.learning_s:.0f} s ({log.wall_s:.1f} s wall); RMS over 10 cycles: legs max "
+          f"{max(legs.values()):.4f} rad ({max(legs, key=legs.get)}), arms max {max(arms.values()):.4f} rad")
+    assert max(legs.values()) <= 0.03 and max(arms.values()) <= 0.05
+    fundamental = net.omega[:, 0] / (2 * math.pi)
+    assert np.all(np.abs(fundamental / signal.fundamental_hz - 1) <= 0.02), fundamental
+
+
+def test_the_cpg_alone_walks_a_metre_in_20_s_from_standinit(learned):
+    signal, net, _ = learned
+    stand = model.posture("StandInit")
+    sim = NaoSim()
+    try:
+        start = torso_pose(sim)
+        player = CpgPlayer(net.copy(), [stand[j] for j in signal.joints], 1.0 / sim.control_hz)
+        for _ in range(int(20.0 * sim.control_hz)):
+            send(sim, signal.joints, player.step(), player.dt)
+            sim.tick()
+            if sim.fallen:
+                break
+        end, z = torso_pose(sim), float(sim.torso().position[2])
+        fallen = sim.fallen
+    finally:
+        sim.close()
+    walked = math.hypot(end[0] - start[0], end[1] - start[1])
+    print(f"CPG walk: {walked:.3f} m in 20 s, heading {math.degrees(end[2] - start[2]):+.1f} deg, fallen {fallen}")
+    assert not fallen and z > 0.29
+    assert walked >= 1.0  # the thesis' best: 0.71 m
