@@ -327,12 +327,20 @@ def test_unwritable_output_dir_start_answers_false(procs, graph, ros, call, tmp_
 
 
 # ------------------------------------------------------------------------------------ replay
-def _replay_once(ros, call, sim, cmds_seen, playing, timeout=60.0):
-    """Reset the sim, ~/start the replay, wait until ~/playing goes false; the replay's commands."""
-    sim.reset(call)
+def _replay_once(ros, call, sim, cmds_seen, playing, timeout=60.0, from_reset=False):
+    """Reset the sim, ~/start the replay, wait until ~/playing goes false; the replay's commands.
+    ``from_reset``: reset and start with the physics paused, so the replay begins on the first tick
+    after the reset (repeatable), else after the reset and a settle."""
+    if from_reset:
+        trigger(call, "pause_physics")
+        trigger(call, "reset_simulation", retries=2)
+    else:
+        sim.reset(call)
     cmds_seen.clear()
     n_playing = playing.count
     resp = trigger(call, "replay_node/start")
+    if from_reset:
+        trigger(call, "unpause_physics")
     assert "playing" in resp.message
     assert ros.spin_until(lambda: any(m.data for m in list(playing.msgs)[n_playing:]), 10.0), "never played"
     assert ros.spin_until(lambda: playing.last is not None and not playing.last.data, timeout), "replay never ended"
@@ -465,14 +473,18 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
     ctl = PostureController(ros)
     assert ros.wait_for_subscriber(ctl.pub)
     fallen = ros.listen(Bool, name("fallen"))
-    lockstep = (("lockstep_timeout_s", 0.01), ("real_time_factor", 0.0), ("lockstep", True))
+    # every tick is answered (the controller while recording, replay_node while playing or idle), so
+    # the timeout only bounds a lost answer; a short one would step on without a late command
+    lockstep = (("lockstep_timeout_s", 2.0), ("real_time_factor", 0.0), ("lockstep", True))
     try:
         for pname, value in lockstep:
             set_param(call, "sim_node", pname, value)
         ctl.active = True
-        sim.reset(call)
+        trigger(call, "pause_physics")  # from the first tick after the reset, as the replays below
+        trigger(call, "reset_simulation", retries=2)
         trigger(call, "recorder_node/start")
         ctl.begin(POSTURES)
+        trigger(call, "unpause_physics")
         wall = time.monotonic()
         assert ros.spin_until(lambda: ctl.t0 is not None and ctl.last - ctl.t0 >= RECORD_S, 60.0)
         print(f"lockstep recording: {RECORD_S} s of sim time in {time.monotonic() - wall:.2f} s wall")
@@ -490,7 +502,7 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
             set_param(call, "replay_node", "source", source)
             fallen.clear()
             wall = time.monotonic()
-            got = _replay_once(ros, call, sim, cmds_seen, playing)
+            got = _replay_once(ros, call, sim, cmds_seen, playing, from_reset=True)
             results[source] = _check_replay(path, source, got, rec, sim, moved, lockstep=True,
                                             wall=time.monotonic() - wall)
             assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
