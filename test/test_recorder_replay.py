@@ -364,6 +364,22 @@ def _compare(rec: bag.JointStates, sim, t0: float, joints) -> tuple[float, float
     return float(np.sqrt(np.mean(err ** 2))), float(np.abs(err).max()), per_joint
 
 
+def _replay_each_source(ros, call, sim, replay, path, rec, moved, fallen, lockstep=False) -> dict:
+    """Replay ``path`` with each source into the reset sim (from the first tick after a paused reset
+    when ``lockstep``); per source what ``_check_replay`` measured. No fall allowed."""
+    cmds_seen, playing = replay(path, "joint_trajectory")
+    results = {}
+    for source in ("joint_trajectory", "joint_states"):
+        set_param(call, "replay_node", "source", source)
+        fallen.clear()
+        wall = time.monotonic()
+        got = _replay_once(ros, call, sim, cmds_seen, playing, from_reset=lockstep)
+        results[source] = _check_replay(path, source, got, rec, sim, moved, lockstep=lockstep,
+                                        wall=time.monotonic() - wall)
+        assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
+    return results
+
+
 def _check_replay(path, source, cmds, rec, sim, moved, lockstep=False, wall=0.0) -> tuple[float, float]:
     """The replay's commands (what, when) and how close the replayed run came: (RMS over all joints,
     RMS over the moving joints)."""
@@ -426,15 +442,7 @@ def test_replay_reproduces_a_free_running_recording(sim, ros, call, replay):
     rec = bag.joint_states(path)
     moved = _moving_joints(rec)
     assert not any(m.data for m in fallen.msgs), "the recorded robot fell"
-    cmds_seen, playing = replay(path, "joint_trajectory")
-    results = {}
-    for source in ("joint_trajectory", "joint_states"):
-        set_param(call, "replay_node", "source", source)
-        fallen.clear()
-        wall = time.monotonic()
-        cmds = _replay_once(ros, call, sim, cmds_seen, playing)
-        results[source] = _check_replay(path, source, cmds, rec, sim, moved, wall=time.monotonic() - wall)
-        assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
+    results = _replay_each_source(ros, call, sim, replay, path, rec, moved, fallen)
     # an unstamped command's tick is known to the recorder only from when it came: one may be a tick off
     assert results["joint_trajectory"][1] < 0.02, results
     assert results["joint_states"][1] < 0.03, results
@@ -496,16 +504,7 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
         cmds = bag.commands(path)
         assert all(c.stamp == c.t for c in cmds) and len(cmds) >= len(rec.t) - 2, "one stamped command per tick"
 
-        cmds_seen, playing = replay(path, "joint_trajectory")
-        results = {}
-        for source in ("joint_trajectory", "joint_states"):
-            set_param(call, "replay_node", "source", source)
-            fallen.clear()
-            wall = time.monotonic()
-            got = _replay_once(ros, call, sim, cmds_seen, playing, from_reset=True)
-            results[source] = _check_replay(path, source, got, rec, sim, moved, lockstep=True,
-                                            wall=time.monotonic() - wall)
-            assert not any(m.data for m in fallen.msgs), f"the robot fell during the replay of {source}"
+        results = _replay_each_source(ros, call, sim, replay, path, rec, moved, fallen, lockstep=True)
     finally:
         ctl.active = False
         for pname, value in (("lockstep", False), ("real_time_factor", 1.0), ("lockstep_timeout_s", 1.0)):
