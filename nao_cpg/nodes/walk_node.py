@@ -19,6 +19,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from nao_cpg.nodes.common import ParameterError, declare, run_node
 from nao_cpg.walk.engine import WalkEngine
+from nao_cpg.walk.kinematics import yaw_of_quaternion
 from nao_cpg.walk.params import WalkParameters
 
 
@@ -77,8 +78,8 @@ class WalkNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
-        yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y, yaw)
+        self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y,
+                                  yaw_of_quaternion(q.x, q.y, q.z, q.w))
 
     def _on_stop(self, request, response):
         self.goal = None

@@ -20,6 +20,7 @@ import yaml
 
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
+from nao_cpg.walk.kinematics import yaw_of_quaternion
 
 BAG_NAME = "reference_walk"
 START_TIMEOUT = 60.0  # wall s for the node processes to come up and discover each other
@@ -49,7 +50,7 @@ class Recording:
 
 def _pose(msg) -> tuple[float, float, float]:
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    return p.x, p.y, math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
 
 
 def _stamp(msg) -> float:

@@ -8,17 +8,17 @@ that reaches them one control period later — what ``walk_node`` sends as a Joi
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .kinematics import yaw_of_quaternion
 
 
 def torso_pose(sim) -> tuple[float, float, float]:
     """Measured torso (x, y, yaw) of a NaoSim (yaw from its orientation quaternion x, y, z, w)."""
     t = sim.torso()
-    x, y, z, w = (float(v) for v in t.orientation)
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw = yaw_of_quaternion(*(float(v) for v in t.orientation))
     return float(t.position[0]), float(t.position[1]), yaw
 
 
