@@ -3,7 +3,7 @@
 /**:
   ros__parameters:
     control_hz: 100             # the sim's control rate: one command per joint_states
-    odometry_feedback: false    # re-plan moveTo footsteps from measured odom (off: open loop, replayable)
+    odometry_feedback: true     # re-plan moveTo footsteps from measured odom (false: open loop, repeatable)
     max_step_x: 0.04            # NAOqi MaxStepX (m)
     max_step_y: 0.14            # NAOqi MaxStepY: largest lateral foot position (m)
     max_step_theta: 0.349       # NAOqi MaxStepTheta (rad)

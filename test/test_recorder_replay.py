@@ -279,11 +279,13 @@ def test_signal_leaves_a_readable_bag(procs, graph, ros, sig, storage):
     proc = graph.start("recorder_node", name=n, namespace=NS, log=n, params={
         "output_dir": str(graph.workdir / n), "storage": storage, "autostart": True})
     wait_log(graph, n, "recording to", ros)
-    # recording from the sim: wait until the graph shows the recorder's subscription (DDS discovery
-    # takes seconds on a busy machine; the recorder's own "publisher(s) found" log comes from a
-    # matched event that was missed once under load), then record for 2 s
-    assert ros.spin_until(lambda: any(i.node_name == n for i in ros.node.get_subscriptions_info_by_topic(
-        name("joint_states"))), START_TIMEOUT), graph.log(n)[-3000:]
+    # recording from the sim: wait until the recorder's ~/status counts joint_states in its bag (DDS
+    # discovery takes seconds on a busy machine: the subscription showing in the graph was not
+    # enough once), then record for 2 s more
+    def recorded() -> int:
+        status = ros.call(Trigger, name(f"{n}/status"), timeout=START_TIMEOUT).message
+        return int(re.search(r"joint_states: \d+ publisher\(s\), (\d+) messages", status).group(1))
+    assert ros.spin_until(lambda: recorded() > 0, START_TIMEOUT), graph.log(n)[-3000:]
     ros.spin_for(2.0)
     proc.send_signal(sig)
     try:

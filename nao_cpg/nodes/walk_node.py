@@ -27,7 +27,8 @@ class WalkNode(Node):
     def __init__(self):
         super().__init__("walk_node")
         control_hz = declare(self, "control_hz", 100, "the sim's control rate (commands per second)")
-        feedback = declare(self, "odometry_feedback", False, "re-plan moveTo steps from measured odometry")
+        feedback = declare(self, "odometry_feedback", True,
+                           "re-plan moveTo steps from measured odometry (false: open loop, repeatable)")
         gait = {}
         for f in fields(WalkParameters):
             if f.default is not None:
