@@ -15,11 +15,12 @@
     eta: 0.5                      # eq. 3.24 (thesis: 0.02 good, 10.9 fast)
     gamma: 8.0                    # eq. 3.21-3.22: return rate to the limit cycle
     mu: 1.0                       # squared radius of the limit cycle
-    tau: 2.0                      # coupling to oscillator 0 (eq. 3.21)
+    tau: 3.0                      # coupling to oscillator 0 (eqs. 3.21, 3.26)
     coupling: phase               # phase: tau sin(psi - theta - phi), psi = R theta0 (eq. 3.25's argument); printed: tau sin(theta - phi)
     phase_reference: integral     # psi = integral of R dtheta0 (steady while omega learns); product: R theta0 as printed
     init: harmonics               # initial omega: harmonics of the FFT's fundamental; uniform: over its band (thesis)
     init_phase: true              # oscillators start at the phase of their component (false: x = sqrt(mu), y = 0, thesis)
+    reproduction: locked          # after learning: learned phases held, coupling turns the phase; thesis: eqs. 3.26-3.28 as printed
     offset_rate: 0.5              # learning rate of each joint's mean
     integration_hz: 1000.0        # sub-steps per second (omega*dt << 1)
     max_learning_s: 200.0         # learning stops at convergence or after this much teaching signal

@@ -4,6 +4,7 @@ recovery after a perturbation, parameter validation, divergence, timing. Pure: n
 processes. Run with -s to see the measured numbers."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -227,53 +228,52 @@ def test_unreadable_files_are_clear_errors(tmp_path):
 
 
 # ------------------------------------------------------------------------------ (5) perturbation
-@pytest.mark.parametrize("radius", [0.3, 3.0])
-def test_recovers_from_an_amplitude_perturbation(learned, radius):
-    """Thesis Fig. 3.1.6/3.1.7: every oscillator held at radius x √μ for 0.5 s, then released; within
-    2 s the output is back on the unperturbed copy's."""
+@pytest.mark.parametrize("push", [dict(radius=0.3), dict(radius=3.0), dict(dx=1.0), dict(dy=-1.0),
+                                  dict(dx=-3.0, dy=3.0)])
+def test_returns_to_the_learned_limit_cycle_after_a_perturbation(learned, push):
+    """Thesis Fig. 3.1.6/3.1.7: pushed for 0.5 s (t = 2 .. 2.5 s), then released: within 2 s the output
+    is back within 0.02 rad of the learned limit cycle (the unperturbed network advanced by the phase
+    the push left; a radial push leaves none, so there it is the unperturbed output itself)."""
     net, _ = learned
-    ref, pert = net.copy(), net.copy()
-    n = int(round(4.5 / DT))
-    Qr, Qp = np.empty(n), np.empty(n)
-    for k in range(n):
-        if 100 <= k < 150:  # t = 1.0 .. 1.5 s
-            r = np.hypot(pert.x, pert.y)
-            pert.x, pert.y = radius * pert.x / r, radius * pert.y / r
-        Qr[k], Qp[k] = ref.output()[0], pert.output()[0]
-        ref.reproduce_step(DT)
-        pert.reproduce_step(DT)
-    t = np.arange(n) * DT
-    during = np.abs(Qp - Qr)[(t >= 1.0) & (t < 1.5)].max()
-    after = np.abs(Qp - Qr)[t >= 3.5].max()
-    recovered = t[np.flatnonzero(np.abs(Qp - Qr) > 0.02)[-1]] - 1.5
-    print(f"\n[5] radius held at {radius} sqrt(mu) for 0.5 s: |Q - Q_unperturbed| up to {during:.3f} rad during, "
-          f"back within 0.02 rad {recovered:.2f} s after release, {after:.1e} rad 2-3 s after")
-    assert during > 0.1  # it was a large perturbation
-    assert after <= 0.02
+    r = cpg.perturbation_response(net, **push)
+    t = r.t
+    during = np.abs(r.perturbed - r.unperturbed)[(t >= 2.0) & (t < 2.5)].max()
+    print(f"\n[5] {push}: |Q - Q_unperturbed| up to {during:.3f} rad during the push; phase left "
+          f"{r.phase_shift[0]:+.3f} rad; back within 0.02 rad of the limit cycle {r.recovered_s():.2f} s after release")
+    assert during > 0.03  # it was a perturbation
+    assert r.recovered_s(0.02) <= 2.0
+    if "radius" in push:
+        assert abs(r.phase_shift[0]) < 1e-6
+        assert np.abs(r.perturbed - r.unperturbed)[t >= 4.5].max() <= 0.02
 
 
-def test_a_phase_perturbation_returns_to_the_limit_cycle(learned):
-    """A push on x (ẋ += 5 for 0.5 s) moves the oscillators' phases: the amplitudes return to the
-    limit cycle, but the phases of autonomous oscillators are neutral (and the coupling of eq. 3.21
-    acts on x, which averages out over a cycle), so the output keeps a shifted shape: measured, not
-    claimed away."""
+def test_the_thesis_reproduction_keeps_a_phase_perturbation(learned):
+    """Eqs. 3.26-3.28 as printed (``reproduction="thesis"``): the coupling τCᵢ acts on ẋ and averages out
+    over a cycle, and φ (eq. 3.28) follows whatever phases the push left: the harmonics stay shifted
+    against each other and the output's shape stays changed; the default ("locked") restores it."""
     net, _ = learned
-    ref, pert = net.copy(), net.copy()
-    n = int(round(4.5 / DT))
-    Qr, Qp = np.empty(n), np.empty(n)
-    for k in range(n):
-        if 100 <= k < 150:
-            pert.perturb(dx=5.0 * DT)
-        Qr[k], Qp[k] = ref.output()[0], pert.output()[0]
-        ref.reproduce_step(DT)
-        pert.reproduce_step(DT)
-    r = np.hypot(pert.x, pert.y)
-    diff = np.abs(Qp - Qr)[np.arange(n) * DT >= 3.5].max()
-    print(f"\n[5] x pushed for 0.5 s: radii back to {r.min():.4f}..{r.max():.4f} sqrt(mu); output differs from the "
-          f"unperturbed copy by up to {diff:.3f} rad 2-3 s after (phase shift kept)")
-    np.testing.assert_allclose(r, 1.0, atol=0.01)
-    assert np.isfinite(Qp).all()
+    thesis = net.copy()
+    thesis.params = dataclasses.replace(net.params, reproduction="thesis")
+    locked = cpg.perturbation_response(net, dx=1.0)
+    kept = cpg.perturbation_response(thesis, dx=1.0)
+    print(f"\n[5] x pushed (1/s for 0.5 s): 2.5 s after release off the limit cycle by {locked.error()[-1]:.4f} rad "
+          f"(locked), {kept.error()[-1]:.4f} rad (thesis)")
+    assert locked.error()[-1] <= 0.002
+    assert kept.error()[-1] > 0.01
+    # a radial push: both come back
+    assert cpg.perturbation_response(thesis, radius=3.0).recovered_s() <= 2.0
 
+
+def test_advanced_is_the_network_later(learned):
+    """On the limit cycle, turning every oscillator by Rᵢ·ω₀s is running the network s seconds."""
+    net, _ = learned
+    later = net.copy()
+    for _ in range(25):
+        later.reproduce_step(DT)
+    ahead = net.advanced(net.omega[:, 0] * 0.25)
+    np.testing.assert_allclose(ahead.output(), later.output(), atol=2e-3)
+    np.testing.assert_allclose(ahead.theta0, later.theta0, atol=2e-3)
+    assert net.advanced(0.0).output() == pytest.approx(net.output())
 
 # ------------------------------------------------------------------------------ (6) validation
 @pytest.mark.parametrize("kw,needle", [

@@ -59,3 +59,17 @@ def test_the_cpg_alone_walks_a_metre_in_20_s_from_standinit(learned):
     print(f"CPG walk: {walked:.3f} m in 20 s, heading {math.degrees(end[2] - start[2]):+.1f} deg, fallen {fallen}")
     assert not fallen and z > 0.29
     assert walked >= 1.0  # the thesis' best: 0.71 m
+
+
+@pytest.mark.parametrize("push", [dict(radius=0.3), dict(radius=3.0), dict(dx=1.0), dict(dy=1.0),
+                                  dict(dx=-3.0, dy=3.0)])
+def test_the_learned_walk_returns_to_its_limit_cycle_after_a_perturbation(learned, push):
+    """All 18 joints pushed for 0.5 s: within 2 s every joint is back within 0.02 rad of the learned
+    gait (advanced by the phase the push left; the thesis' Fig. 3.1.6 on the whole network)."""
+    _, net, _ = learned
+    r = cpg.perturbation_response(net, **push)
+    off = np.abs(r.perturbed - r.unperturbed)[(r.t >= r.start_s) & (r.t < r.end_s)].max()
+    print(f"{push}: up to {off:.3f} rad off during the push, phase left up to {np.abs(r.phase_shift).max():.3f} rad, "
+          f"back within 0.02 rad {r.recovered_s():.2f} s after release")
+    assert off > 0.03
+    assert r.recovered_s(0.02) <= 2.0

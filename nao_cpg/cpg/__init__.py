@@ -11,6 +11,7 @@ them, save/load the learned network (numpy + PyYAML, no ROS).
     cpg.save(net, "out/cpg.yaml"); net = cpg.load("out/cpg.yaml")
     net.reproduce_step(0.01); net.output()                  # one control tick at a time (a node)
     net.learn_step(sample, 0.01)                            # or learn online, one tick at a time
+    r = cpg.perturbation_response(net, dx=5.0)              # Fig. 3.1.6: pushed 2-2.5 s, r.recovered_s()
 
 ``network`` holds the equations (every line cites its equation), their integration and the
 measurements behind the defaults; ``state`` the YAML file format. A blown-up state raises
@@ -20,5 +21,6 @@ file ``CpgFileError`` (a ValueError).
 from .network import (COUPLINGS, DIVERGED_OMEGA_DT, INITS, MAX_OMEGA_DT, PHASE_REFERENCES, CpgDiverged,  # noqa: F401
                       CpgParameters, HopfCpg, LearningLog, Snapshot, StopRule, component_phases,
                       fundamental_frequency, initial_network, initial_omega, learn,
-                      reproduce, substeps)
+                      reproduce, substeps, REPRODUCTIONS)
+from .perturb import PerturbationResponse, perturbation_response  # noqa: F401
 from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict  # noqa: F401

@@ -14,7 +14,10 @@ reference), with the teaching signal Pteach(t) (the recorded joint angle):
 
 with the coupling term Cᵢ = sin(ψᵢ − θᵢ − φᵢ) (``coupling="phase"``, the argument of eq. 3.25, as in
 Righetti & Ijspeert 2006) or Cᵢ = sin(θᵢ − φᵢ) (``coupling="printed"``, eq. 3.21 as printed).
-Reproduction is the same system with F = 0 (so ω, α and c stay fixed): eqs. 3.26-3.28.
+Reproduction is the same system with F = 0 (so ω, α and c stay fixed): eqs. 3.26-3.28
+(``reproduction="thesis"``), or by default with the learned φᵢ held and the coupling turning the
+phases (``"locked"``, see ``CpgParameters.reproduction``: the thesis' form does not restore the
+phase relations after a perturbation).
 
 Phases. θᵢ = atan2(xᵢ, −yᵢ), which is exactly Righetti & Ijspeert's θᵢ = sgn(xᵢ)·arccos(−yᵢ/rᵢ)
 (write x = r sin θ, y = −r cos θ: then −y/r = cos θ and sgn(x) = sgn(sin θ)); it grows at θ̇ = ω on
@@ -31,7 +34,7 @@ can follow, and the coupling τCᵢ then shakes the oscillators at their own fre
 whenever Rᵢ is constant (so reproduction, where ω is fixed, is eq. 3.28 with that constant absorbed
 by φ), without the Ṙᵢθ₀ kicks while learning.
 
-Measured (all with the defaults unless said; "walk" = the 18 joints of data/reference_walk, 11
+Measured (with τ = 2, then the default, and the defaults otherwise unless said; "walk" = the 18 joints of data/reference_walk, 11
 steady cycles of 0.84 s at 100 Hz, reproduction RMS over 10 periods against the mean cycle, worst
 joint; "test signal" = ENVIRONMENT.md's one joint 0.2 + 0.3 sin Ωt + 0.1 sin(2Ωt+0.5) + 0.05
 sin(3Ωt+1), Ω = 2π·1.6, 4 periods at 100 Hz, reproduction RMS over 10 periods):
@@ -82,6 +85,7 @@ DIVERGED_OMEGA_DT = 1.0
 COUPLINGS = ("phase", "printed")
 INITS = ("harmonics", "uniform")
 PHASE_REFERENCES = ("integral", "product")
+REPRODUCTIONS = ("locked", "thesis")
 
 
 class CpgDiverged(RuntimeError):
@@ -120,7 +124,10 @@ class CpgParameters:
         mu : float
             μ > 0, the squared radius of the limit cycle. Default 1.
         tau : float
-            τ ≥ 0, the strength of the coupling to oscillator 0 (eq. 3.21). Default 2.
+            τ ≥ 0, the strength of the coupling to oscillator 0 (eqs. 3.21, 3.26; in the "locked"
+            reproduction the rate at which a phase returns, 1/s). Default 3 (2 learned the walk in half
+            the time, 65 vs 129 s of learning, but reproduced it with 0.0035 vs 0.0025 rad and brought
+            the pushed walk back more slowly: 2.24 vs ≤ 1.84 s after the largest push below).
         coupling : str
             ``"phase"`` (default): Cᵢ = sin(ψᵢ − θᵢ − φᵢ), the argument of eq. 3.25 (Righetti &
             Ijspeert); ``"printed"``: Cᵢ = sin(θᵢ − φᵢ), eq. 3.21 as printed in the thesis.
@@ -141,6 +148,20 @@ class CpgParameters:
             half the oscillators first grab their component with the wrong sign and then slide
             over with large excursions of ω (numbers in the module docstring: 0.0027 vs 0.046 rad
             on the recorded walk).
+        reproduction : str
+            What holds the oscillators' phase relations once learning stops (F = 0).
+            ``"thesis"``: eqs. 3.26-3.28 as printed, the learning dynamics without F: τCᵢ added to ẋᵢ
+            and φᵢ still adapting (eq. 3.28). ``"locked"`` (default): φᵢ stays at its learned value and
+            the coupling turns the phase itself, θ̇ᵢ = ωᵢ + τ sin(ψᵢ − θᵢ − φᵢ) (the same term, applied
+            along the cycle: (ẋᵢ, ẏᵢ) += τCᵢ·(−yᵢ, xᵢ)). Why: in "thesis", τCᵢ on ẋᵢ changes θ̇ᵢ by
+            τCᵢ·cos θᵢ/rᵢ, which averages out over a cycle, and eq. 3.28 moves φᵢ to whatever phase a
+            disturbance left, so the relative phases are neutral: pushed for 0.5 s (``perturb``,
+            ẋ += 1 rad/s), the learned walk's output keeps a changed shape, 0.026-0.20 rad off the
+            learned gait 2.5 s after the push (pushes of 1 to 5 rad/s); "locked" returns to it within
+            0.02 rad 0.24-1.81 s after release (``nao_cpg.cpg.perturb``; the whole network's phase
+            stays shifted in both: no autonomous oscillator knows the clock). Unperturbed both
+            reproduce alike (the learned ψᵢ − θᵢ − φᵢ is ≈ 0.004 rad). Using the phase-turning coupling
+            while learning too was worse (walk: 0.026 rad, not converged in 300 s).
         offset_rate : float
             ≥ 0, learning rate of the joint's mean c, learned as a separate term Q = c + Σ αᵢxᵢ with
             ċ = offset_rate·F (the gradient of F²/2, like eq. 3.24), c started at the teaching
@@ -161,7 +182,7 @@ class CpgParameters:
     (worst-joint reproduction RMS 0.0041 rad; the others 0.0046-0.0089). ``phase_reference`` and
     ``init_phase`` are ours; the module docstring has the measurements. The thesis' choices stay
     reachable: ``CpgParameters(epsilon=0.08, eta=0.02, coupling="printed", phase_reference="product",
-    init="uniform", init_phase=False, offset_rate=0.0)``.
+    init="uniform", init_phase=False, offset_rate=0.0, reproduction="thesis")``.
     """
 
     n_oscillators: int = 9
@@ -169,11 +190,12 @@ class CpgParameters:
     eta: float = 0.5
     gamma: float = 8.0
     mu: float = 1.0
-    tau: float = 2.0
+    tau: float = 3.0
     coupling: str = "phase"
     phase_reference: str = "integral"
     init: str = "harmonics"
     init_phase: bool = True
+    reproduction: str = "locked"
     offset_rate: float = 0.5
     integration_hz: float = 1000.0
 
@@ -195,6 +217,8 @@ class CpgParameters:
         _check(self.phase_reference in PHASE_REFERENCES,
                f"phase_reference must be one of {PHASE_REFERENCES}, got {self.phase_reference!r}")
         _check(self.init in INITS, f"init must be one of {INITS}, got {self.init!r}")
+        _check(self.reproduction in REPRODUCTIONS,
+               f"reproduction must be one of {REPRODUCTIONS}, got {self.reproduction!r}")
         _check(isinstance(self.init_phase, (bool, np.bool_)),
                f"init_phase must be True or False, got {self.init_phase!r}")
         object.__setattr__(self, "init_phase", bool(self.init_phase))
@@ -371,6 +395,18 @@ class HopfCpg:
         self._set_state(self._w.imag + np.broadcast_to(np.asarray(dx, float), shape),
                         -self._w.real + np.broadcast_to(np.asarray(dy, float), shape))
 
+    def advanced(self, dtheta0) -> "HopfCpg":
+        """A copy with every joint's phase advanced by ``dtheta0`` (scalar or (J,), rad of θ₀): each
+        oscillator turned by Rᵢ·dθ₀, θ₀ and ψᵢ moved with it. On the limit cycle this is the network
+        dθ₀/ω₀ seconds later (in reproduction: its output then)."""
+        d = np.broadcast_to(np.asarray(dtheta0, float), (self.n_joints,))
+        R = self.omega / self.omega[:, :1]
+        c = self.copy()
+        c._w *= np.exp(1j * R * d[:, None])
+        c.theta0 = self.theta0 + d
+        c.psi = self.psi + R * d[:, None]
+        return c
+
     def _set_state(self, x: np.ndarray, y: np.ndarray) -> None:
         """New x, y; θ₀ (and ψ) continue by the wrapped change of oscillator 0's phase (a jump of
         less than π is followed; set ``theta0``/``psi`` yourself after larger ones)."""
@@ -465,10 +501,12 @@ class HopfCpg:
         integral = p.phase_reference == "integral"
         pi, two_pi = math.pi, TWO_PI
         learning = teach is not None
+        locked = not learning and p.reproduction == "locked"
         n = len(teach) if learning else record_every
         if not learning:  # ω fixed: Rᵢ and the rotation by ωᵢh are the same in every sub-step
             np.divide(om, om_0c, out=Rb)
             rot = np.exp(1j * h * om)
+            h_om = h * om
         k_rec = 0
         for k in range(n):
             np.arctan2(wi, wr, out=th)                    # θᵢ = atan2(xᵢ, −yᵢ) = sgn(xᵢ)·arccos(−yᵢ/rᵢ)
@@ -505,7 +543,7 @@ class HopfCpg:
                 np.multiply(coupling, h_tau, out=tmp)
                 tmp += eFc
                 wi += tmp                                 # ẋᵢ: + ε F + τ Cᵢ   eq. 3.21
-            else:
+            elif not locked:
                 np.multiply(s, h, out=tmp)
                 ph += tmp                                 # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.28
                 np.multiply(coupling, h_tau, out=tmp)
@@ -518,8 +556,12 @@ class HopfCpg:
             r *= one_E_mu
             r += E
             np.sqrt(r, out=r)
-            if learning:
-                np.multiply(om, h, out=tmp)
+            if learning or locked:                        # rotation by ωᵢh (+ τ sin(ψᵢ − θᵢ − φᵢ)h if locked)
+                if learning:
+                    np.multiply(om, h, out=tmp)
+                else:
+                    np.multiply(s, h_tau, out=tmp)
+                    tmp += h_om
                 np.cos(tmp, out=cr)
                 np.sin(tmp, out=ci)
                 cb /= r

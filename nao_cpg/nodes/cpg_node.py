@@ -30,7 +30,7 @@ from nao_cpg.nodes.common import ParameterError, declare, run_node
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
-              "init_phase", "offset_rate", "integration_hz")
+              "init_phase", "reproduction", "offset_rate", "integration_hz")
 
 
 def default_bag() -> str:
