@@ -53,6 +53,62 @@ def test_bad_requests_fail_with_a_reason_and_the_node_lives_on(cpg_graph, ros, t
     assert all(p.poll() is None for p in graph.procs), graph.log("cpg_node")
 
 
+def _set_doubles(ros, **values):
+    params = [Parameter(name=n, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v)))
+              for n, v in values.items()]
+    response = ros.call(SetParameters, "cpg_node/set_parameters", SetParameters.Request(parameters=params),
+                        timeout=60.0)
+    assert all(r.successful for r in response.results), [r.reason for r in response.results]
+
+
+def test_a_diverging_network_or_a_nan_model_fails_with_the_reason_and_the_robot_holds(cpg_graph, ros, tmp_path):
+    graph, _ = cpg_graph
+    states = ros.listen(JointState, "joint_states", maxlen=400)
+    assert ros.spin_until(lambda: states.count > 0, 30.0)
+    before = dict(zip(states.last.name, states.last.position))
+    _set_doubles(ros, epsilon=1000.0, eta=1000.0)
+    try:
+        response = ros.call(Trigger, "cpg_node/learn", timeout=120.0)
+    finally:
+        _set_doubles(ros, epsilon=cpg.CpgParameters().epsilon, eta=cpg.CpgParameters().eta)
+    print(response.message)
+    assert not response.success and "diverged" in response.message and "epsilon=1000" in response.message
+    # a model file with a NaN in the state: start refuses it, naming the file and the value
+    signal_net, _ = cpg.learn(*_short_walk(), joints=WALK_JOINTS, stop=cpg.StopRule(max_time_s=2.0))
+    bad = tmp_path / "nan.yaml"
+    cpg.save(signal_net, bad)
+    text = bad.read_text().splitlines()
+    i = next(k for k, line in enumerate(text) if line.strip().startswith("offset:"))
+    text[i] = text[i].split(":")[0] + ": .nan"
+    bad.write_text("\n".join(text) + "\n")
+    v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(bad))
+    ros.call(SetParameters, "cpg_node/set_parameters",
+             SetParameters.Request(parameters=[Parameter(name="model_file", value=v)]), timeout=60.0)
+    try:
+        response = ros.call(Trigger, "cpg_node/start", timeout=60.0)
+    finally:
+        v = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(cpg_graph[1]))
+        ros.call(SetParameters, "cpg_node/set_parameters",
+                 SetParameters.Request(parameters=[Parameter(name="model_file", value=v)]), timeout=60.0)
+    print(response.message)
+    assert not response.success and "nan.yaml" in response.message and "NaN" in response.message
+    # the sim went on stepping (cpg_node answered every tick) and the robot held its posture
+    n = states.count
+    assert ros.spin_until(lambda: states.count >= n + 50, 60.0)
+    after = dict(zip(states.last.name, states.last.position))
+    moved = max(abs(after[j] - before[j]) for j in WALK_JOINTS)
+    assert moved < 0.02, moved
+    assert all(p.poll() is None for p in graph.procs), graph.log("cpg_node")
+
+
+def _short_walk():
+    """Two periods of a smooth 18-joint signal (a NaN-file fixture needs some learned network)."""
+    import numpy as np
+    t = np.arange(168) * 0.01
+    q = 0.1 * np.sin(2 * math.pi * 1.19 * t)[:, None] + np.linspace(-0.5, 0.5, len(WALK_JOINTS))[None, :]
+    return t, q
+
+
 def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ros):
     graph, model = cpg_graph
     odom = ros.listen(Odometry, "odom")
