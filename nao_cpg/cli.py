@@ -2,6 +2,7 @@
 
     nao-cpg demo      the whole pipeline so far, as node processes, into one folder (the README's main job)
     nao-cpg record    record the reference gait (sim, walk and recorder nodes) to a bag, with figures
+    nao-cpg learn     the CPG learns the recorded gait: cpg.yaml, thesis Fig. 5.1.x / 3.1.6-7, learn.yaml
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
 """
@@ -26,14 +27,28 @@ def _record(args) -> int:
     return 0
 
 
+def _learn(args) -> int:
+    from nao_cpg.stages.learn import learn_cpg
+    r = learn_cpg(args.output, bag=getattr(args, "bag", None), source=getattr(args, "source", "joint_trajectory"),
+                  compare_rates=not getattr(args, "no_rates", False))
+    print(f"[learn] reproduction over 10 cycles: RMS legs <= {r.rms_legs_max:.4f} rad, arms <= {r.rms_arms_max:.4f} "
+          f"rad; fundamental {r.learned_fundamental_hz[0]:.4f}-{r.learned_fundamental_hz[1]:.4f} Hz "
+          f"(gait {r.fundamental_hz:.4f} Hz); network {r.model}")
+    for f in r.figures:
+        print(f"[learn] figure {f}")
+    return 0
+
+
 def _demo(args) -> int:
     """The pipeline, stage after stage, into one output folder."""
     from nao_cpg.sim.picture import write_picture
     out = Path(args.output)
-    print(f"[demo] stage 1/1: record the reference gait into {out}")
-    status = _record(args)
-    if status:
-        return status
+    stages = (("record the reference gait", _record), ("learn the CPG", _learn))
+    for k, (what, stage) in enumerate(stages, 1):
+        print(f"[demo] stage {k}/{len(stages)}: {what} into {out}")
+        status = stage(args)
+        if status:
+            return status
     print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
     return 0
 
@@ -52,7 +67,7 @@ def _urdf(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    for name, func, text in (("demo", _demo, "the whole pipeline so far: record the reference gait, write a picture"),
+    for name, func, text in (("demo", _demo, "the whole pipeline so far: record the reference gait, learn the CPG, write a picture"),
                              ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
         p = sub.add_parser(name, help=text)
         p.add_argument("--output", default="out", help="output folder (default: out)")
@@ -61,6 +76,13 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"), help="rosbag2 storage")
         p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
         p.set_defaults(func=func)
+    le = sub.add_parser("learn", help="learn the CPG from the recorded gait, with the thesis' figures")
+    le.add_argument("--output", default="out", help="output folder (default: out)")
+    le.add_argument("--bag", default=None, help="bag to learn from (default: <output>/reference_walk, else the shipped one)")
+    le.add_argument("--source", default="joint_trajectory", choices=("joint_trajectory", "joint_states"),
+                    help="the walk's commands (default) or the measured angles (as the thesis)")
+    le.add_argument("--no-rates", action="store_true", help="skip the thesis' low/high learning-rate comparison")
+    le.set_defaults(func=_learn)
     pic = sub.add_parser("picture", help="render the robot to a PNG")
     pic.add_argument("--output", default="docs/nao_standing.png")
     pic.add_argument("--posture", default="StandInit")

@@ -1,5 +1,6 @@
 """The README's main job, `nao-cpg demo`, run as a user would: it exits 0, prints what it measured,
-writes a bag that reads back, figures and a picture that decode, and leaves no node process behind,
+writes a bag that reads back, a learned CPG that loads and reproduces the gait, figures and a
+picture that decode, and leaves no node process behind,
 also when interrupted (the bag recorded so far stays readable)."""
 import signal
 import subprocess
@@ -11,7 +12,8 @@ import pytest
 import yaml
 from matplotlib import image
 
-from nao_cpg import bag
+from nao_cpg import bag, cpg
+from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.figures.gait import FIGURE_FILES
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
@@ -22,17 +24,28 @@ def _node_processes_under(folder: Path) -> str:
     return subprocess.run(["pgrep", "-af", str(folder)], capture_output=True, text=True).stdout.strip()
 
 
-def test_demo_records_the_reference_gait_with_figures_and_a_picture(tmp_path):
+def test_demo_records_the_gait_learns_the_cpg_with_figures_and_a_picture(tmp_path):
     out = tmp_path / "out"
     run = subprocess.run([str(NAO_CPG), "demo", "--output", str(out)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "no fall" in run.stdout and "steady cycles" in run.stdout, run.stdout
+    # learn: the network it saved reproduces the recorded gait as learn.yaml says
+    learned = yaml.safe_load((out / "learn.yaml").read_text())
+    assert learned["bag"] == str(out / "reference_walk") and learned["stopped"] == "converged"
+    assert learned["rms_legs_max"] <= 0.03 and learned["rms_arms_max"] <= 0.05
+    assert learned["perturbation"]["recovered_s"] <= 2.0
+    assert set(learned["rates"]) == {"default", "low", "high", "thesis_form_low", "thesis_form_high"}
+    signal = teaching_signal(out / "reference_walk")
+    rms = signal.reproduction_rms(cpg.load(out / "cpg.yaml"))
+    assert max(rms) == pytest.approx(max(learned["rms"].values()), abs=1e-9)
+    figures = [Path(f) for f in learned["figures"]]
+    assert len(figures) == 3 * 4 + 2 and all(f.parent == out / "figures" for f in figures)
     summary = yaml.safe_load((out / "record.yaml").read_text())
     assert not summary["fallen"] and abs(summary["distance_m"] - 1.0) < 0.10 and summary["steady_cycles"] >= 8
     assert summary["steady_speed_m_s"] >= 0.08  # NAOqi: 0.095 m/s on the real robot
     states = bag.joint_states(out / "reference_walk")
     assert len(states.t) == summary["messages"]["/joint_states"] and set(bag.WALK_JOINTS) <= set(states.names)
-    for png in [out / "nao_standing.png"] + [out / "figures" / f for f in FIGURE_FILES]:
+    for png in [out / "nao_standing.png"] + [out / "figures" / f for f in FIGURE_FILES] + figures:
         pixels = image.imread(png)
         assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100 and pixels.std() > 0.05, png
     assert _node_processes_under(out) == ""

@@ -103,8 +103,7 @@ def test_thesis_settings_stay_reachable():
     """Uniform initial ω over the FFT's band, printed coupling, Rᵢθ₀, all oscillators at x = √μ, y = 0,
     no offset term (Q = Σ αᵢxᵢ), ε = 0.08, η = 0.02: it runs (and learns slowly)."""
     t, q = teaching()
-    p = cpg.CpgParameters(epsilon=0.08, eta=0.02, coupling="printed", phase_reference="product", init="uniform",
-                          init_phase=False, offset_rate=0.0)
+    p = cpg.CpgParameters(epsilon=0.08, eta=0.02, **cpg.THESIS_FORM)
     omega0, f0 = cpg.initial_omega(t, q, p)
     np.testing.assert_allclose(omega0[0, [0, -1]] / (2 * math.pi), [F_HZ, 3 * F_HZ], rtol=0.01)  # the 3 components' band
     start = cpg.initial_network(t, q, p)

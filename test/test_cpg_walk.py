@@ -27,9 +27,7 @@ def learned():
 def test_reproduction_matches_the_teaching_signal_at_the_gait_frequency(learned):
     signal, net, log = learned
     assert log.stopped == "converged"
-    t, Q = cpg.reproduce(net.copy(), 10 * signal.period_s, signal.dt)  # continues in phase with teach[0]
-    teach = signal.q[np.arange(len(t)) % len(signal.q)]
-    rms = dict(zip(signal.joints, np.sqrt(np.mean((Q - teach) ** 2, axis=0))))
+    rms = dict(zip(signal.joints, signal.reproduction_rms(net, cycles=10)))
     legs = {j: e for j, e in rms.items() if j in model.LEG_JOINTS}
     arms = {j: e for j, e in rms.items() if j not in model.LEG_JOINTS}
     print(f"learned in {log.learning_s:.0f} s ({log.wall_s:.1f} s wall); RMS over 10 cycles: legs max "
@@ -73,3 +71,25 @@ def test_the_learned_walk_returns_to_its_limit_cycle_after_a_perturbation(learne
           f"back within 0.02 rad {r.recovered_s():.2f} s after release")
     assert off > 0.03
     assert r.recovered_s(0.02) <= 2.0
+
+
+def _learn_and_reproduce(signal, **params):
+    net, log = cpg.learn(signal.t, signal.q, cpg.CpgParameters(**params), fundamental_hz=signal.fundamental_hz,
+                         joints=signal.joints, stop=cpg.StopRule(max_time_s=300.0))
+    return float(log.rms_error[-1].max()), float(signal.reproduction_rms(net).max())
+
+
+def test_the_thesis_rate_contrast_on_the_recorded_walk(learned):
+    """Thesis ch. 5.1: high rates (ε = 10.5, η = 10.9) adapt fast but fail to reproduce once the
+    teaching signal is removed; low rates (ε = 0.08, η = 0.02) reproduce better. Same learning budget
+    (the stop rule, at most 300 s). With the thesis' own form of the network the failure is there;
+    with ours (the mean learned as its own term, phase-locked reproduction) the high rates reproduce
+    better than the low ones: the contrast is refuted, the failure was the form, not the rates."""
+    signal = learned[0]
+    high_learning, high = _learn_and_reproduce(signal, epsilon=10.5, eta=10.9)
+    low_learning, low = _learn_and_reproduce(signal, epsilon=0.08, eta=0.02)
+    thesis_learning, thesis_high = _learn_and_reproduce(signal, epsilon=10.5, eta=10.9, **cpg.THESIS_FORM)
+    print(f"worst-joint RMS while learning (last loop) / reproducing 10 cycles: high {high_learning:.4f} / {high:.4f}, "
+          f"low {low_learning:.4f} / {low:.4f}; thesis form, high {thesis_learning:.4f} / {thesis_high:.4f} rad")
+    assert thesis_learning <= 0.1 and thesis_high >= 10 * thesis_learning  # adapts, then fails to reproduce
+    assert high <= 0.03 and high < low  # ours: the high rates reproduce, and better than the low ones

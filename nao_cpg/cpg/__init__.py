@@ -21,6 +21,6 @@ file ``CpgFileError`` (a ValueError).
 from .network import (COUPLINGS, DIVERGED_OMEGA_DT, INITS, MAX_OMEGA_DT, PHASE_REFERENCES, CpgDiverged,  # noqa: F401
                       CpgParameters, HopfCpg, LearningLog, Snapshot, StopRule, component_phases,
                       fundamental_frequency, initial_network, initial_omega, learn,
-                      reproduce, substeps, REPRODUCTIONS)
+                      reproduce, substeps, REPRODUCTIONS, THESIS_FORM)
 from .perturb import PerturbationResponse, perturbation_response  # noqa: F401
 from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict  # noqa: F401

@@ -181,8 +181,7 @@ class CpgParameters:
     ε ∈ {0.3, 0.9, 2} x η ∈ {0.25, 0.5, 1} (60 s of learning) confirmed ε = 0.9, η = 0.5 as the best
     (worst-joint reproduction RMS 0.0041 rad; the others 0.0046-0.0089). ``phase_reference`` and
     ``init_phase`` are ours; the module docstring has the measurements. The thesis' choices stay
-    reachable: ``CpgParameters(epsilon=0.08, eta=0.02, coupling="printed", phase_reference="product",
-    init="uniform", init_phase=False, offset_rate=0.0, reproduction="thesis")``.
+    reachable: ``CpgParameters(epsilon=0.08, eta=0.02, **THESIS_FORM)``.
     """
 
     n_oscillators: int = 9
@@ -225,6 +224,13 @@ class CpgParameters:
 
     def as_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+#: The network as the thesis wrote it (with ``CpgParameters(**THESIS_FORM)``): eq. 3.21's coupling as
+#: printed, ψᵢ = Rᵢθ₀, uniform initial ω, every oscillator started at x = √μ, y = 0, no separate mean
+#: (Q = Σ αᵢxᵢ) and eqs. 3.26-3.28 for the reproduction.
+THESIS_FORM = dict(coupling="printed", phase_reference="product", init="uniform", init_phase=False,
+                   offset_rate=0.0, reproduction="thesis")
 
 
 def substeps(dt: float, integration_hz: float) -> tuple[int, float]:

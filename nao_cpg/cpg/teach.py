@@ -22,6 +22,8 @@ import numpy as np
 from nao_cpg import bag
 from nao_cpg.model import WALK_JOINTS
 
+from .network import HopfCpg, reproduce
+
 SOURCES = ("joint_trajectory", "joint_states")
 
 
@@ -44,6 +46,12 @@ class TeachingSignal:
     @property
     def fundamental_hz(self) -> float:
         return 1.0 / self.period_s
+
+    def reproduction_rms(self, net: HopfCpg, cycles: float = 10.0) -> np.ndarray:
+        """(J,) RMS (rad) of ``net``'s reproduction (F = 0, run on a copy) against this signal looped from
+        q[0], over ``cycles`` gait periods; straight after ``learn`` the network is at the phase of q[0]."""
+        t, Q = reproduce(net.copy(), cycles * self.period_s, self.dt)
+        return np.sqrt(np.mean((Q - self.q[np.arange(len(t)) % len(self.q)]) ** 2, axis=0))
 
 
 def _commanded(path: Path, joints: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
