@@ -1,6 +1,7 @@
 """cpg_node over DDS, as a user runs it: sim_node (lockstep) + cpg_node processes; ~/learn from the
 shipped reference walk writes the model file, ~/start walks the robot from StandInit with the CPG
-alone, bad requests fail with a reason and the node lives on."""
+alone, bad requests (a missing or too-short bag, a joint the bag lacks, a diverging network, a NaN
+in the model file) fail with a reason, the node lives on and the robot holds its posture."""
 import math
 
 import pytest
@@ -41,6 +42,9 @@ def test_bad_requests_fail_with_a_reason_and_the_node_lives_on(cpg_graph, ros, t
     _set(ros, "teach_bag", str(tmp_path / "no_such_bag"))
     response = ros.call(Trigger, "cpg_node/learn", timeout=60.0)
     assert not response.success and "no_such_bag" in response.message and "does not exist" in response.message
+    _set(ros, "teach_bag", str(_first_seconds_of_the_shipped_walk(tmp_path / "short", 6.0)))
+    response = ros.call(Trigger, "cpg_node/learn", timeout=60.0)
+    assert not response.success and "too little walking for 4 whole steady gait cycles" in response.message
     _set(ros, "teach_bag", "")
     v = ParameterValue(type=ParameterType.PARAMETER_STRING_ARRAY, string_array_value=["LHipPitch", "LTail"])
     ros.call(SetParameters, "cpg_node/set_parameters",
@@ -51,6 +55,17 @@ def test_bad_requests_fail_with_a_reason_and_the_node_lives_on(cpg_graph, ros, t
     ros.call(SetParameters, "cpg_node/set_parameters",
              SetParameters.Request(parameters=[Parameter(name="joints", value=v)]), timeout=60.0)
     assert all(p.poll() is None for p in graph.procs), graph.log("cpg_node")
+
+
+def _first_seconds_of_the_shipped_walk(path, seconds):
+    """A too-short bag: the shipped walk's joint_states and joint_trajectory of its first ``seconds``."""
+    from nao_cpg.bag import io
+    from nao_cpg.nodes.cpg_node import default_bag
+    records = []
+    for topic in ("/joint_states", "/joint_trajectory"):
+        name, msgtype, messages = io.read_raw(default_bag(), topic)
+        records += [(name, msgtype, t, data) for t, data in messages if t - messages[0][0] < seconds * 1e9]
+    return io.write_bag(path, sorted(records, key=lambda r: r[2]))
 
 
 def _set_doubles(ros, **values):
