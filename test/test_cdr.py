@@ -7,7 +7,7 @@ from geometry_msgs.msg import PointStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Bool, Float32MultiArray  # noqa: E402
+from std_msgs.msg import Bool, Float32, Float32MultiArray  # noqa: E402
 
 from nao_cpg import model  # noqa: E402
 from nao_cpg.nodes import cdr  # noqa: E402
@@ -71,5 +71,6 @@ def test_point_stamped(frame):
 @pytest.mark.parametrize("value", [True, False])
 def test_bool_and_clock(value):
     assert deserialize(cdr.boolean(value), Bool).data is value
+    assert deserialize(cdr.float32(0.0625 if value else -1.5), Float32).data == (0.0625 if value else -1.5)
     clk = deserialize(cdr.clock(T), Clock)
     assert (clk.clock.sec, clk.clock.nanosec) == (12, 345678901)

@@ -18,7 +18,7 @@ import pybullet as p
 import pytest
 
 from nao_cpg import model
-from nao_cpg.sim import CommandError, NaoSim, Terrain, default_urdf
+from nao_cpg.sim import CommandError, NaoSim, Terrain, default_urdf, support
 
 G = 9.81
 WEIGHT_N = model.total_mass() * G
@@ -86,24 +86,23 @@ def sole_corners(sim: NaoSim) -> np.ndarray:
 
 
 def inside_convex_hull(point: np.ndarray, pts: np.ndarray, margin: float = 0.0) -> bool:
-    """True if 2-D ``point`` lies inside the convex hull of ``pts`` by at least ``margin`` (m)."""
-    pts = sorted(map(tuple, pts))
+    """True if 2-D ``point`` lies inside the convex hull of ``pts`` by at least ``margin`` (m)
+    (nao_cpg.sim.support, tested on known polygons in test_support_polygon_and_margin)."""
+    return support.margin(point, support.convex_hull(pts)) >= margin
 
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
-    lower, upper = [], []
-    for seq, hull in ((pts, lower), (reversed(pts), upper)):
-        for q in seq:
-            while len(hull) >= 2 and cross(hull[-2], hull[-1], q) <= 0:
-                hull.pop()
-            hull.append(q)
-    hull = lower[:-1] + upper[:-1]  # counter-clockwise
-    for a, b in zip(hull, hull[1:] + hull[:1]):
-        edge = np.subtract(b, a)
-        if cross(a, b, point) / np.hypot(*edge) < margin:
-            return False
-    return True
+def test_support_polygon_and_margin():
+    square = [[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]]
+    hull = support.convex_hull(square + [[0.05, 0.05], [0.05, 0.0], [0.1, 0.1]])  # inner, collinear, repeated
+    assert hull.tolist() == [[0, 0], [0.1, 0], [0.1, 0.1], [0, 0.1]]  # counter-clockwise from the lowest
+    assert support.margin([0.05, 0.05], hull) == pytest.approx(0.05)
+    assert support.margin([0.02, 0.07], hull) == pytest.approx(0.02)
+    assert support.margin([0.1, 0.05], hull) == pytest.approx(0.0, abs=1e-12)
+    assert support.margin([0.13, 0.05], hull) == pytest.approx(-0.03)
+    triangle = support.convex_hull([[0, 0], [0.2, 0], [0, 0.2]])
+    assert support.margin([0.05, 0.05], triangle) == pytest.approx(min(0.05, (0.2 - 0.1) / math.sqrt(2)))
+    assert math.isnan(support.margin([0, 0], support.convex_hull([[0, 0], [1, 1]])))
+    assert math.isnan(support.margin([float("nan"), 0], hull))
 
 
 # ================================================================ 2. standing in StandInit for 60 s
@@ -119,6 +118,7 @@ class StandRecord:
     accel: np.ndarray
     orientation_rotation: np.ndarray
     sole_xy: np.ndarray
+    support_margin: float
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +135,7 @@ def stand(free_sim) -> StandRecord:
     return StandRecord(np.array(times), np.array(xyz), fallen, sim.fsr(), sim.cop(), sim.com(),
                        imu.angular_velocity, imu.linear_acceleration,
                        np.array(p.getMatrixFromQuaternion(imu.orientation.tolist())).reshape(3, 3),
-                       sole_corners(sim))
+                       sole_corners(sim), sim.support_margin())
 
 
 def test_stand_60s_does_not_fall(stand):
@@ -175,6 +175,10 @@ def test_cop_inside_the_support_polygon_near_the_com_projection(stand):
     assert inside_convex_hull(cop[:2], stand.sole_xy, margin=0.005)
     assert not inside_convex_hull(cop[:2] + [0.15, 0.0], stand.sole_xy)  # (the check can say no)
     assert np.linalg.norm(cop[:2] - com[:2]) < 0.02
+    # the margin NaoSim reports is the CoP's distance to that polygon's nearest edge
+    m = stand.support_margin
+    assert 0.04 < m < 0.12, m
+    assert inside_convex_hull(cop[:2], stand.sole_xy, m - 1e-6) and not inside_convex_hull(cop[:2], stand.sole_xy, m + 1e-6)
 
 
 def test_imu_reads_gravity_and_no_rotation(stand):
@@ -196,6 +200,7 @@ def test_fsr_read_zero_in_the_air(fixed_sim):
     fixed_sim.run(0.5)
     assert np.array_equal(fixed_sim.fsr(), np.zeros(8))
     assert np.all(np.isnan(fixed_sim.cop()))
+    assert math.isnan(fixed_sim.support_margin())
     assert fixed_sim.torso().position[2] > 0.4  # hanging 15 cm up, as documented
     assert np.linalg.norm(fixed_sim.imu().linear_acceleration) == pytest.approx(G, rel=0.02)
 

@@ -22,7 +22,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Bool, Float32MultiArray
+from std_msgs.msg import Bool, Float32, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -468,7 +468,7 @@ def test_joint_states_all_joints_stamped_with_sim_time(sim, ros):
 
 def test_standing_sensors(sim, ros):
     topics = {"odom": Odometry, "imu": Imu, "fsr": Float32MultiArray, "cop": PointStamped,
-              "com": PointStamped, "fallen": Bool}
+              "com": PointStamped, "fallen": Bool, "support_margin": Float32}
     ls = {k: sim.listen(t, k) for k, t in topics.items()}
     sim.run_for(0.5)
     assert ros.spin_until(lambda: all(v.last is not None for v in ls.values()), 10.0), \
@@ -509,6 +509,7 @@ def test_standing_sensors(sim, ros):
     assert abs(com.point.x - cop.point.x) < 0.03 and abs(com.point.y - cop.point.y) < 0.03, \
         "standing still, the CoM is above the CoP"
 
+    assert 0.04 < ls["support_margin"].last.data < 0.12, "the CoP several cm inside the support polygon"
     assert not any(mm.data for mm in ls["fallen"].msgs), "fallen while standing"
     print(f"standing: torso z {p.z:.4f} m, imu a_z {a.z:.3f} m/s2, fsr sum {sum(fsr.data):.2f} N "
           f"(weight {weight:.2f} N), cop ({cop.point.x:.4f}, {cop.point.y:.4f}), "

@@ -123,6 +123,11 @@ def point_stamped(t: float, xyz, frame: str) -> bytes:
     return w.bytes()
 
 
+def float32(value: float) -> bytes:
+    """std_msgs/Float32."""
+    return _HEADER + struct.pack("<f", value)
+
+
 def boolean(value: bool) -> bytes:
     return _HEADER + (b"\x01" if value else b"\x00") + b"\x00\x00\x00"
 

@@ -10,7 +10,7 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Bool, Float32MultiArray
+from std_msgs.msg import Bool, Float32, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -64,6 +64,7 @@ class SimNode(Node):
         self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", 10)
         self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
         self.pub_com = self.create_publisher(PointStamped, "com", 10)
+        self.pub_margin = self.create_publisher(Float32, "support_margin", 10)
         self.pub_fallen = self.create_publisher(Bool, "fallen", 10)
         self.pub_clock = self.create_publisher(Clock, "clock", 10)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
@@ -146,6 +147,7 @@ class SimNode(Node):
         self.pub_fsr.publish(cdr.float32_multi_array(sim.fsr(), FSR_LABEL))
         self.pub_cop.publish(cdr.point_stamped(t, sim.cop(), "odom"))
         self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
+        self.pub_margin.publish(cdr.float32(sim.support_margin()))
         self.pub_fallen.publish(cdr.boolean(sim.fallen))
 
     def close(self) -> None:

@@ -276,8 +276,8 @@ class NaoSim:
         s = model.sole(side)
         z = model.sole_z()
         pos, orn = self._link_pose(foot)
-        return np.array([p.multiplyTransforms(pos, orn, [x, y, z], [0, 0, 0, 1])[0]
-                         for x in (s["x_min"], s["x_max"]) for y in (s["y_min"], s["y_max"])])
+        local = np.array([[x, y, z] for x in (s["x_min"], s["x_max"]) for y in (s["y_min"], s["y_max"])])
+        return np.asarray(pos) + local @ np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3).T
 
     def _drive(self) -> None:
         ref = self.commander.reference
@@ -391,6 +391,16 @@ class NaoSim:
         if forces.sum() <= 1e-9:
             return np.full(3, np.nan)
         return forces @ points / forces.sum()
+
+    def support_margin(self, min_force_n: float = 1.0) -> float:
+        """Signed distance (m) of the CoP to the edge of the support polygon (the convex hull of the soles
+        of the feet carrying more than ``min_force_n``), > 0 inside; NaN when no foot carries weight.
+        0.0 means the CoP is on the edge: the foot is about to tip."""
+        from nao_cpg.sim.support import convex_hull, margin
+        corners = [self._sole_corners(foot)[:, :2] for foot, _, f in self._foot_contacts() if f.sum() > min_force_n]
+        if not corners:
+            return float("nan")
+        return margin(self.cop()[:2], convex_hull(np.vstack(corners)))
 
     def com(self) -> np.ndarray:
         """Whole-body centre of mass (world, m)."""
