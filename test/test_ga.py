@@ -1,0 +1,264 @@
+"""The GA library (nao_cpg.ga) on a cheap synthetic episode: finds a known optimum, seeded
+reproducibility, caching, resume after an interruption, plain-data output, settings and objective
+validation. No rclpy, no simulator."""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from nao_cpg import ga
+from nao_cpg.ga import EXPERIMENTS, OBJECTIVES, EpisodeResult, GaSettings, cost_of, run_ga
+
+OPT = {"epsilon": 0.3, "eta": 0.6}
+
+
+def synthetic(batch):
+    """Deterministic: distance 1.5 m at the optimum, falls below 0.2 m."""
+    out = []
+    for g in batch:
+        d = 1.5 - (g["epsilon"] - OPT["epsilon"]) ** 2 - (g["eta"] - OPT["eta"]) ** 2 - sum(
+            (g[k] - 1.0) ** 2 for k in ("gamma", "mu") if k in g)
+        d = max(d, 0.0)
+        out.append(EpisodeResult(distance_m=d, forward_m=d, fell=d < 0.2, duration_s=10.0,
+                                 worker=f"w{len(out) % 2}"))
+    return out
+
+
+class Counting:
+    def __init__(self, fail_on_call: int | None = None, error: type[BaseException] = RuntimeError):
+        self.calls, self.seen, self.fail_on_call, self.error = 0, [], fail_on_call, error
+
+    def __call__(self, batch):
+        self.calls += 1
+        if self.fail_on_call is not None and self.calls == self.fail_on_call:
+            raise self.error("killed in the generation in flight")
+        self.seen.extend(tuple(g.values()) for g in batch)
+        return synthetic(batch)
+
+
+def rows(out: Path):
+    """individuals.csv without the wall times (which are measured, not computed)."""
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in ga.read_individuals(out)]
+
+
+def quiet(_msg):
+    pass
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    out = tmp_path_factory.mktemp("straight")
+    ev = Counting()
+    return run_ga(EXPERIMENTS[1], ev, out, log=quiet), out, ev
+
+
+# ------------------------------------------------------------------------------ the GA
+def test_finds_the_optimum_with_the_thesis_settings(straight):
+    res, out, ev = straight
+    s = EXPERIMENTS[1]
+    assert (s.population, s.generations, s.crossover, s.mutation, s.keep_elitism) == (30, 20, 0.9, 0.2, 3)
+    print(f"\nbest {res.best_genes}, cost {res.best_cost:.5f}, {res.evaluations} episodes "
+          f"({ev.calls} evaluate calls) for {s.population * (s.generations + 1)} population slots")
+    assert abs(res.best_genes["epsilon"] - 0.3) < 0.05 and abs(res.best_genes["eta"] - 0.6) < 0.05
+    assert res.best_result.distance_m > 1.497 and res.best_cost == pytest.approx(1 / (res.best_result.distance_m + 0.01))
+    # best per generation never worsens (elitism) and the history has generations 0..20
+    best = [h.best_cost for h in res.history]
+    assert [h.generation for h in res.history] == list(range(21))
+    assert all(b2 <= b1 for b1, b2 in zip(best, best[1:]))
+    assert best[-1] < best[0]
+
+
+def test_experiment_2_four_genes_and_nudge_mutation(tmp_path):
+    s = dataclasses.replace(EXPERIMENTS[2], generations=15, seed=3)
+    assert s.genes == ("epsilon", "eta", "gamma", "mu") and s.gene_ranges[2:] == ((0.001, 2.0), (0.001, 2.0))
+    for kind in ("redraw", "nudge"):
+        res = run_ga(dataclasses.replace(s, mutation_kind=kind), synthetic, tmp_path / kind, log=quiet)
+        g = res.best_genes
+        assert all(lo <= g[n] <= hi for n, (lo, hi) in zip(s.genes, s.gene_ranges))
+        assert res.best_result.distance_m > 1.4, (kind, g)
+
+
+def test_caching_no_individual_is_evaluated_twice(straight):
+    res, out, ev = straight
+    assert len(ev.seen) == len(set(ev.seen)) == res.evaluations
+    r = ga.read_individuals(out)
+    assert len(r) == 30 * 21
+    ran = [x for x in r if x["evaluated"] == "1"]
+    assert len(ran) == res.evaluations  # each episode shows once, where it ran
+    assert all(x["wall_s"] != "" and x["worker"] in ("w0", "w1") for x in ran)
+    # elites: the 3 first members of each later generation were in the generation before, not rerun
+    by_gen = {}
+    for x in r:
+        by_gen.setdefault(int(x["generation"]), []).append(x)
+    for g in range(1, 21):
+        prev = {(x["epsilon"], x["eta"]) for x in by_gen[g - 1]}
+        assert all((x["epsilon"], x["eta"]) in prev and x["evaluated"] == "0" for x in by_gen[g][:3])
+
+
+def test_same_seed_same_run_other_seed_other_run(straight, tmp_path):
+    res, out, _ = straight
+    again = run_ga(EXPERIMENTS[1], synthetic, tmp_path / "again", log=quiet)
+    assert rows(tmp_path / "again") == rows(out)
+    assert again.best_genes == res.best_genes and again.best_cost == res.best_cost
+    assert (tmp_path / "again" / "best.yaml").read_text() == (out / "best.yaml").read_text()
+    other = run_ga(dataclasses.replace(EXPERIMENTS[1], seed=1), synthetic, tmp_path / "other", log=quiet)
+    assert rows(tmp_path / "other") != rows(out) and other.best_genes != res.best_genes
+
+
+@pytest.mark.parametrize("fail_on_call, error", [(1, KeyboardInterrupt), (6, RuntimeError), (15, KeyboardInterrupt)])
+def test_resume_after_an_interruption_equals_the_straight_run(straight, tmp_path, fail_on_call, error):
+    res, out, _ = straight
+    ev = Counting(fail_on_call, error)
+    with pytest.raises(error):
+        run_ga(EXPERIMENTS[1], ev, tmp_path, log=quiet)
+    done = json.loads((tmp_path / "checkpoint.json").read_text())["generation"] if fail_on_call > 1 else None
+    if done is not None:
+        # every generation of this run has new individuals, so call k evaluates generation k - 1;
+        # the checkpoint is the generation before the one in flight
+        assert done == fail_on_call - 2
+        # a kill between the CSV append and the checkpoint leaves rows of a newer generation: dropped
+        with open(tmp_path / "individuals.csv", "a") as f:
+            f.write(f"{done + 1},0,0.5,0.5,1.0,0,1.0,-1.0,1,,0.1\n")
+    log = []
+    ev2 = Counting()
+    resumed = run_ga(EXPERIMENTS[1], ev2, tmp_path, log=log.append)
+    assert rows(tmp_path) == rows(out)
+    assert resumed.best_genes == res.best_genes and resumed.best_cost == res.best_cost
+    assert resumed.evaluations == res.evaluations
+    assert not set(ev2.seen) & set(ev.seen)  # nothing evaluated before the kill is run again
+    if done is not None:
+        assert "resuming after generation" in log[0]
+    # a finished run is re-reported, not re-run
+    ev3 = Counting()
+    again = run_ga(EXPERIMENTS[1], ev3, tmp_path, log=quiet)
+    assert ev3.calls == 0 and again.best_genes == res.best_genes
+
+
+def test_resume_with_other_settings_names_the_difference(straight, tmp_path):
+    _, out, _ = straight
+    with pytest.raises(KeyboardInterrupt):
+        run_ga(EXPERIMENTS[1], Counting(3, KeyboardInterrupt), tmp_path, log=quiet)
+    with pytest.raises(ValueError, match=r"seed: checkpoint 0 != asked 7"):
+        run_ga(dataclasses.replace(EXPERIMENTS[1], seed=7), synthetic, tmp_path, log=quiet)
+
+
+# ------------------------------------------------------------------------------ output files
+def test_output_is_plain_data_never_pickles(straight):
+    res, out, _ = straight
+    assert sorted(p.name for p in out.iterdir()) == ["best.yaml", "checkpoint.json", "fitness.png", "individuals.csv"]
+    for p in out.iterdir():
+        assert not p.read_bytes().startswith(b"\x80"), p  # pickle protocol 2+ header
+    ckpt = json.loads((out / "checkpoint.json").read_text())
+    assert ckpt["generation"] == 20 and ckpt["done"] and len(ckpt["population"]) == 30
+    assert ckpt["settings"] == EXPERIMENTS[1].to_dict()
+    assert len(ckpt["evaluated"]) == res.evaluations
+    best = yaml.safe_load((out / "best.yaml").read_text())
+    assert best == {"/**": {"ros__parameters": res.best_genes}}
+    with open(out / "individuals.csv", newline="") as f:
+        header = next(csv.reader(f))
+    assert header == ["generation", "individual", "epsilon", "eta", "distance_m", "fell", "cost", "fitness",
+                      "evaluated", "worker", "wall_s"]
+    assert (out / "fitness.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # genes round-trip exactly through the text files
+    r0 = ga.read_individuals(out)[-30:]
+    assert [[float(x["epsilon"]), float(x["eta"])] for x in r0] == ckpt["population"]
+
+
+def test_progress_line_per_generation_with_eta(tmp_path):
+    log = []
+    run_ga(dataclasses.replace(EXPERIMENTS[1], generations=3), synthetic, tmp_path, log=log.append)
+    assert len(log) == 4 and all("ETA" in line for line in log)
+    assert log[0].startswith("generation 0/3") and log[-1].startswith("generation 3/3")
+
+
+# ------------------------------------------------------------------------------ settings, objectives
+@pytest.mark.parametrize("field, value", [
+    ("population", 1), ("generations", 0), ("crossover", 1.5), ("mutation", -0.1), ("elitism", 1.0),
+    ("elitism", 0.99), ("seed", -1), ("seed", 2**32), ("objective", "speed"), ("mutation_kind", "gauss"),
+    ("gene_ranges", ((0.5, 0.1), (0.0, 1.0))), ("gene_ranges", ((0.0, 1.0),)), ("genes", ("a", "a")),
+    ("gene_ranges", ((0.0, math.inf), (0.0, 1.0))), ("population", 2.5), ("parents", 1),
+])
+def test_bad_settings_name_the_field(field, value):
+    with pytest.raises(ValueError, match=rf"GaSettings\.{field}"):
+        dataclasses.replace(EXPERIMENTS[1], **{field: value})
+
+
+def test_settings_round_trip_and_elitism():
+    s = EXPERIMENTS[2]
+    assert GaSettings.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+    assert s.keep_elitism == 3 and s.num_parents_mating == 15
+    with pytest.raises(ValueError, match="unknown fields"):
+        GaSettings.from_dict({**s.to_dict(), "popsize": 3})
+
+
+def test_unknown_objective_lists_the_valid_names():
+    with pytest.raises(ValueError, match="cop_margin.*distance_fall_penalty.*heading.*thesis"):
+        ga.get_objective("speed")
+    assert set(OBJECTIVES) == {"thesis", "distance_fall_penalty", "cop_margin", "heading"}
+
+
+def test_objective_orderings():
+    def r(**kw):
+        return EpisodeResult(**{"distance_m": 1.0, "cop_margin_m": 0.02, **kw})
+
+    for name in OBJECTIVES:  # more distance -> lower cost, for every objective
+        costs = [cost_of(name, r(distance_m=d))[0] for d in (0.0, 0.1, 0.5, 1.0, 2.0)]
+        assert costs == sorted(costs, reverse=True) and len(set(costs)) == 5, name
+        value, terms = cost_of(name, r())
+        assert isinstance(terms, dict) and terms["distance_m"] == 1.0
+    assert cost_of("thesis", r(distance_m=0.0))[0] == pytest.approx(100.0)
+    assert cost_of("thesis", r(fell=True))[0] == cost_of("thesis", r())[0]  # the thesis ignores falls
+    for name in ("distance_fall_penalty", "cop_margin", "heading"):
+        assert cost_of(name, r(fell=True))[0] > cost_of(name, r())[0], name
+        assert cost_of(name, r(fell=True))[1]["fall_penalty_m"] > 0
+    assert cost_of("cop_margin", r(cop_margin_m=0.03))[0] < cost_of("cop_margin", r(cop_margin_m=0.01))[0]
+    assert cost_of("cop_margin", r(cop_margin_m=-0.01))[0] > cost_of("cop_margin", r(cop_margin_m=0.0))[0]
+    with pytest.raises(ValueError, match="cop_margin_m"):
+        cost_of("cop_margin", r(cop_margin_m=None))
+    assert cost_of("heading", r(heading_change_rad=0.5))[0] > cost_of("heading", r())[0]
+    assert cost_of("heading", r(heading_change_rad=-0.5))[0] == cost_of("heading", r(heading_change_rad=0.5))[0]
+    assert cost_of("distance_fall_penalty", r(distance_m=math.nan))[0] == math.inf
+
+
+def test_evaluate_must_return_one_result_per_individual(tmp_path):
+    with pytest.raises(ValueError, match="returned 1 results for 30"):
+        run_ga(EXPERIMENTS[1], lambda batch: synthetic(batch[:1]), tmp_path, log=quiet)
+
+
+def test_no_rclpy_in_the_ga_library():
+    code = "import sys, nao_cpg.ga; assert 'rclpy' not in sys.modules, 'rclpy imported'"
+    subprocess.run([sys.executable, "-c", code], check=True)
+    for f in Path(ga.__file__).parent.glob("*.py"):
+        assert "rclpy" not in f.read_text(), f
+
+
+def test_a_diverged_episode_is_the_worst_and_survives_a_resume(tmp_path):
+    def diverging(batch):
+        out = synthetic(batch)
+        return [dataclasses.replace(r, distance_m=math.nan) if g["epsilon"] > 0.9 else r for g, r in zip(batch, out)]
+
+    calls = []
+
+    def killed_in_call_3(batch):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("killed")
+        return diverging(batch)
+
+    s = dataclasses.replace(EXPERIMENTS[1], generations=4, objective="distance_fall_penalty")
+    res = run_ga(s, diverging, tmp_path / "straight", log=quiet)
+    assert any(r["cost"] == "inf" for r in ga.read_individuals(tmp_path / "straight"))
+    assert res.best_result.distance_m > 1.4
+    with pytest.raises(RuntimeError):
+        run_ga(s, killed_in_call_3, tmp_path / "resumed", log=quiet)
+    assert "Infinity" in (tmp_path / "resumed" / "checkpoint.json").read_text()
+    resumed = run_ga(s, diverging, tmp_path / "resumed", log=quiet)
+    assert rows(tmp_path / "resumed") == rows(tmp_path / "straight") and resumed.best_genes == res.best_genes
