@@ -56,6 +56,7 @@ setup(
             "recorder_node = nao_cpg.nodes.recorder_node:main",
             "replay_node = nao_cpg.nodes.replay_node:main",
             "cpg_node = nao_cpg.nodes.cpg_node:main",
+            "ga_node = nao_cpg.nodes.ga_node:main",
             "nao-cpg = nao_cpg.cli:main",
         ],
     },

@@ -3,6 +3,7 @@
     nao-cpg demo      the whole pipeline so far, as node processes, into one folder (the README's main job)
     nao-cpg record    record the reference gait (sim, walk and recorder nodes) to a bag, with figures
     nao-cpg learn     the CPG learns the recorded gait: cpg.yaml, thesis Fig. 5.1.x / 3.1.6-7, learn.yaml
+    nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
 """
@@ -36,6 +37,18 @@ def _learn(args) -> int:
           f"(gait {r.fundamental_hz:.4f} Hz); network {r.model}")
     for f in r.figures:
         print(f"[learn] figure {f}")
+    return 0
+
+
+def _ga(args) -> int:
+    from nao_cpg.ga import load_checkpoint
+    from nao_cpg.stages.ga import run_ga_stage
+    out = run_ga_stage(args.output, experiment=args.experiment, workers=args.workers, population=args.population,
+                       generations=args.generations, episode_s=args.episode_s, seed=args.seed,
+                       objective=args.objective, max_learning_s=args.max_learning_s, domain_id=args.domain_id)
+    best = load_checkpoint(out)["history"][-1]
+    print(f"[ga] done: best cost {best['best_cost']:.4g}; log {out / 'individuals.csv'}, best params {out / 'best.yaml'}, "
+          f"plot {out / 'fitness.png'}")
     return 0
 
 
@@ -83,6 +96,19 @@ def main(argv: list[str] | None = None) -> int:
                     help="the walk's commands (default) or the measured angles (as the thesis)")
     le.add_argument("--no-rates", action="store_true", help="skip the thesis' low/high learning-rate comparison")
     le.set_defaults(func=_learn)
+    g = sub.add_parser("ga", help="tune the CPG with the thesis' GA on parallel workers (resumes from --output)")
+    g.add_argument("--output", default="out", help="output folder (default: out; the GA writes <output>/ga)")
+    g.add_argument("--experiment", type=int, default=1, choices=(1, 2),
+                   help="1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]")
+    g.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    g.add_argument("--population", type=int, default=30)
+    g.add_argument("--generations", type=int, default=20)
+    g.add_argument("--episode-s", type=float, default=20.0, help="sim seconds per episode (default 20)")
+    g.add_argument("--seed", type=int, default=0)
+    g.add_argument("--objective", default="thesis", help="thesis, distance_fall_penalty, cop_margin, heading")
+    g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
+    g.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+    g.set_defaults(func=_ga)
     pic = sub.add_parser("picture", help="render the robot to a PNG")
     pic.add_argument("--output", default="docs/nao_standing.png")
     pic.add_argument("--posture", default="StandInit")

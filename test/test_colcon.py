@@ -55,7 +55,7 @@ def test_colcon_build_installs_the_ros_layout(install):
     site = install / "lib" / PY / "site-packages"
     for rel in ("lib/nao_cpg/sim_node",  # where `ros2 run nao_cpg sim_node` looks
                 "lib/nao_cpg/nao-cpg",
-                *(f"lib/nao_cpg/{n}" for n in ("walk_node", "recorder_node", "replay_node", "cpg_node")),
+                *(f"lib/nao_cpg/{n}" for n in ("walk_node", "recorder_node", "replay_node", "cpg_node", "ga_node")),
                 "share/nao_cpg/package.xml",
                 "share/nao_cpg/config/cpg_node.yaml",
                 "share/nao_cpg/data/reference_walk/metadata.yaml",

@@ -150,13 +150,24 @@ class CpgNode(Node):
         return self.learned
 
     def start(self) -> tuple[bool, str]:
+        """Checked now, begun at the next joint_states from the posture it measures (so a start sent
+        while the sim is paused after a reset begins at the reset posture: repeatable)."""
         try:
             net = self.load()
         except (ValueError, OSError) as exc:
             return False, f"start failed: {exc}"
+        missing = [j for j in net.joints if self.measured and j not in self.measured]
+        if missing:
+            return False, f"start failed: the joint_states have no {missing}"
+        self.set_running(None)
+        self.start_pending = True
+        return True, f"walking with the CPG of {len(net.joints)} joints from the next joint_states"
+
+    def begin(self) -> tuple[bool, str]:
+        net = self.learned
         missing = [j for j in net.joints if j not in self.measured]
         if missing:
-            return False, f"start failed: no joint_states with {missing} received yet"
+            return False, f"start failed: the joint_states have no {missing}"
         try:
             player = CpgPlayer(net.copy(), [self.measured[j] for j in net.joints], self.dt,
                                move_s=self.get_parameter("move_s").value,
@@ -164,14 +175,16 @@ class CpgNode(Node):
         except ValueError as exc:
             return False, f"start failed: {exc}"
         self.set_running(player)
-        return True, f"walking with the CPG of {len(net.joints)} joints from the next joint_states"
+        return True, f"walking with the CPG of {len(net.joints)} joints"
 
     def stop(self) -> tuple[bool, str]:
-        was = self.player is not None
+        was = self.player is not None or self.start_pending
+        self.start_pending = False
         self.set_running(None)
         return True, "stopped: holding the posture" if was else "was not running"
 
     def reset(self) -> tuple[bool, str]:
+        self.start_pending = False
         self.set_running(None)
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
@@ -180,7 +193,7 @@ class CpgNode(Node):
         self.measured = dict(zip(msg.name, msg.position))
         if self.start_pending:
             self.start_pending = False
-            self.report(*self.start())
+            self.report(*self.begin())
         cmd = JointTrajectory()
         cmd.header.stamp = msg.header.stamp
         if self.player is not None:

@@ -1,0 +1,121 @@
+"""The GA at the thesis' size: experiment 2 (epsilon, eta in [0.001, 1], gamma, mu in [0.001, 2]),
+population 30 x 20 generations, learning in the loop, on parallel worker processes over ROS; and what
+one episode costs over ROS against the same episode in one process.
+
+    python bench/bench_ga.py [--experiment 2] [--workers 2] [--population 30] [--generations 20]
+                             [--episode-s 20] [--max-learning-s 150] [--output /tmp/bench_ga]
+
+Prints the run's wall time (the issue's target: <= 15 min with 2 workers; the thesis: 30 hours), the
+learning budget, the best genes and distance, the best against the initial population's best
+(target >= 1.5x) and against the untuned CPG (the defaults: one episode over ROS), and one episode's
+wall time over ROS vs in-process. No asserts: measurements of this machine.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import shutil
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the source tree's nao_cpg
+
+
+def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
+    """One episode with the default CpgParameters on one fresh worker, over ROS."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    from nao_cpg import cpg
+    from nao_cpg.graph import NodeGraph
+    from nao_cpg.model import LEG_JOINTS
+    from nao_cpg.nodes.episode import RosWorker
+    from nao_cpg.stages.ga import start_workers
+
+    defaults = cpg.CpgParameters()
+    genes = {"epsilon": defaults.epsilon, "eta": defaults.eta, "gamma": defaults.gamma, "mu": defaults.mu}
+    with NodeGraph(workdir=workdir) as graph:
+        (name,) = start_workers(graph, 1, "", workdir)
+        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
+            os.environ[key] = graph.env[key]
+        rclpy.init()
+        node = rclpy.create_node("bench_ga")
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        try:
+            worker = RosWorker(node, name)
+            fixed = {"joints": list(LEG_JOINTS), "max_learning_s": max_learning_s}
+            worker.episode(genes, 1.0, fixed)  # discovery and first-call costs out of the measurement
+            return genes, worker.episode(genes, episode_s, fixed)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.shutdown()
+
+
+def main() -> None:
+    from nao_cpg import model
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.ga import EXPERIMENTS
+    from nao_cpg.ga.episode import run_episode
+    from nao_cpg.nodes.cpg_node import default_bag
+    from nao_cpg.sim import NaoSim
+    from nao_cpg.stages.ga import run_ga_stage
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--experiment", type=int, default=2, choices=(1, 2))
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--population", type=int, default=30)
+    ap.add_argument("--generations", type=int, default=20)
+    ap.add_argument("--episode-s", type=float, default=20.0)
+    ap.add_argument("--max-learning-s", type=float, default=150.0)
+    ap.add_argument("--output", default="/tmp/bench_ga")
+    ap.add_argument("--skip-ga", action="store_true", help="only the episode costs")
+    args = ap.parse_args()
+    out = Path(args.output)
+
+    genes, ros = untuned_over_ros(args.episode_s, args.max_learning_s, out / "untuned")
+    sim = NaoSim()
+    signal = teaching_signal(default_bag(), model.LEG_JOINTS)
+    local = run_episode(sim, signal, genes, args.episode_s, args.max_learning_s)
+    sim.close()
+    print(f"bench_ga: untuned CPG (defaults {genes}), {len(model.LEG_JOINTS)} leg joints, learning budget "
+          f"{args.max_learning_s:g} s of teaching signal, episode {args.episode_s:g} s")
+    print(f"one episode over ROS: {ros.wall_s:.2f} s wall, {ros.distance_m:.3f} m, fell {ros.fell}; in-process: "
+          f"{local.wall_s:.2f} s wall, {local.distance_m:.3f} m, fell {local.fell}; ROS / in-process = "
+          f"{ros.wall_s / local.wall_s:.2f}")
+    if args.skip_ga:
+        return
+
+    ga_out = out / "run"
+    if ga_out.exists():
+        shutil.rmtree(ga_out)
+    wall = time.perf_counter()
+    ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
+                          generations=args.generations, episode_s=args.episode_s, seed=0,
+                          max_learning_s=args.max_learning_s)
+    wall = time.perf_counter() - wall
+    with open(ga_dir / "individuals.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    names = EXPERIMENTS[args.experiment].genes
+    dist = lambda r: float(r["distance_m"]) if math.isfinite(float(r["distance_m"])) else 0.0  # noqa: E731
+    initial = max((r for r in rows if r["generation"] == "0"), key=dist)
+    best = min(rows, key=lambda r: float(r["cost"]))
+    episodes = sum(r["evaluated"] == "1" for r in rows)
+    print(f"GA experiment {args.experiment}: {args.population} x {args.generations} on {args.workers} workers: "
+          f"{wall / 60:.1f} min wall ({episodes} episodes; target <= 15 min; the thesis: 30 h)")
+    print("best genes: " + ", ".join(f"{n} {float(best[n]):.4g}" for n in names) +
+          f"; distance {dist(best):.3f} m (fell {best['fell']}) in {args.episode_s:g} s")
+    print(f"best / initial population's best ({dist(initial):.3f} m) = {dist(best) / max(dist(initial), 1e-9):.2f} "
+          f"(target >= 1.5); best / untuned CPG ({ros.distance_m:.3f} m) = {dist(best) / max(ros.distance_m, 1e-9):.2f}")
+    print(f"log {ga_dir / 'individuals.csv'}; plot {ga_dir / 'fitness.png'}; best params {ga_dir / 'best.yaml'}")
+
+
+if __name__ == "__main__":
+    main()

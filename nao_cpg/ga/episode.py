@@ -1,0 +1,48 @@
+"""The GA's walking episode in one process (no ROS): the same steps ga_node's workers take over ROS
+(reset, learn with the genes, start from the reset posture, walk until ``episode_s`` or a fall),
+with NaoSim and the CPG library called directly. For benchmarks (what ROS costs) and for tests.
+One difference: over ROS a command answers the state of tick k and acts from tick k + 1 (lockstep);
+here it acts at once, so the distances differ a little.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from nao_cpg import cpg
+from nao_cpg.cpg.player import CpgPlayer
+from nao_cpg.cpg.teach import TeachingSignal
+from nao_cpg.sim import NaoSim
+from nao_cpg.walk.runner import send, torso_pose
+
+from .objectives import EpisodeResult
+
+
+def run_episode(sim: NaoSim, signal: TeachingSignal, genes: dict, episode_s: float = 20.0,
+                max_learning_s: float = 150.0) -> EpisodeResult:
+    """Learn ``signal`` with the CpgParameters ``genes`` (at most ``max_learning_s``), reset ``sim`` and
+    walk the CPG from the reset posture for ``episode_s`` or until it falls."""
+    wall0 = time.monotonic()
+    try:
+        net, _ = cpg.learn(signal.t, signal.q, cpg.CpgParameters(**genes), fundamental_hz=signal.fundamental_hz,
+                           joints=signal.joints, stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
+    except cpg.CpgDiverged as exc:
+        return EpisodeResult(float("nan"), wall_s=time.monotonic() - wall0, extra={"failed": str(exc)[:300]})
+    sim.reset()
+    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+    player = CpgPlayer(net, [q[j] for j in signal.joints], 1.0 / sim.control_hz)
+    x0, y0, yaw0 = torso_pose(sim)
+    t0, margin = sim.time, math.inf
+    while sim.time - t0 < episode_s - 1e-9 and not sim.fallen:
+        send(sim, signal.joints, player.step(), player.dt)
+        sim.tick()
+        m = sim.support_margin()
+        margin = min(margin, m) if math.isfinite(m) else margin
+    x1, y1, yaw1 = torso_pose(sim)
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    return EpisodeResult(
+        distance_m=math.hypot(x1 - x0, y1 - y0), forward_m=c * (x1 - x0) + s * (y1 - y0),
+        lateral_m=-s * (x1 - x0) + c * (y1 - y0), heading_change_rad=math.remainder(yaw1 - yaw0, math.tau),
+        fell=bool(sim.fallen), duration_s=sim.time - t0, cop_margin_m=margin if math.isfinite(margin) else None,
+        wall_s=time.monotonic() - wall0)
+

@@ -1,0 +1,275 @@
+"""Walking episodes over ROS on worker namespaces, for ga_node (the shell around nao_cpg.ga).
+
+A worker is a namespace ``W`` holding a ``sim_node`` (lockstep) and a ``cpg_node``. An episode on it,
+with the physics paused so that nothing moves between the calls (repeatable, so the GA's caching is
+honest):
+
+    W/pause_physics, W/reset_simulation            the robot back in StandInit at the origin
+    W/cpg_node/set_parameters                      the genes (+ joints, learning budget)
+    W/cpg_node/learn                               from its teach_bag with those parameters
+    W/cpg_node/start, W/unpause_physics            the CPG begins at the first state after the reset
+    ... until episode_s of sim time (W/odom stamps) or W/fallen
+    W/cpg_node/stop, W/pause_physics; the result from W/odom (and the min of W/support_margin)
+
+Nothing but these service calls and topics passes between the GA and a worker, so workers may run
+on other hosts of the same DDS domain. A worker that does not answer a call or stops publishing
+odom raises ``WorkerError``; ``WorkerPool`` then retries the episode on another worker and drops
+the dead one.
+"""
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from std_msgs.msg import Bool, Float32
+from std_srvs.srv import Trigger
+
+from nao_cpg.ga import EpisodeResult
+from nao_cpg.walk.kinematics import yaw_of_quaternion
+
+
+class WorkerError(RuntimeError):
+    """The worker did not answer or stopped publishing: the episode did not happen."""
+
+
+def parameter(name: str, value) -> Parameter:
+    v = ParameterValue()
+    if isinstance(value, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
+    elif isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value):
+        v.type, v.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(value)
+    else:
+        raise TypeError(f"parameter {name}: unsupported value {value!r}")
+    return Parameter(name=name, value=v)
+
+
+def _stamp(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class RosWorker:
+    """The episode API of one worker namespace, on ``node`` (whose executor spins in another thread)."""
+
+    def __init__(self, node: Node, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
+                 stall_s: float = 30.0):
+        self.node, self.ns = node, "/" + namespace.strip("/")
+        self.call_timeout_s, self.learn_timeout_s, self.stall_s = call_timeout_s, learn_timeout_s, stall_s
+        group = ReentrantCallbackGroup()
+        name = lambda s: f"{self.ns}/{s}"  # noqa: E731
+        self.clients = {s: node.create_client(Trigger, name(s), callback_group=group)
+                        for s in ("pause_physics", "unpause_physics", "reset_simulation", "cpg_node/learn",
+                                  "cpg_node/start", "cpg_node/stop")}
+        self.set_params = node.create_client(SetParameters, name("cpg_node/set_parameters"), callback_group=group)
+        self._settled: set = set()
+        # the sim publishes odom, support_margin and fallen once per tick in that order: kept as lists
+        # since the unpause, in order (one exclusive group), tick k of each is element k
+        self._lock = threading.Lock()
+        self.recording = False
+        self.odoms: list = []
+        self.margins: list = []
+        self.falls: list = []
+        self.last_wall = 0.0
+        ordered = MutuallyExclusiveCallbackGroup()
+        self.subscriptions = [
+            node.create_subscription(Odometry, name("odom"), lambda m: self._on(self.odoms, m), 1000,
+                                     callback_group=ordered),
+            node.create_subscription(Float32, name("support_margin"), lambda m: self._on(self.margins, m.data), 1000,
+                                     callback_group=ordered),
+            node.create_subscription(Bool, name("fallen"), lambda m: self._on(self.falls, m.data), 1000,
+                                     callback_group=ordered)]
+        self._matched = False
+
+    def _on(self, into: list, value) -> None:
+        with self._lock:
+            self.last_wall = time.monotonic()
+            if self.recording:
+                into.append(value)
+
+    # ------------------------------------------------------------------ services
+    def _call(self, client, request, timeout: float):
+        if client not in self._settled:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise WorkerError(f"{client.srv_name} not available within {timeout:.0f} s")
+            time.sleep(0.3)  # Fast DDS drops answers to a client whose response reader is not matched yet
+            self._settled.add(client)
+        done = threading.Event()
+        future = client.call_async(request)
+        future.add_done_callback(lambda _: done.set())
+        deadline, gone = time.monotonic() + timeout, 0
+        while not done.wait(1.0):
+            gone = 0 if client.service_is_ready() else gone + 1
+            if gone >= 3 or time.monotonic() > deadline:  # the server left the graph: the worker died
+                client.remove_pending_request(future)
+                why = "its server left the graph" if gone >= 3 else f"no answer within {timeout:.0f} s"
+                raise WorkerError(f"{client.srv_name}: {why}")
+        return future.result()
+
+    def trigger(self, service: str, timeout: float | None = None, must_succeed: bool = True) -> Trigger.Response:
+        response = self._call(self.clients[service], Trigger.Request(), timeout or self.call_timeout_s)
+        if must_succeed and not response.success:
+            raise WorkerError(f"{self.ns}/{service} failed: {response.message}")
+        return response
+
+    def configure(self, values: dict) -> None:
+        request = SetParameters.Request(parameters=[parameter(k, v) for k, v in values.items()])
+        response = self._call(self.set_params, request, self.call_timeout_s)
+        bad = [f"{k}: {r.reason}" for k, r in zip(values, response.results) if not r.successful]
+        if bad:
+            raise ValueError(f"{self.ns}/cpg_node refused parameters: {'; '.join(bad)}")
+
+    # ------------------------------------------------------------------ one episode
+    def episode(self, genes: dict, episode_s: float, fixed: dict | None = None) -> EpisodeResult:
+        """Run one episode with the CPG parameters ``genes`` (and ``fixed`` other cpg_node parameters)."""
+        wall0 = time.monotonic()
+        self._match_topics()
+        self.trigger("pause_physics")
+        self.trigger("cpg_node/stop")
+        self.trigger("reset_simulation")
+        self.configure({**(fixed or {}), **{k: float(v) for k, v in genes.items()}})
+        learned = self.trigger("cpg_node/learn", self.learn_timeout_s, must_succeed=False)
+        if not learned.success:
+            # a diverging or unlearnable setting: no walk; NaN distance costs +inf in every objective
+            return EpisodeResult(float("nan"), worker=self.ns, wall_s=time.monotonic() - wall0,
+                                 extra={"failed": learned.message[:300]})
+        with self._lock:
+            self.odoms, self.margins, self.falls, self.recording = [], [], [], True
+        self.trigger("cpg_node/start")
+        self.trigger("unpause_physics")
+        end = self._wait(episode_s)
+        self.trigger("pause_physics")
+        self.trigger("cpg_node/stop")
+        with self._lock:
+            self.recording = False
+            odoms, margins, fell = self.odoms[:end + 1], self.margins[:end + 1], any(self.falls[:end + 1])
+        start, last = odoms[0].pose.pose, odoms[-1].pose.pose
+        (x0, y0), (x1, y1) = (start.position.x, start.position.y), (last.position.x, last.position.y)
+        q0, q1 = start.orientation, last.orientation
+        yaw0, yaw1 = yaw_of_quaternion(q0.x, q0.y, q0.z, q0.w), yaw_of_quaternion(q1.x, q1.y, q1.z, q1.w)
+        c, s = math.cos(yaw0), math.sin(yaw0)
+        finite = [m for m in margins if math.isfinite(m)]
+        return EpisodeResult(
+            distance_m=math.hypot(x1 - x0, y1 - y0), forward_m=c * (x1 - x0) + s * (y1 - y0),
+            lateral_m=-s * (x1 - x0) + c * (y1 - y0), heading_change_rad=math.remainder(yaw1 - yaw0, math.tau),
+            fell=fell, duration_s=_stamp(odoms[-1]) - _stamp(odoms[0]), cop_margin_m=min(finite) if finite else None,
+            worker=self.ns, wall_s=time.monotonic() - wall0)
+
+    def _match_topics(self) -> None:
+        """Before the first episode: every topic matched with its publisher, and the worker's sim and
+        cpg_node discovered by each other, so no tick of the episode is lost to discovery (a sim that
+        does not yet see its controller steps without waiting: another distance for the same genes)."""
+        if self._matched:
+            return
+        deadline = time.monotonic() + self.call_timeout_s
+        node, ns = self.node, self.ns
+
+        def missing() -> list[str]:
+            out = [sub.topic_name for sub in self.subscriptions if sub.get_publisher_count() == 0]
+            # the worker's own pair: the sim runs in lockstep only once it sees cpg_node's commands
+            if node.count_publishers(f"{ns}/joint_trajectory") == 0:
+                out.append(f"{ns}/joint_trajectory (cpg_node)")
+            if node.count_subscribers(f"{ns}/joint_states") == 0:
+                out.append(f"{ns}/joint_states (cpg_node)")
+            return out
+
+        while missing():
+            if time.monotonic() > deadline:
+                raise WorkerError(f"no {missing()} within {self.call_timeout_s:.0f} s")
+            time.sleep(0.05)
+        time.sleep(1.0)  # the worker's own processes see each other within moments of our seeing them
+        self._matched = True
+
+    def _wait(self, episode_s: float) -> int:
+        """The index of the episode's last tick: the first whose odom is ``episode_s`` after the first,
+        or the first fallen one, decided only once every topic of the ticks before it has arrived (the
+        topics are not ordered with each other). WorkerError if the sim stops publishing for
+        ``stall_s`` wall seconds."""
+        since = time.monotonic()
+        timed = fell = None
+        seen_odom = seen_fall = 0
+        while True:
+            with self._lock:
+                odoms, falls, margins = self.odoms, self.falls, self.margins
+                for k in range(seen_odom, len(odoms) if timed is None else 0):
+                    if _stamp(odoms[k]) - _stamp(odoms[0]) >= episode_s:
+                        timed = k
+                        break
+                seen_odom = len(odoms)
+                for k in range(seen_fall, len(falls) if fell is None else 0):
+                    if falls[k]:
+                        fell = k
+                        break
+                seen_fall = len(falls)
+                end = min((k for k in (timed, fell) if k is not None), default=None)
+                if end is not None and min(len(odoms), len(falls), len(margins)) > end:
+                    return end
+                last = max(self.last_wall, since)
+            if time.monotonic() - last > self.stall_s:
+                raise WorkerError(f"{self.ns}: the sim published nothing for {self.stall_s:.0f} s")
+            time.sleep(0.01)
+
+
+class WorkerPool:
+    """Runs a batch of episodes on all live workers at once; an episode whose worker fails is retried
+    on another (at most ``retries`` times), the failed worker is dropped and reported."""
+
+    def __init__(self, workers: list[RosWorker], episode_s: float, fixed: dict, retries: int = 2, log=print):
+        self.workers, self.episode_s, self.fixed, self.retries, self.log = list(workers), episode_s, fixed, retries, log
+        self.dropped: list[str] = []
+
+    def evaluate(self, batch: list[dict]) -> list[EpisodeResult]:
+        todo: queue.Queue = queue.Queue()
+        for k, genes in enumerate(batch):
+            todo.put((k, genes, 0))
+        results: list[EpisodeResult | None] = [None] * len(batch)
+        failure: list[str] = []
+        lock = threading.Lock()
+
+        def work(worker: RosWorker) -> None:
+            while not failure:
+                try:
+                    k, genes, tries = todo.get_nowait()
+                except queue.Empty:
+                    return
+                try:
+                    results[k] = worker.episode(genes, self.episode_s, self.fixed)
+                except WorkerError as exc:
+                    with lock:
+                        self.workers.remove(worker)
+                        self.dropped.append(worker.ns)
+                        self.log(f"worker {worker.ns} dropped: {exc}")
+                        if tries + 1 > self.retries:
+                            failure.append(f"episode {genes} failed on {tries + 1} workers (last: {exc})")
+                        elif not self.workers:
+                            failure.append(f"no worker left (last: {exc})")
+                        else:
+                            todo.put((k, genes, tries + 1))
+                    return
+                except Exception as exc:  # a bug, not a dead worker: stop the run (it resumes from the output)
+                    failure.append(f"episode {genes} on {worker.ns}: {type(exc).__name__}: {exc}")
+                    return
+
+        while any(r is None for r in results) and not failure:
+            if not self.workers:
+                failure.append("no worker left")
+                break
+            threads = [threading.Thread(target=work, args=(w,), daemon=True) for w in list(self.workers)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+        if failure:
+            raise RuntimeError(failure[0])
+        return results

@@ -1,0 +1,107 @@
+"""ga_node over DDS with two real workers (each a lockstep sim_node and a cpg_node in its namespace),
+as a user runs it: a small GA (population 4, 2 generations, 4 s episodes) writes its log, checkpoint,
+best params file and plot; when a worker is killed mid-run the episode is retried on the other one
+and the run completes; killed with SIGKILL and started again it resumes and ends where an
+uninterrupted run ends (episodes are repeatable, so caching and retries are honest)."""
+import csv
+import json
+import signal
+import time
+
+import pytest
+import yaml
+from matplotlib import image
+from rcl_interfaces.srv import GetParameters
+
+from nao_cpg.stages.ga import start_workers
+
+pytestmark = pytest.mark.graph
+SETTINGS = {"experiment": 1, "population": 4, "generations": 2, "episode_s": 4.0, "seed": 3,
+            "max_learning_s": 40.0, "call_timeout_s": 20.0, "stall_s": 10.0}
+RUN_TIMEOUT = 400.0  # wall s
+
+
+def _rows(out):
+    with open(out / "individuals.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _wait(proc, timeout):
+    try:
+        return proc.wait(timeout)
+    except Exception:
+        pytest.fail(f"ga_node did not finish within {timeout} s")
+
+
+def _wait_for(condition, timeout, what):
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out waiting for {what}")
+        time.sleep(0.2)
+
+
+@pytest.fixture(scope="module")
+def killed_worker_run(module_graph, tmp_path_factory):
+    """The GA on /w0 and /w1; /w1 is killed while it runs its first episode."""
+    graph = module_graph
+    out = tmp_path_factory.mktemp("ga_run")
+    names = start_workers(graph, 2, "", out)
+    ga = graph.start("ga_node", params={**SETTINGS, "workers": names, "output_dir": str(out)}, log="ga_node_1")
+    _wait_for(lambda: "walking with the CPG" in graph.log("w1_cpg_node") or ga.poll() is not None, 180.0,
+              "an episode on /w1")
+    for p in graph.procs:
+        if p.args[-1] == "__ns:=/w1":
+            p.send_signal(signal.SIGKILL)
+    rc = _wait(ga, RUN_TIMEOUT)
+    return graph, out, rc
+
+
+def test_the_run_completes_when_a_worker_dies_and_writes_its_outputs(killed_worker_run):
+    graph, out, rc = killed_worker_run
+    log = graph.log("ga_node_1")
+    assert rc == 0, log[-3000:]
+    assert "worker /w1 dropped" in log and "dropped workers: ['/w1']" in log, log[-3000:]
+    rows = _rows(out)
+    assert [int(r["generation"]) for r in rows] == [g for g in range(3) for _ in range(4)]
+    evaluated = [r for r in rows if r["evaluated"] == "1"]
+    assert evaluated and all(r["worker"] in ("/w0", "/w1") for r in evaluated)
+    # the episode /w1 was running when it died was retried on /w0: every individual got a real result
+    assert all(float(r["distance_m"]) > 0.05 for r in rows), [r["distance_m"] for r in rows]
+    for r in rows:
+        assert 0.001 <= float(r["epsilon"]) <= 1 and 0.001 <= float(r["eta"]) <= 1
+        assert float(r["cost"]) == pytest.approx(1 / (float(r["distance_m"]) + 0.01))
+    checkpoint = json.loads((out / "checkpoint.json").read_text())
+    assert checkpoint["generation"] == 2 and checkpoint["done"]
+    best = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
+    best_row = min(rows, key=lambda r: float(r["cost"]))
+    assert best == {"epsilon": float(best_row["epsilon"]), "eta": float(best_row["eta"])}
+    pixels = image.imread(out / "fitness.png")
+    assert pixels.shape[0] > 100 and pixels.std() > 0.05
+
+
+def test_the_best_params_file_loads_into_cpg_node(killed_worker_run, ros):
+    graph, out, _ = killed_worker_run
+    graph.start("cpg_node", namespace="/check", params_file=out / "best.yaml", log="check_cpg_node")
+    response = ros.call(GetParameters, "/check/cpg_node/get_parameters",
+                        GetParameters.Request(names=["epsilon", "eta"]), timeout=60.0)
+    best = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
+    assert [v.double_value for v in response.values] == [best["epsilon"], best["eta"]]
+
+
+def test_killed_and_started_again_it_resumes_to_the_same_result(killed_worker_run, tmp_path):
+    graph, first, _ = killed_worker_run
+    out = tmp_path / "ga"
+    params = {**SETTINGS, "workers": ["/w0"], "output_dir": str(out)}
+    ga = graph.start("ga_node", params=params, log="ga_node_2")
+    _wait_for(lambda: (out / "checkpoint.json").exists() or ga.poll() is not None, 180.0, "the first checkpoint")
+    ga.send_signal(signal.SIGKILL)  # in generation 1, or later
+    ga.wait(10)
+    ga = graph.start("ga_node", params=params, log="ga_node_3")
+    rc = _wait(ga, RUN_TIMEOUT)
+    assert rc == 0, graph.log("ga_node_3")[-3000:]
+    assert "resuming after generation" in graph.log("ga_node_3") or "finished already" in graph.log("ga_node_3")
+    keys = ("generation", "individual", "epsilon", "eta", "distance_m", "fell", "cost")
+    again = [{k: r[k] for k in keys} for r in _rows(out)]
+    straight = [{k: r[k] for k in keys} for r in _rows(first)]
+    assert again == straight  # same seed: the same individuals and the same distances, bit for bit
