@@ -26,7 +26,7 @@ from nao_cpg import cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.model import WALK_JOINTS
-from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
@@ -72,6 +72,7 @@ class CpgNode(Node):
             raise ParameterError(f"teach_source must be one of {', '.join(SOURCES)}, "
                                  f"got {self.get_parameter('teach_source').value!r}")
         self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
+        self._signal = None  # (key, TeachingSignal) of the last learn
         self.player: CpgPlayer | None = None
         self.measured: dict[str, float] = {}
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
@@ -123,7 +124,7 @@ class CpgNode(Node):
             teach_bag = p["teach_bag"] or default_bag()
             if not teach_bag:
                 raise ValueError("no teach_bag given and no shipped reference walk found")
-            signal = teaching_signal(teach_bag, p["joints"], p["teach_source"], rate_hz=1.0 / self.dt)
+            signal = self.teaching_signal(teach_bag, tuple(p["joints"]), p["teach_source"])
             net, log = cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz,
                                  stop=cpg.StopRule(max_time_s=p["max_learning_s"]), joints=signal.joints,
                                  source=signal.bag)
@@ -139,6 +140,15 @@ class CpgNode(Node):
                       f"{signal.bag} ({p['teach_source']}, {signal.cycles} cycles of {signal.period_s:.3f} s): "
                       f"{log.learning_s:.0f} s of learning ({log.stopped}) in {time.perf_counter() - wall:.1f} s "
                       f"wall, last-loop RMS error <= {worst:.4f} rad{saved}")
+
+    def teaching_signal(self, path: str, joints: tuple, source: str):
+        """The bag's teaching signal, read again only when the bag (its metadata file), the joints or
+        the source change: a GA worker learns from the same bag hundreds of times."""
+        meta = Path(path) / "metadata.yaml"
+        key = (str(path), meta.stat().st_mtime_ns if meta.exists() else None, joints, source)
+        if self._signal is None or self._signal[0] != key:
+            self._signal = key, teaching_signal(path, joints, source, rate_hz=1.0 / self.dt)
+        return self._signal[1]
 
     def load(self) -> cpg.HopfCpg:
         """The learned network; read from model_file if nothing was learned or loaded yet."""
@@ -206,14 +216,15 @@ class CpgNode(Node):
                 point = JointTrajectoryPoint(positions=q.tolist())
                 point.time_from_start.sec, point.time_from_start.nanosec = divmod(self.tick_ns, 1_000_000_000)
                 cmd.joint_names, cmd.points = list(self.player.cpg.joints), [point]
-                out = JointState(name=list(self.player.cpg.joints), position=self.player.cpg.output().tolist())
-                out.header.stamp = msg.header.stamp
-                self.pub_output.publish(out)
+                if self.pub_output.get_subscription_count():
+                    out = JointState(name=list(self.player.cpg.joints), position=self.player.cpg.output().tolist())
+                    out.header.stamp = msg.header.stamp
+                    self.pub_output.publish(out)
         self.pub_cmd.publish(cmd)
 
 
 def main(args=None) -> int:
-    return run_node(CpgNode, args=args)
+    return run_node(CpgNode, spin_until_shutdown, args)
 
 
 if __name__ == "__main__":

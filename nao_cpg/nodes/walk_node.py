@@ -17,7 +17,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 from nao_cpg.walk.engine import WalkEngine
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 from nao_cpg.walk.params import WalkParameters
@@ -107,7 +107,7 @@ class WalkNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(WalkNode, args=args)
+    return run_node(WalkNode, spin_until_shutdown, args)
 
 
 if __name__ == "__main__":
