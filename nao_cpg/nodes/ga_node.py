@@ -7,12 +7,14 @@ checkpoint.json, best.yaml, fitness.png) and exits 0 when the run is complete, 1
 """
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 
 import rclpy
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from nao_cpg import ga
 from nao_cpg.model import LEG_JOINTS
@@ -74,8 +76,16 @@ class GaNode(Node):
         return result
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(args=None) -> int:
-    rclpy.init(args=args)
+    # our own handlers: rclpy's would shut the context down under the worker threads' feet, leaving
+    # them waiting for answers that never come; a KeyboardInterrupt in the main thread ends the run
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     node = None
     try:
         try:
@@ -97,6 +107,8 @@ def main(args=None) -> int:
             spinner.join(timeout=2.0)
         return 0
     except KeyboardInterrupt:
+        print("[ga_node] interrupted: the output folder resumes the run", file=sys.stderr, flush=True)
+        node = None  # worker threads may still hold its clients: leave it to the process exit
         return 130
     finally:
         if node is not None:

@@ -25,7 +25,9 @@ def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> 
     for k in range(n):
         ns = f"w{k}"
         graph.start("sim_node", params=WORKER_SIM, namespace="/" + ns, log=f"{ns}_sim_node")
-        graph.start("cpg_node", params={"use_sim_time": True, "teach_bag": teach_bag,
+        # use_sim_time off: cpg_node stamps each command with the state it answers and never reads its
+        # clock, and a namespaced sim publishes <ns>/clock, one more message per tick to deliver
+        graph.start("cpg_node", params={"use_sim_time": False, "teach_bag": teach_bag,
                                         "model_file": str(model_dir / f"{ns}_cpg.yaml")},
                     namespace="/" + ns, log=f"{ns}_cpg_node")
         names.append("/" + ns)
