@@ -203,7 +203,7 @@ class RosWorker:
             with self._lock:
                 odoms, falls, margins = self.odoms, self.falls, self.margins
                 for k in range(seen_odom, len(odoms) if timed is None else 0):
-                    if _stamp(odoms[k]) - _stamp(odoms[0]) >= episode_s:
+                    if _stamp(odoms[k]) - _stamp(odoms[0]) >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
                         timed = k
                         break
                 seen_odom = len(odoms)

@@ -276,8 +276,8 @@ class NaoSim:
         s = model.sole(side)
         z = model.sole_z()
         pos, orn = self._link_pose(foot)
-        local = np.array([[x, y, z] for x in (s["x_min"], s["x_max"]) for y in (s["y_min"], s["y_max"])])
-        return np.asarray(pos) + local @ np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3).T
+        return np.array([p.multiplyTransforms(pos, orn, [x, y, z], [0, 0, 0, 1])[0]
+                         for x in (s["x_min"], s["x_max"]) for y in (s["y_min"], s["y_max"])])
 
     def _drive(self) -> None:
         ref = self.commander.reference
