@@ -59,7 +59,13 @@ def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
             rclpy.shutdown()
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main() -> None:
+    import signal
+    signal.signal(signal.SIGTERM, _interrupt)  # ends the worker processes too (the GA resumes from --output)
     from nao_cpg import model
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.ga import EXPERIMENTS
