@@ -45,7 +45,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 
-from .objectives import OBJECTIVES, EpisodeResult, cost_of
+from .objectives import OBJECTIVES, EpisodeResult, cost_of, dataclass_from_dict
 
 CHECKPOINT = "checkpoint.json"
 INDIVIDUALS = "individuals.csv"
@@ -147,11 +147,7 @@ class GaSettings:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "GaSettings":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"GaSettings: unknown fields {sorted(unknown)}")
-        return cls(**d)
+        return dataclass_from_dict(cls, d)
 
 
 EXPERIMENTS: dict[int, GaSettings] = {

@@ -20,6 +20,14 @@ HEADING_WEIGHT_M_PER_RAD = 0.5
 """Metres of distance one radian of heading drift costs."""
 
 
+def dataclass_from_dict(cls, d: dict[str, Any]):
+    """``cls(**d)``, refusing keys that are not fields of the dataclass ``cls`` (ValueError naming them)."""
+    unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise ValueError(f"{cls.__name__}: unknown fields {sorted(unknown)}")
+    return cls(**d)
+
+
 @dataclass(frozen=True)
 class EpisodeResult:
     """One episode, as the episode runner reports it.
@@ -52,11 +60,7 @@ class EpisodeResult:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "EpisodeResult":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(f"EpisodeResult: unknown fields {sorted(unknown)}")
-        return cls(**d)
+        return dataclass_from_dict(cls, d)
 
 
 Objective = Callable[[EpisodeResult], "tuple[float, dict[str, float]]"]
