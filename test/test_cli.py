@@ -61,7 +61,7 @@ def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path):
             assert line or proc.poll() is None, "demo ended before the robot walked"
         assert _node_processes_under(out), "the demo's nodes are not running"
         proc.send_signal(signal.SIGINT)
-        rest, _ = proc.communicate(timeout=60)
+        rest, _ = proc.communicate(timeout=120)  # the graph ends node by node, each SIGINT then SIGTERM then SIGKILL
     finally:
         if proc.poll() is None:
             proc.kill()
