@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -77,6 +78,10 @@ def _urdf(args) -> int:
     return urdf.main(["--check"] if args.check else [])
 
 
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
@@ -118,14 +123,17 @@ def main(argv: list[str] | None = None) -> int:
     ur.set_defaults(func=_urdf)
     args = ap.parse_args(argv)
     from nao_cpg.stages import StageError
+    # `kill` ends the graph like Ctrl-C does (the nodes run in sessions of their own: nothing else
+    # would end them). An ignored SIGINT (started in the background by a shell) stays ignored.
+    signal.signal(signal.SIGTERM, _interrupted)
     try:
         return args.func(args)
     except StageError as exc:
         print(f"[nao-cpg] {args.command} failed: {exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("[nao-cpg] interrupted; every process it started has been stopped", file=sys.stderr)
-        return 130
+        return 128 + (signal.SIGTERM if str(exc) == "SIGTERM" else signal.SIGINT)
 
 
 if __name__ == "__main__":

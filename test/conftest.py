@@ -16,7 +16,8 @@ Fixtures
                              teardown, whether the test passed or not
     module_graph  (module)   the same, shared by the tests of one module
 When a test fails, the logs its node processes wrote during the test are added to its report.
-SIGTERM to pytest is turned into Ctrl-C, so that the teardowns still end the node processes.
+SIGTERM to pytest is turned into Ctrl-C, so that the teardowns still end the node processes; an
+ignored SIGINT (a run started in the background) is restored, so the processes it starts take Ctrl-C.
 Markers (setup.cfg): ``graph`` for tests that start node processes, ``colcon`` for the colcon build.
 """
 from __future__ import annotations
@@ -94,6 +95,11 @@ def _sigterm_as_ctrl_c(signum, frame):
 # running: make SIGTERM a Ctrl-C, on which pytest runs the teardowns that end them.
 if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
     signal.signal(signal.SIGTERM, _sigterm_as_ctrl_c)
+# Started from a shell without job control (``./.ci/run &``, nohup), this process ignores SIGINT and
+# every process it starts would inherit that: the tests that stop a node or nao-cpg with Ctrl-C
+# would see it ignored. A handler (unlike SIG_IGN) is reset to the default at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _STARTED = pytest.StashKey[float]()
 

@@ -51,7 +51,8 @@ def test_demo_records_the_gait_learns_the_cpg_with_figures_and_a_picture(tmp_pat
     assert _node_processes_under(out) == ""
 
 
-def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "kill"])
+def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path, sig):
     out = tmp_path / "out"
     proc = subprocess.Popen([str(NAO_CPG), "demo", "--distance", "20", "--output", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -60,12 +61,12 @@ def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path):
         while " x=" not in (line := proc.stdout.readline()) and time.monotonic() < deadline:
             assert line or proc.poll() is None, "demo ended before the robot walked"
         assert _node_processes_under(out), "the demo's nodes are not running"
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         rest, _ = proc.communicate(timeout=120)  # the graph ends node by node, each SIGINT then SIGTERM then SIGKILL
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, rest
+    assert proc.returncode == 128 + sig, rest
     assert _node_processes_under(out) == ""
     (partial,) = [p for p in (out / "graph" / "bags").iterdir()]
     assert len(bag.joint_states(partial).t) > 100  # the recorder closed what it had on Ctrl-C
