@@ -18,7 +18,6 @@ import math
 import os
 import shutil
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -29,7 +28,6 @@ sys.path.insert(0, str(ROOT))  # the source tree's nao_cpg
 def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
     """One episode with the default CpgParameters on one fresh worker, over ROS."""
     import rclpy
-    from rclpy.executors import MultiThreadedExecutor
 
     from nao_cpg import cpg
     from nao_cpg.graph import NodeGraph
@@ -44,18 +42,13 @@ def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
         for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
             os.environ[key] = graph.env[key]
         rclpy.init()
-        node = rclpy.create_node("bench_ga")
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        threading.Thread(target=executor.spin, daemon=True).start()
+        worker = RosWorker(name)
         try:
-            worker = RosWorker(node, name)
             fixed = {"joints": list(LEG_JOINTS), "max_learning_s": max_learning_s}
             worker.episode(genes, 1.0, fixed)  # discovery and first-call costs out of the measurement
             return genes, worker.episode(genes, episode_s, fixed)
         finally:
-            executor.shutdown()
-            node.destroy_node()
+            worker.close()
             rclpy.shutdown()
 
 

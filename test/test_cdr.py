@@ -74,3 +74,36 @@ def test_bool_and_clock(value):
     assert deserialize(cdr.float32(0.0625 if value else -1.5), Float32).data == (0.0625 if value else -1.5)
     clk = deserialize(cdr.clock(T), Clock)
     assert (clk.clock.sec, clk.clock.nanosec) == (12, 345678901)
+
+
+def test_joint_trajectory_with_and_without_a_point():
+    from trajectory_msgs.msg import JointTrajectory
+    names = model.joint_names()[:10]
+    q = np.linspace(-1, 1, len(names))
+    msg = deserialize(cdr.joint_trajectory(12, 345678901, names, q, 10_000_000), JointTrajectory)
+    _stamp_ok(msg.header)
+    assert list(msg.joint_names) == list(names) and len(msg.points) == 1
+    point = msg.points[0]
+    assert np.array_equal(point.positions, q) and not (point.velocities or point.accelerations or point.effort)
+    assert (point.time_from_start.sec, point.time_from_start.nanosec) == (0, 10_000_000)
+    empty = deserialize(cdr.joint_trajectory(12, 345678901, [], [], 10_000_000), JointTrajectory)
+    assert not empty.joint_names and not empty.points
+
+
+def test_readers_give_back_what_rclpy_serialised():
+    names = model.joint_names()
+    q = np.random.default_rng(1).normal(size=len(names))
+    js = JointState(name=list(names), position=q.tolist(), velocity=[0.5] * len(names))
+    js.header.stamp.sec, js.header.stamp.nanosec, js.header.frame_id = 12, 345678901, "torso"
+    stamp, got_names, got_q = cdr.read_joint_state(serialize(js))
+    assert stamp == (12, 345678901) and got_names == list(names) and np.array_equal(got_q, q)
+    odom = Odometry(child_frame_id="base_link")
+    odom.header.stamp.sec, odom.header.stamp.nanosec, odom.header.frame_id = 12, 345678901, "odom"
+    odom.pose.pose.position.x, odom.pose.pose.position.y, odom.pose.pose.orientation.w = 1.5, -0.25, 1.0
+    t, pose = cdr.read_odometry(serialize(odom))
+    assert t == pytest.approx(T, abs=1e-9) and pose == (1.5, -0.25, 0.0, 0.0, 0.0, 0.0, 1.0)
+    assert cdr.read_float32(serialize(Float32(data=-0.125))) == -0.125
+    assert cdr.read_boolean(serialize(Bool(data=True))) is True
+    assert cdr.read_boolean(serialize(Bool(data=False))) is False
+    with pytest.raises(ValueError, match="little-endian"):
+        cdr.read_joint_state(b"\x00\x00\x00\x00" + serialize(js)[4:])

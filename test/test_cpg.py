@@ -350,6 +350,67 @@ def test_no_rclpy_in_the_cpg_library():
         assert "rclpy" not in f.read_text(), f
 
 
+# ------------------------------------------------------------------------------ (9) the integrator
+def _substep(st: dict, p: cpg.CpgParameters, h: float, pteach=None) -> dict:
+    """One sub-step of the module docstring's equations, written out in numpy (the oracle for the
+    compiled kernel): Euler step of the forcing and learning terms, then the exact Hopf flow."""
+    x, y, om, al, ph, c, th0, psi = (st[k] for k in ("x", "y", "omega", "alpha", "phi", "offset", "theta0", "psi"))
+    th = np.arctan2(x, -y)
+    if p.phase_reference == "product":
+        psi = om / om[:, :1] * th0[:, None]
+    s = np.sin(psi - th - ph)
+    C = np.sin(th - ph) if p.coupling == "printed" else s
+    Q = c + (al * x).sum(axis=1)
+    turn = om * h
+    if pteach is not None:
+        F = (pteach - Q)[:, None]
+        om = om - p.epsilon * F * y / np.hypot(x, y) * h                 # eq. 3.23
+        al, ph, c = al + p.eta * x * F * h, ph + s * h, c + p.offset_rate * F[:, 0] * h
+        x = x + (p.epsilon * F + p.tau * C) * h                          # eq. 3.21
+        turn = om * h
+    elif p.reproduction == "thesis":
+        ph, x = ph + s * h, x + p.tau * C * h                            # eqs. 3.28, 3.26
+    else:
+        turn = turn + p.tau * s * h
+    E = math.exp(-2 * p.gamma * p.mu * h)
+    w = (-y + 1j * x) / np.sqrt((x * x + y * y) * (1 - E) / p.mu + E) * np.exp(1j * turn)
+    d = np.angle(w[:, 0]) - th[:, 0]
+    d = (d + math.pi) % (2 * math.pi) - math.pi
+    if p.phase_reference == "integral":
+        psi = psi + om / om[:, :1] * d[:, None]
+    return dict(x=w.imag, y=-w.real, omega=om, alpha=al, phi=ph, offset=c, theta0=th0 + d, psi=psi, Q=Q)
+
+
+@pytest.mark.parametrize("coupling", cpg.COUPLINGS)
+@pytest.mark.parametrize("reference", cpg.PHASE_REFERENCES)
+@pytest.mark.parametrize("mode", ["learn", "thesis", "locked"])
+def test_the_integrator_is_the_equations(coupling, reference, mode):
+    """Every branch of the compiled kernel against the equations written out in numpy: 6 sub-steps from
+    an arbitrary state (2 joints x 4 oscillators, every constant distinct), Q recorded every 2nd while
+    learning."""
+    rng = np.random.default_rng(3)
+    p = cpg.CpgParameters(n_oscillators=4, epsilon=0.7, eta=0.4, gamma=6.0, mu=1.3, tau=2.5, offset_rate=0.3,
+                          coupling=coupling, phase_reference=reference,
+                          reproduction="locked" if mode == "learn" else mode)
+    st = dict(x=rng.normal(0, 1, (2, 4)), y=rng.normal(0, 1, (2, 4)), omega=rng.uniform(5, 60, (2, 4)),
+              alpha=rng.normal(0, 0.2, (2, 4)), phi=rng.uniform(-3, 3, (2, 4)), offset=rng.normal(0, 0.5, 2),
+              theta0=rng.uniform(-40, 40, 2), psi=rng.uniform(-100, 100, (2, 4)))
+    net = cpg.HopfCpg(p, **st)
+    h, teach, rec = 1e-3, rng.normal(0, 0.5, (6, 2)), np.full((3, 2), np.nan)
+    if mode == "learn":
+        net._run(teach, h, record_every=2, record=rec)
+    else:
+        net._run(None, h, record_every=6)
+    Q = []
+    for k in range(6):
+        st = _substep(st, p, h, teach[k] if mode == "learn" else None)
+        Q.append(st["Q"])
+    for name in ("x", "y", "omega", "alpha", "phi", "offset", "theta0", "psi"):
+        np.testing.assert_allclose(getattr(net, name), st[name], rtol=1e-12, atol=1e-12, err_msg=name)
+    if mode == "learn":
+        np.testing.assert_allclose(rec, Q[::2], rtol=1e-12, atol=1e-12, err_msg="recorded Q")
+
+
 # ------------------------------------------------------------------------------ timing
 def realistic_walk(seed: int = 0):
     """18 joints x 11 cycles of a 1.19 Hz 'gait' at 100 Hz: 1-5 harmonics with the recorded walk's

@@ -1,5 +1,5 @@
 """A network of adaptive Hopf oscillators: J joints x N oscillators, learning (thesis eqs. 3.21-3.25)
-and reproduction (eqs. 3.26-3.28), vectorised in numpy (no ROS).
+and reproduction (eqs. 3.26-3.28), all joints in one network integrated by a numba kernel (no ROS).
 
 The equations, per joint, oscillators i = 0..N-1 (the thesis counts 1..N; oscillator 0 is the phase
 reference), with the teaching signal Pteach(t) (the recorded joint angle):
@@ -61,10 +61,16 @@ runs a 90 rad/s Hopf oscillator (γ = 8) 0.14 % fast and settles it at r² = 1.5
 it learns wrong frequencies, ENVIRONMENT.md). Measured, reproduction RMS at 100 / 200 / 300 / 500 / 1000 /
 2000 Hz: test signal 0.00118 / 0.00122 / 0.00123 / 0.00123 / 0.00124 / 0.00124 (max ω·h 0.91 ... 0.05),
 walk 0.0041 / 0.0042 / 0.0042 / 0.0042 / 0.0042 / 0.0042 — the rate hardly matters; the cost is
-linear in it (~30 µs per sub-step for 18 x 9, ~40 numpy calls). The default 1000 Hz keeps ω·h ≪ 1
-with a wide margin and learns the walk in ~2 s wall. The teaching signal is linearly interpolated
-between the previous and the current sample at the sub-step start times; a zero-order hold would
-delay it by dt/2 (5 ms at 100 Hz, 0.19 rad of phase on a 6 Hz harmonic).
+linear in it. The sub-steps run in a numba kernel (``_substeps``, scalar loops over the joints and
+oscillators) because as ~40 numpy calls on (J, N) arrays of 90-162 elements they were almost all
+per-call overhead (25 µs per sub-step for 10 x 9, 29 µs for 18 x 9); compiled, 4.4 µs and 7.6 µs,
+nearly all of it the three libm calls per oscillator (atan2, sin, sincos). The default 1000 Hz keeps
+ω·h ≪ 1 with a wide margin and learns the walk (129 s of learning) in 1.0 s wall (3.7 s as numpy).
+A process pays ~0.4 s once: importing numba (0.15 s) and loading the compiled kernel from its
+on-disk cache on the first call (0.25 s; 0.9 s to compile it when there is no cache yet). The
+teaching signal is linearly interpolated between the previous and the current sample at the sub-step
+start times; a zero-order hold would delay it by dt/2 (5 ms at 100 Hz, 0.19 rad of phase on a 6 Hz
+harmonic).
 """
 from __future__ import annotations
 
@@ -73,6 +79,7 @@ import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
+from numba import njit
 
 from nao_cpg.bag import analysis
 
@@ -240,6 +247,75 @@ def substeps(dt: float, integration_hz: float) -> tuple[int, float]:
     return m, dt / m
 
 
+# ------------------------------------------------------------------------------ integration kernel
+# Modes of ``_substeps``: learning (F from the teaching signal) or one of the two reproductions (F = 0).
+_LEARN, _REPRODUCE_THESIS, _REPRODUCE_LOCKED = 0, 1, 2
+
+
+@njit(cache=True, error_model="numpy")  # error_model: x/0 gives inf/NaN as in numpy instead of raising
+def _substeps(w, S, c, th0u, psi, teach, n, h, gamma, mu, epsilon, eta, tau, offset_rate, printed, integral,
+              mode, record_every, record):
+    """n sub-steps of h, updating the state w (J, N) complex, S = (ω, α, φ) (3, J, N), c (J,), θ₀ (J,)
+    and ψ (J, N) in place; ``HopfCpg._run`` documents the rest. teach (n, J) is read only when
+    learning; record ((n // record_every, J), or (0, J): nothing recorded) gets Q at every
+    record_every-th sub-step start."""
+    J, N = w.shape
+    om, al, ph = S[0], S[1], S[2]
+    E = math.exp(-2.0 * gamma * mu * h)
+    one_E_mu = (1.0 - E) / mu
+    h_tau = h * tau
+    h_eps, h_eta, h_off = h * epsilon, h * eta, h * offset_rate
+    learning = mode == _LEARN
+    locked = mode == _REPRODUCE_LOCKED
+    recording = learning and record.shape[0] > 0
+    pi, two_pi = math.pi, TWO_PI
+    for j in range(J):  # the joints are independent: each one's sub-steps in turn
+        th_0 = math.atan2(w[j, 0].imag, w[j, 0].real)
+        for k in range(n):
+            if learning:
+                Q = 0.0
+                for i in range(N):
+                    Q += al[j, i] * w[j, i].imag
+                Q += c[j]                                         # Q = c + Σ αᵢ xᵢ
+                if recording and k % record_every == 0:
+                    record[k // record_every, j] = Q
+                F = teach[k, j] - Q                               # F = Pteach − Q
+                eF, hF = h_eps * F, h_eta * F
+                q0 = th0u[j] / om[j, 0]
+            for i in range(N):
+                wr, wi = w[j, i].real, w[j, i].imag               # −yᵢ, xᵢ
+                th = th_0 if i == 0 else math.atan2(wi, wr)       # θᵢ = atan2(xᵢ, −yᵢ) = sgn(xᵢ)·arccos(−yᵢ/rᵢ)
+                if not integral:                                  # ψᵢ = Rᵢθ₀, Rᵢ = ωᵢ/ω₀ (θ₀ unwrapped)
+                    psi[j, i] = om[j, i] * q0 if learning else om[j, i] / om[j, 0] * th0u[j]
+                s = math.sin(psi[j, i] - th - ph[j, i])           # sin(ψᵢ − θᵢ − φᵢ)   eqs. 3.25/3.28, 3.21 "phase"
+                coupling = math.sin(th - ph[j, i]) if printed else s  # "printed": sin(θᵢ − φᵢ), eq. 3.21 as printed
+                if learning:
+                    om[j, i] += wr * eF / math.sqrt(wr * wr + wi * wi)  # ω̇ᵢ = −ε F yᵢ/rᵢ   eq. 3.23 (wr = −y)
+                    al[j, i] += wi * hF                           # α̇ᵢ = η xᵢ F   eq. 3.24
+                    ph[j, i] += s * h                             # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.25
+                    wi += coupling * h_tau + eF                   # ẋᵢ: + ε F + τ Cᵢ   eq. 3.21
+                elif not locked:
+                    ph[j, i] += s * h                             # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.28
+                    wi += coupling * h_tau                        # ẋᵢ: + τ Cᵢ   eq. 3.26
+                # exact flow of the Hopf oscillator over h, eqs. 3.9-3.10 (= 3.21-3.22 / 3.26-3.27 without
+                # the terms above): radial r² ← μr²/(r² + (μ − r²)e^{−2γμh}), i.e. r scaled by
+                # 1/sqrt(r²(1 − e^{−2γμh})/μ + e^{−2γμh}); rotation by ωᵢh (+ τ sin(ψᵢ − θᵢ − φᵢ)h if locked)
+                scale = 1.0 / math.sqrt((wr * wr + wi * wi) * one_E_mu + E)
+                turn = s * h_tau + h * om[j, i] if locked else h * om[j, i]
+                cr, ci = math.cos(turn) * scale, math.sin(turn) * scale
+                w[j, i] = complex(wr * cr - wi * ci, wr * ci + wi * cr)
+            if learning:
+                c[j] += h_off * F                                 # ċ = offset_rate·F
+            # θ₀ unwrapped: continued by the wrapped change of oscillator 0's phase over the sub-step
+            th_1 = math.atan2(w[j, 0].imag, w[j, 0].real)
+            d = (th_1 - th_0 + pi) % two_pi - pi
+            th0u[j] += d
+            th_0 = th_1
+            if integral:                                          # ψᵢ = ∫ Rᵢ dθ₀
+                for i in range(N):
+                    psi[j, i] += om[j, i] / om[j, 0] * d
+
+
 class HopfCpg:
     """J joints x N adaptive Hopf oscillators, one vectorised network.
 
@@ -284,7 +360,7 @@ class HopfCpg:
             _check(bool(np.isfinite(a).all()), f"{name} holds NaN/inf")
             return a
 
-        self._S = np.empty((3, J, N))  # ω, α, φ stacked: one in-place Euler update per sub-step
+        self._S = np.empty((3, J, N))  # ω, α, φ stacked (one kernel argument; the properties are views)
         self._S[0] = omega
         self._S[1] = arr(alpha, (J, N), 0.0, "alpha")
         self._S[2] = arr(phi, (J, N), 0.0, "phi")
@@ -308,13 +384,6 @@ class HopfCpg:
                f"integration_hz={params.integration_hz:g} is too low for omega up to {np.abs(omega).max():.4g} "
                f"rad/s: |omega|*dt = {top:.3g} must stay <= {MAX_OMEGA_DT} "
                f"(use integration_hz >= {math.ceil(np.abs(omega).max() / MAX_OMEGA_DT)})")
-        b = {k: np.empty((J, N)) for k in ("th", "arg", "s", "cpl", "tmp", "r", "R")}
-        self._buf = b
-        self._D = np.empty((3, J, N))  # the Euler increments of ω, α, φ
-        self._cbuf = np.empty((J, N), complex)
-        self._jbuf = {k: np.empty(J) for k in ("Q", "F", "d", "th0n", "q0")}
-        self._FS = np.empty((3, J))
-        self._ones = np.ones(N)
 
     # ------------------------------------------------------------------ state access
     # the arrays are fixed (the integration updates them in place): modify them in place or assign
@@ -480,112 +549,22 @@ class HopfCpg:
         """Integrate len(teach) sub-steps of h (``teach`` (M, J): Pteach at the sub-step starts; None:
         reproduction, F = 0, with ``record_every`` giving the number of sub-steps). While learning,
         with ``record`` ((M // record_every, J) array), Q at every ``record_every``-th sub-step start
-        is stored in it. No checks here: the callers check the state for divergence."""
+        is stored in it. No checks here: the callers check the state for divergence (NaN/inf
+        propagate)."""
         p = self.params
-        w, S, c, th0u, psi = self._w, self._S, self._c, self._th0, self._psi
-        om, al, ph = S
-        D = self._D
-        D_om, D_al, D_ph = D
-        wr, wi = w.real, w.imag  # −y, x (views: w is only ever updated in place)
-        b = self._buf
-        th, arg, s, cpl, tmp, r, Rb = b["th"], b["arg"], b["s"], b["cpl"], b["tmp"], b["r"], b["R"]
-        cb = self._cbuf
-        jb = self._jbuf
-        Q, F, d, th0n, q0 = jb["Q"], jb["F"], jb["d"], jb["th0n"], jb["q0"]
-        FS = self._FS  # (3, J): h·ε·F, h·η·F, h·offset_rate·F in one multiplication
-        eF, hF, cF = FS
-        ones = self._ones
-        th_0, om_0c = th[:, 0], om[:, :1]
-        wr_0, wi_0 = wr[:, 0], wi[:, 0]
-        eFc, hFc, q0c, dc, th0uc = eF[:, None], hF[:, None], q0[:, None], d[:, None], th0u[:, None]
-        E = math.exp(-2.0 * p.gamma * p.mu * h)
-        one_E_mu = (1.0 - E) / p.mu
-        h_tau = h * p.tau
-        h_rates = np.array([[h * p.epsilon], [h * p.eta], [h * p.offset_rate]])
-        cr, ci = cb.real, cb.imag
-        printed = p.coupling == "printed"
-        integral = p.phase_reference == "integral"
-        pi, two_pi = math.pi, TWO_PI
-        learning = teach is not None
-        locked = not learning and p.reproduction == "locked"
-        n = len(teach) if learning else record_every
-        if not learning:  # ω fixed: Rᵢ and the rotation by ωᵢh are the same in every sub-step
-            np.divide(om, om_0c, out=Rb)
-            rot = np.exp(1j * h * om)
-            h_om = h * om
-        k_rec = 0
-        for k in range(n):
-            np.arctan2(wi, wr, out=th)                    # θᵢ = atan2(xᵢ, −yᵢ) = sgn(xᵢ)·arccos(−yᵢ/rᵢ)
-            if not integral:                              # ψᵢ = Rᵢθ₀, Rᵢ = ωᵢ/ω₀ (θ₀ unwrapped)
-                if learning:
-                    np.divide(th0u, om[:, 0], out=q0)
-                    np.multiply(om, q0c, out=psi)         # ωᵢ·(θ₀/ω₀)
-                else:
-                    np.multiply(Rb, th0uc, out=psi)
-            np.subtract(psi, th, out=arg)
-            arg -= ph
-            np.sin(arg, out=s)                            # sin(ψᵢ − θᵢ − φᵢ)   eqs. 3.25/3.28, 3.21 "phase"
-            if printed:
-                np.subtract(th, ph, out=cpl)
-                np.sin(cpl, out=cpl)                      # sin(θᵢ − φᵢ)          eq. 3.21 as printed
-                coupling = cpl
-            else:
-                coupling = s
-            if learning:
-                np.multiply(s, h, out=D_ph)               # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.25
-                np.dot(np.multiply(al, wi, out=tmp), ones, out=Q)
-                Q += c                                    # Q = c + Σ αᵢ xᵢ
-                if record is not None and k % record_every == 0:
-                    record[k_rec] = Q
-                    k_rec += 1
-                np.subtract(teach[k], Q, out=F)           # F = Pteach − Q
-                np.multiply(F, h_rates, out=FS)
-                np.abs(w, out=r)                          # rᵢ
-                np.multiply(wr, eFc, out=D_om)
-                D_om /= r                                 # ω̇ᵢ = −ε F yᵢ/rᵢ   eq. 3.23 (wr = −y)
-                np.multiply(wi, hFc, out=D_al)            # α̇ᵢ = η xᵢ F   eq. 3.24
-                S += D                                    # ω, α, φ: one Euler step of 3.23-3.25
-                c += cF                                   # ċ = offset_rate·F
-                np.multiply(coupling, h_tau, out=tmp)
-                tmp += eFc
-                wi += tmp                                 # ẋᵢ: + ε F + τ Cᵢ   eq. 3.21
-            elif not locked:
-                np.multiply(s, h, out=tmp)
-                ph += tmp                                 # φ̇ᵢ = sin(ψᵢ − θᵢ − φᵢ)   eq. 3.28
-                np.multiply(coupling, h_tau, out=tmp)
-                wi += tmp                                 # ẋᵢ: + τ Cᵢ   eq. 3.26
-            # exact flow of the Hopf oscillator over h, eqs. 3.9-3.10 (= 3.21-3.22 / 3.26-3.27 without
-            # the terms above): radial r² ← μr²/(r² + (μ − r²)e^{−2γμh}), i.e. r scaled by
-            # 1/sqrt(r²(1 − e^{−2γμh})/μ + e^{−2γμh}); rotation by ωᵢh
-            np.abs(w, out=r)
-            r *= r
-            r *= one_E_mu
-            r += E
-            np.sqrt(r, out=r)
-            if learning or locked:                        # rotation by ωᵢh (+ τ sin(ψᵢ − θᵢ − φᵢ)h if locked)
-                if learning:
-                    np.multiply(om, h, out=tmp)
-                else:
-                    np.multiply(s, h_tau, out=tmp)
-                    tmp += h_om
-                np.cos(tmp, out=cr)
-                np.sin(tmp, out=ci)
-                cb /= r
-            else:
-                np.divide(rot, r, out=cb)
-            w *= cb
-            # θ₀ unwrapped: continued by the wrapped change of oscillator 0's phase over the sub-step
-            np.arctan2(wi_0, wr_0, out=th0n)
-            np.subtract(th0n, th_0, out=d)
-            d += pi
-            np.remainder(d, two_pi, out=d)
-            d -= pi
-            th0u += d
-            if integral:                                  # ψᵢ = ∫ Rᵢ dθ₀
-                if learning:
-                    np.divide(om, om_0c, out=Rb)
-                np.multiply(Rb, dc, out=tmp)
-                psi += tmp
+        empty = np.empty((0, self.n_joints))  # for teach/record: one type signature, one compilation
+        if teach is None:
+            mode = _REPRODUCE_LOCKED if p.reproduction == "locked" else _REPRODUCE_THESIS
+            teach, n = empty, record_every
+        else:
+            mode, teach = _LEARN, np.require(teach, np.float64, "CW")
+            n = len(teach)
+        rec = empty if record is None else np.require(record, np.float64, "CW")
+        _substeps(self._w, self._S, self._c, self._th0, self._psi, teach, n, h, p.gamma, p.mu, p.epsilon, p.eta,
+                  p.tau, p.offset_rate, p.coupling == "printed", p.phase_reference == "integral", mode,
+                  record_every, rec)
+        if record is not None and rec is not record:
+            record[...] = rec
 
     def learn_step(self, teach, dt: float, previous=None) -> None:
         """Learn over one control period ``dt`` (s) ending at the teaching sample ``teach`` (J,):
@@ -604,8 +583,7 @@ class HopfCpg:
         else:
             prev = teach if self._last_teach is None else self._last_teach
         frac = np.arange(m)[:, None] / m
-        with np.errstate(all="ignore"):
-            self._run(prev + (teach - prev) * frac, h)
+        self._run(prev + (teach - prev) * frac, h)
         self._last_teach = teach.copy()
         self.time_s += dt
         self.check_finite(h)
@@ -614,8 +592,7 @@ class HopfCpg:
         """Run the learned network for one control period ``dt`` (s) with F = 0 (eqs. 3.26-3.28; ω, α
         and c fixed); read the angles with ``output()``."""
         m, h = substeps(dt, self.params.integration_hz)
-        with np.errstate(all="ignore"):
-            self._run(None, h, record_every=m)
+        self._run(None, h, record_every=m)
         self._last_teach = None
         self.time_s += dt
         self.check_finite()
@@ -853,8 +830,7 @@ def learn(t, teach, params: CpgParameters | None = None, fundamental_hz: float |
         t_loop = k * loop_s
         for a in range(0, T, chunk):
             b = min(a + chunk, T)
-            with np.errstate(all="ignore"):
-                cpg._run(teach_sub[a * m:b * m], h, record_every=m, record=q_loop[a:b])
+            cpg._run(teach_sub[a * m:b * m], h, record_every=m, record=q_loop[a:b])
             cpg.time_s = t_loop + b * dt
             cpg.check_finite(h)  # divergence: checked every period
             p_t.append(cpg.time_s)

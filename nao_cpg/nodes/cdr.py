@@ -1,7 +1,10 @@
-"""The sim's state messages serialised straight to CDR bytes (``Publisher.publish`` takes bytes).
+"""The per-tick messages serialised straight to CDR bytes (``Publisher.publish`` takes bytes), and
+read straight from them (``create_subscription(..., raw=True)`` hands over bytes).
 
 Building rclpy message objects and converting them costs the sim node more per tick than its
-physics does; packing the same fields with ``struct`` costs a few microseconds. The layouts are the
+physics does; packing the same fields with ``struct`` costs a few microseconds. The same holds for
+taking them: converting a JointState to its Python object costs cpg_node more per tick than its
+CPG does. The layouts are the
 standard ROS 2 ones (XCDR1 little endian: a 4-byte encapsulation header, every primitive aligned to
 its size from the start of the payload, strings as length + bytes + NUL, sequences as count +
 elements, the end padded to 4 bytes); test/test_cdr.py checks each against rclpy's deserialiser.
@@ -121,6 +124,96 @@ def point_stamped(t: float, xyz, frame: str) -> bytes:
     w.header(t, frame)
     w.f64(tuple(float(v) for v in xyz))
     return w.bytes()
+
+
+def joint_trajectory(sec: int, nanosec: int, names, positions, time_from_start_ns: int) -> bytes:
+    """trajectory_msgs/JointTrajectory stamped (sec, nanosec), empty frame_id, with one point (only
+    ``positions``) reached at ``time_from_start_ns``; no names and no point when ``names`` is empty."""
+    w = CdrWriter()
+    w.buf += struct.pack("<iI", sec, nanosec)
+    w.string("")
+    w.u32(len(names))
+    for n in names:
+        w.string(n)
+    if not len(names):
+        w.u32(0)
+        return w.bytes()
+    w.u32(1)
+    w.f64_seq(positions)
+    for _ in range(3):  # velocities, accelerations, effort
+        w.u32(0)
+    w.buf += struct.pack("<iI", *divmod(int(time_from_start_ns), 1_000_000_000))
+    return w.bytes()
+
+
+class CdrReader:
+    """Reads the CDR layout ``CdrWriter`` writes (XCDR1 little endian)."""
+
+    def __init__(self, data: bytes):
+        if data[:4] != _HEADER:
+            raise ValueError(f"not little-endian CDR (encapsulation {bytes(data[:4]).hex()})")
+        self.data, self.pos = memoryview(data), 4
+
+    def align(self, n: int) -> None:
+        self.pos += -(self.pos - 4) % n
+
+    def unpack(self, fmt: str, size: int, align: int) -> tuple:
+        self.align(align)
+        v = struct.unpack_from(fmt, self.data, self.pos)
+        self.pos += size
+        return v
+
+    def u32(self) -> int:
+        return self.unpack("<I", 4, 4)[0]
+
+    def stamp(self) -> tuple[int, int]:
+        return self.unpack("<iI", 8, 4)
+
+    def string(self) -> str:
+        n = self.u32()
+        s = bytes(self.data[self.pos:self.pos + n - 1]).decode()
+        self.pos += n
+        return s
+
+    def strings(self) -> list[str]:
+        return [self.string() for _ in range(self.u32())]
+
+    def f64(self, n: int) -> tuple:
+        return self.unpack(f"<{n}d", 8 * n, 8)
+
+    def f64_seq(self) -> np.ndarray:
+        n = self.u32()
+        if not n:
+            return np.empty(0)
+        self.align(8)
+        v = np.frombuffer(self.data, "<f8", n, self.pos)
+        self.pos += 8 * n
+        return v
+
+
+def read_joint_state(data: bytes) -> tuple[tuple[int, int], list[str], np.ndarray]:
+    """sensor_msgs/JointState bytes: ((sec, nanosec), names, positions)."""
+    r = CdrReader(data)
+    stamp = r.stamp()
+    r.string()
+    return stamp, r.strings(), r.f64_seq()
+
+
+def read_odometry(data: bytes) -> tuple[float, tuple]:
+    """nav_msgs/Odometry bytes: (stamp in s, (x, y, z, qx, qy, qz, qw) of the pose)."""
+    r = CdrReader(data)
+    sec, nanosec = r.stamp()
+    r.string()
+    r.string()
+    return sec + nanosec * 1e-9, r.f64(7)
+
+
+def read_float32(data: bytes) -> float:
+    return CdrReader(data).unpack("<f", 4, 4)[0]
+
+
+def read_boolean(data: bytes) -> bool:
+    return bool(CdrReader(data).unpack("<B", 1, 1)[0])
 
 
 def float32(value: float) -> bytes:

@@ -12,6 +12,7 @@ changed with ``set_parameters`` take effect at the next learn or start.
 from __future__ import annotations
 
 import os
+import struct
 import time
 from pathlib import Path
 
@@ -20,12 +21,13 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.model import WALK_JOINTS
+from nao_cpg.nodes import cdr
 from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
@@ -79,7 +81,7 @@ class CpgNode(Node):
         self.pub_output = self.create_publisher(JointState, "~/output", 10)
         self.pub_running = self.create_publisher(Bool, "~/running",
                                                  QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.create_subscription(JointState, "joint_states", self._on_state, 10, raw=True)
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
         self.create_service(Trigger, "~/stop", self._service(self.stop))
@@ -199,13 +201,19 @@ class CpgNode(Node):
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
     # ------------------------------------------------------------------ one tick
-    def _on_state(self, msg: JointState) -> None:
-        self.measured = dict(zip(msg.name, msg.position))
+    def _on_state(self, data: bytes) -> None:
+        """One joint_states (raw CDR: taking it as a message object costs more than the CPG step)."""
+        try:
+            (sec, nanosec), names, position = cdr.read_joint_state(data)
+        except (ValueError, struct.error, UnicodeDecodeError) as exc:
+            self.get_logger().error(f"joint_states rejected: not a readable JointState ({exc})",
+                                    throttle_duration_sec=5.0)
+            return
+        self.measured = dict(zip(names, position.tolist()))
         if self.start_pending:
             self.start_pending = False
             self.report(*self.begin())
-        cmd = JointTrajectory()
-        cmd.header.stamp = msg.header.stamp
+        names, q = (), ()
         if self.player is not None:
             try:
                 q = self.player.step()
@@ -213,14 +221,12 @@ class CpgNode(Node):
                 self.get_logger().error(f"the CPG diverged ({exc}): stopped, holding the posture")
                 self.set_running(None)
             else:
-                point = JointTrajectoryPoint(positions=q.tolist())
-                point.time_from_start.sec, point.time_from_start.nanosec = divmod(self.tick_ns, 1_000_000_000)
-                cmd.joint_names, cmd.points = list(self.player.cpg.joints), [point]
+                names = self.player.cpg.joints
                 if self.pub_output.get_subscription_count():
-                    out = JointState(name=list(self.player.cpg.joints), position=self.player.cpg.output().tolist())
-                    out.header.stamp = msg.header.stamp
+                    out = JointState(name=list(names), position=self.player.cpg.output().tolist())
+                    out.header.stamp.sec, out.header.stamp.nanosec = sec, nanosec
                     self.pub_output.publish(out)
-        self.pub_cmd.publish(cmd)
+        self.pub_cmd.publish(cdr.joint_trajectory(sec, nanosec, names, q, self.tick_ns))
 
 
 def main(args=None) -> int:

@@ -23,15 +23,16 @@ import queue
 import threading
 import time
 
+import rclpy
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.node import Node
+from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from nao_cpg.ga import EpisodeResult
+from nao_cpg.nodes import cdr
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 
 
@@ -56,60 +57,75 @@ def parameter(name: str, value) -> Parameter:
     return Parameter(name=name, value=v)
 
 
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 class RosWorker:
-    """The episode API of one worker namespace, on ``node`` (whose executor spins in another thread)."""
+    """The episode API of one worker namespace ``W``, through a node of its own (``W/ga_episodes``,
+    no parameter services) that only the thread running the episode spins: nothing crosses threads,
+    and each wait set holds one worker's few entities (rclpy's per-callback cost grows with them)."""
 
-    def __init__(self, node: Node, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
-                 stall_s: float = 30.0):
-        self.node, self.ns = node, "/" + namespace.strip("/")
+    def __init__(self, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
+                 stall_s: float = 30.0, cop_margin: bool = True, context=None):
+        """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m); without a subscriber the
+        sim does not compute it, a tenth of its work per tick."""
+        self.ns = "/" + namespace.strip("/")
         self.call_timeout_s, self.learn_timeout_s, self.stall_s = call_timeout_s, learn_timeout_s, stall_s
-        group = ReentrantCallbackGroup()
-        name = lambda s: f"{self.ns}/{s}"  # noqa: E731
-        self.clients = {s: node.create_client(Trigger, name(s), callback_group=group)
+        self.node = rclpy.create_node("ga_episodes", namespace=self.ns, context=context,
+                                      start_parameter_services=False)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        node = self.node
+        self.clients = {s: node.create_client(Trigger, s)
                         for s in ("pause_physics", "unpause_physics", "reset_simulation", "cpg_node/learn",
                                   "cpg_node/start", "cpg_node/stop")}
-        self.set_params = node.create_client(SetParameters, name("cpg_node/set_parameters"), callback_group=group)
+        self.set_params = node.create_client(SetParameters, "cpg_node/set_parameters")
         self._settled: set = set()
         # the sim publishes odom, support_margin and fallen once per tick in that order: kept as lists
-        # since the unpause, in order (one exclusive group), tick k of each is element k
-        self._lock = threading.Lock()
+        # since the unpause (one thread takes them in order), tick k of each is element k
         self.recording = False
         self.odoms: list = []
         self.margins: list = []
         self.falls: list = []
         self.last_wall = 0.0
-        ordered = MutuallyExclusiveCallbackGroup()
+        # raw: at 100 ticks/s per worker, converting the messages to Python objects would cost the GA
+        # process more than the rest of its work
         self.subscriptions = [
-            node.create_subscription(Odometry, name("odom"), lambda m: self._on(self.odoms, m), 1000,
-                                     callback_group=ordered),
-            node.create_subscription(Float32, name("support_margin"), lambda m: self._on(self.margins, m.data), 1000,
-                                     callback_group=ordered),
-            node.create_subscription(Bool, name("fallen"), lambda m: self._on(self.falls, m.data), 1000,
-                                     callback_group=ordered)]
+            node.create_subscription(Odometry, "odom", lambda d: self._on(self.odoms, cdr.read_odometry(d)),
+                                     1000, raw=True),
+            node.create_subscription(Bool, "fallen", lambda d: self._on(self.falls, cdr.read_boolean(d)),
+                                     1000, raw=True)]
+        if cop_margin:
+            self.subscriptions.append(node.create_subscription(
+                Float32, "support_margin", lambda d: self._on(self.margins, cdr.read_float32(d)), 1000, raw=True))
+        self.cop_margin = cop_margin
         self._matched = False
 
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+
     def _on(self, into: list, value) -> None:
-        with self._lock:
-            self.last_wall = time.monotonic()
-            if self.recording:
-                into.append(value)
+        self.last_wall = time.monotonic()
+        if self.recording:
+            into.append(value)
+
+    def _spin_until(self, condition, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+        return True
 
     # ------------------------------------------------------------------ services
     def _call(self, client, request, timeout: float):
         if client not in self._settled:
-            if not client.wait_for_service(timeout_sec=timeout):
+            if not self._spin_until(client.service_is_ready, timeout):
                 raise WorkerError(f"{client.srv_name} not available within {timeout:.0f} s")
-            time.sleep(0.3)  # Fast DDS drops answers to a client whose response reader is not matched yet
+            self._spin_until(lambda: False, 0.3)  # Fast DDS drops answers to a client whose response reader is not matched yet
             self._settled.add(client)
-        done = threading.Event()
         future = client.call_async(request)
-        future.add_done_callback(lambda _: done.set())
         deadline, gone = time.monotonic() + timeout, 0
-        while not done.wait(1.0):
+        while not self._spin_until(future.done, 1.0):
             gone = 0 if client.service_is_ready() else gone + 1
             if gone >= 3 or time.monotonic() > deadline:  # the server left the graph: the worker died
                 client.remove_pending_request(future)
@@ -144,26 +160,22 @@ class RosWorker:
             # a diverging or unlearnable setting: no walk; NaN distance costs +inf in every objective
             return EpisodeResult(float("nan"), worker=self.ns, wall_s=time.monotonic() - wall0,
                                  extra={"failed": learned.message[:300]})
-        with self._lock:
-            self.odoms, self.margins, self.falls, self.recording = [], [], [], True
+        self.odoms, self.margins, self.falls, self.recording = [], [], [], True
         self.trigger("cpg_node/start")
         self.trigger("unpause_physics")
         end = self._wait(episode_s)
         self.trigger("pause_physics")
         self.trigger("cpg_node/stop")
-        with self._lock:
-            self.recording = False
-            odoms, margins, fell = self.odoms[:end + 1], self.margins[:end + 1], any(self.falls[:end + 1])
-        start, last = odoms[0].pose.pose, odoms[-1].pose.pose
-        (x0, y0), (x1, y1) = (start.position.x, start.position.y), (last.position.x, last.position.y)
-        q0, q1 = start.orientation, last.orientation
-        yaw0, yaw1 = yaw_of_quaternion(q0.x, q0.y, q0.z, q0.w), yaw_of_quaternion(q1.x, q1.y, q1.z, q1.w)
+        self.recording = False
+        odoms, margins, fell = self.odoms[:end + 1], self.margins[:end + 1], any(self.falls[:end + 1])
+        (t0, (x0, y0, _, *q0)), (t1, (x1, y1, _, *q1)) = odoms[0], odoms[-1]
+        yaw0, yaw1 = yaw_of_quaternion(*q0), yaw_of_quaternion(*q1)
         c, s = math.cos(yaw0), math.sin(yaw0)
-        finite = [m for m in margins if math.isfinite(m)]
+        finite = [m for m in margins if math.isfinite(m)]  # none without cop_margin
         return EpisodeResult(
             distance_m=math.hypot(x1 - x0, y1 - y0), forward_m=c * (x1 - x0) + s * (y1 - y0),
             lateral_m=-s * (x1 - x0) + c * (y1 - y0), heading_change_rad=math.remainder(yaw1 - yaw0, math.tau),
-            fell=fell, duration_s=_stamp(odoms[-1]) - _stamp(odoms[0]), cop_margin_m=min(finite) if finite else None,
+            fell=fell, duration_s=t1 - t0, cop_margin_m=min(finite) if finite else None,
             worker=self.ns, wall_s=time.monotonic() - wall0)
 
     def _match_topics(self) -> None:
@@ -187,8 +199,8 @@ class RosWorker:
         while missing():
             if time.monotonic() > deadline:
                 raise WorkerError(f"no {missing()} within {self.call_timeout_s:.0f} s")
-            time.sleep(0.05)
-        time.sleep(1.0)  # the worker's own processes see each other within moments of our seeing them
+            self._spin_until(lambda: False, 0.05)
+        self._spin_until(lambda: False, 1.0)  # the worker's own processes see each other within moments of our seeing them
         self._matched = True
 
     def _wait(self, episode_s: float) -> int:
@@ -200,25 +212,23 @@ class RosWorker:
         timed = fell = None
         seen_odom = seen_fall = 0
         while True:
-            with self._lock:
-                odoms, falls, margins = self.odoms, self.falls, self.margins
-                for k in range(seen_odom, len(odoms) if timed is None else 0):
-                    if _stamp(odoms[k]) - _stamp(odoms[0]) >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
-                        timed = k
-                        break
-                seen_odom = len(odoms)
-                for k in range(seen_fall, len(falls) if fell is None else 0):
-                    if falls[k]:
-                        fell = k
-                        break
-                seen_fall = len(falls)
-                end = min((k for k in (timed, fell) if k is not None), default=None)
-                if end is not None and min(len(odoms), len(falls), len(margins)) > end:
-                    return end
-                last = max(self.last_wall, since)
-            if time.monotonic() - last > self.stall_s:
+            self.executor.spin_once(timeout_sec=0.05)
+            odoms, falls, margins = self.odoms, self.falls, self.margins
+            for k in range(seen_odom, len(odoms) if timed is None else 0):
+                if odoms[k][0] - odoms[0][0] >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
+                    timed = k
+                    break
+            seen_odom = len(odoms)
+            for k in range(seen_fall, len(falls) if fell is None else 0):
+                if falls[k]:
+                    fell = k
+                    break
+            seen_fall = len(falls)
+            end = min((k for k in (timed, fell) if k is not None), default=None)
+            if end is not None and min(len(odoms), len(falls), len(margins) if self.cop_margin else end + 1) > end:
+                return end
+            if time.monotonic() - max(self.last_wall, since) > self.stall_s:
                 raise WorkerError(f"{self.ns}: the sim published nothing for {self.stall_s:.0f} s")
-            time.sleep(0.01)
 
 
 class WorkerPool:

@@ -12,7 +12,7 @@ import sys
 import threading
 
 import rclpy
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -62,7 +62,9 @@ class GaNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.fixed = {"joints": list(joints), "max_learning_s": float(max_learning_s)}
-        self.pool = WorkerPool([RosWorker(self, w, *timeouts) for w in self.workers], self.episode_s, self.fixed,
+        cop_margin = self.settings.objective == "cop_margin"
+        self.episode_workers = [RosWorker(w, *timeouts, cop_margin=cop_margin) for w in self.workers]
+        self.pool = WorkerPool(list(self.episode_workers), self.episode_s, self.fixed,
                                self.retries, log=self.get_logger().warning)
 
     def run(self) -> ga.GaResult:
@@ -93,7 +95,8 @@ def main(args=None) -> int:
         except (ParameterError, ValueError) as exc:
             print(f"[FATAL] bad parameter: {exc}", file=sys.stderr, flush=True)
             return 2
-        executor = MultiThreadedExecutor(num_threads=4)
+        # ga_node's own parameter services; each worker thread spins its RosWorker's node itself
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
@@ -108,10 +111,12 @@ def main(args=None) -> int:
         return 0
     except KeyboardInterrupt:
         print("[ga_node] interrupted: the output folder resumes the run", file=sys.stderr, flush=True)
-        node = None  # worker threads may still hold its clients: leave it to the process exit
+        node = None  # worker threads may still be spinning their nodes: leave them to the process exit
         return 130
     finally:
         if node is not None:
+            for worker in node.episode_workers:
+                worker.close()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

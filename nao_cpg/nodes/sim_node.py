@@ -132,23 +132,35 @@ class SimNode(Node):
         return response
 
     def publish_state(self) -> None:
-        """Everything the sim senses, stamped with sim time (as CDR bytes: see nodes/cdr.py)."""
+        """Everything the sim senses, stamped with sim time (as CDR bytes: see nodes/cdr.py), on every
+        topic that has a subscriber (computing and sending the rest costs a GA worker a fifth of its
+        time; a subscriber gets the next tick's state)."""
         t, sim = self.now_s(), self.sim
         self.state_stamp = t
-        torso = sim.torso()
-        rot = torso.rotation()
-        reading = sim.imu()
-        self.pub_clock.publish(cdr.clock(t))
-        self.pub_joints.publish(cdr.joint_state(t, sim.joint_names, *sim.joint_state()))
-        self.pub_odom.publish(cdr.odometry(t, torso.position, torso.orientation, rot.T @ torso.linear_velocity,
-                                           rot.T @ torso.angular_velocity))
-        self.pub_imu.publish(cdr.imu(t, reading.orientation, reading.angular_velocity,
-                                     reading.linear_acceleration, "ImuTorsoAccelerometer_frame"))
-        self.pub_fsr.publish(cdr.float32_multi_array(sim.fsr(), FSR_LABEL))
-        self.pub_cop.publish(cdr.point_stamped(t, sim.cop(), "odom"))
-        self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
-        self.pub_margin.publish(cdr.float32(sim.support_margin()))
-        self.pub_fallen.publish(cdr.boolean(sim.fallen))
+        wanted = lambda pub: pub.get_subscription_count() > 0  # noqa: E731
+        if wanted(self.pub_clock):
+            self.pub_clock.publish(cdr.clock(t))
+        if wanted(self.pub_joints):
+            self.pub_joints.publish(cdr.joint_state(t, sim.joint_names, *sim.joint_state()))
+        if wanted(self.pub_odom):
+            torso = sim.torso()
+            rot = torso.rotation()
+            self.pub_odom.publish(cdr.odometry(t, torso.position, torso.orientation, rot.T @ torso.linear_velocity,
+                                               rot.T @ torso.angular_velocity))
+        if wanted(self.pub_imu):
+            reading = sim.imu()
+            self.pub_imu.publish(cdr.imu(t, reading.orientation, reading.angular_velocity,
+                                         reading.linear_acceleration, "ImuTorsoAccelerometer_frame"))
+        if wanted(self.pub_fsr):
+            self.pub_fsr.publish(cdr.float32_multi_array(sim.fsr(), FSR_LABEL))
+        if wanted(self.pub_cop):
+            self.pub_cop.publish(cdr.point_stamped(t, sim.cop(), "odom"))
+        if wanted(self.pub_com):
+            self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
+        if wanted(self.pub_margin):
+            self.pub_margin.publish(cdr.float32(sim.support_margin()))
+        if wanted(self.pub_fallen):
+            self.pub_fallen.publish(cdr.boolean(sim.fallen))
 
     def close(self) -> None:
         self.sim.close()
