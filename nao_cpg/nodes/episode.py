@@ -27,12 +27,12 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from nao_cpg.ga import EpisodeResult
 from nao_cpg.nodes import cdr
+from nao_cpg.nodes.common import make_executor
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 
 
@@ -63,14 +63,14 @@ class RosWorker:
     and each wait set holds one worker's few entities (rclpy's per-callback cost grows with them)."""
 
     def __init__(self, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
-                 stall_s: float = 30.0, cop_margin: bool = True, context=None):
+                 stall_s: float = 30.0, cop_margin: bool = True):
         """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m); without a subscriber the
         sim does not compute it, a tenth of its work per tick."""
         self.ns = "/" + namespace.strip("/")
         self.call_timeout_s, self.learn_timeout_s, self.stall_s = call_timeout_s, learn_timeout_s, stall_s
-        self.node = rclpy.create_node("ga_episodes", namespace=self.ns, context=context,
+        self.node = rclpy.create_node("ga_episodes", namespace=self.ns,
                                       start_parameter_services=False)
-        self.executor = SingleThreadedExecutor(context=context)
+        self.executor = make_executor()
         self.executor.add_node(self.node)
         node = self.node
         self.clients = {s: node.create_client(Trigger, s)
