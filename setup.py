@@ -33,7 +33,7 @@ setup(
     python_requires=">=3.10",
     install_requires=[
         "numpy>=1.24,<3",
-        "numba>=0.59,<1",
+        "numba>=0.57,<1",
         "scipy>=1.10,<2",
         "pybullet>=3.2.5,<3.3",
         "pygad>=3.3,<4",

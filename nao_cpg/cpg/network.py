@@ -49,7 +49,7 @@ sin(3Ωt+1), Ω = 2π·1.6, 4 periods at 100 Hz, reproduction RMS over 10 period
     epsilon=0.08, eta=0.02 (the thesis)      0.0496                 0.0117 (300 s, not converged)
     init="uniform"                                                  0.0034 (33 s)
 
-The walk with the defaults stops after 55 s of learning (worst joint 0.0042 then).
+With the defaults (τ = 3), learning the walk's 18 joints stops after 129 s.
 
 Integration. Every control period ``dt`` is split into m = ceil(dt·integration_hz) equal sub-steps
 h = dt/m. A sub-step is a Lie splitting: first an explicit Euler step of the forcing and learning
