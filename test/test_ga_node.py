@@ -13,6 +13,7 @@ import yaml
 from matplotlib import image
 from rcl_interfaces.srv import GetParameters
 
+from nao_cpg.model import LEG_JOINTS
 from nao_cpg.stages.ga import start_workers
 
 pytestmark = pytest.mark.graph
@@ -75,7 +76,8 @@ def test_the_run_completes_when_a_worker_dies_and_writes_its_outputs(killed_work
     assert checkpoint["generation"] == 2 and checkpoint["done"]
     best = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
     best_row = min(rows, key=lambda r: float(r["cost"]))
-    assert best == {"epsilon": float(best_row["epsilon"]), "eta": float(best_row["eta"])}
+    assert best == {"joints": list(LEG_JOINTS), "max_learning_s": SETTINGS["max_learning_s"],
+                    "epsilon": float(best_row["epsilon"]), "eta": float(best_row["eta"])}
     pixels = image.imread(out / "fitness.png")
     assert pixels.shape[0] > 100 and pixels.std() > 0.05
 
@@ -84,9 +86,12 @@ def test_the_best_params_file_loads_into_cpg_node(killed_worker_run, ros):
     graph, out, _ = killed_worker_run
     graph.start("cpg_node", namespace="/check", params_file=out / "best.yaml", log="check_cpg_node")
     response = ros.call(GetParameters, "/check/cpg_node/get_parameters",
-                        GetParameters.Request(names=["epsilon", "eta"]), timeout=60.0)
+                        GetParameters.Request(names=["epsilon", "eta", "max_learning_s", "joints"]), timeout=60.0)
     best = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
-    assert [v.double_value for v in response.values] == [best["epsilon"], best["eta"]]
+    eps, eta, budget, joints = response.values
+    assert [eps.double_value, eta.double_value, budget.double_value] == [best["epsilon"], best["eta"],
+                                                                          best["max_learning_s"]]
+    assert list(joints.string_array_value) == list(LEG_JOINTS)
 
 
 def test_killed_and_started_again_it_resumes_to_the_same_result(killed_worker_run, tmp_path):

@@ -238,8 +238,9 @@ def _nudge_mutation(settings: GaSettings) -> Callable[[np.ndarray, Any], np.ndar
 
 
 class _Run:
-    def __init__(self, settings: GaSettings, evaluate: Evaluate, out: Path, log: Callable[[str], Any]):
-        self.s, self.evaluate, self.out, self.log = settings, evaluate, out, log
+    def __init__(self, settings: GaSettings, evaluate: Evaluate, out: Path, log: Callable[[str], Any],
+                 fixed: dict[str, Any]):
+        self.s, self.evaluate, self.out, self.log, self.fixed = settings, evaluate, out, log, dict(fixed)
         self.cache: dict[tuple[float, ...], EpisodeResult] = {}
         self.cost: dict[tuple[float, ...], float] = {}
         self.history: list[GenerationStats] = []
@@ -342,7 +343,7 @@ class _Run:
         best_gen = self._first_generation_of(best_key)
         best = GaResult(dict(zip(self.s.genes, best_key)), self.cost[best_key], self.cache[best_key], best_gen,
                         list(self.history), self.evaluations, self.out)
-        params = {"/**": {"ros__parameters": dict(best.best_genes)}}
+        params = {"/**": {"ros__parameters": {**self.fixed, **best.best_genes}}}
         header = (f"# nao_cpg GA best: objective {self.s.objective}, cost {best.best_cost!r}, "
                   f"distance {best.best_result.distance_m:.4f} m, fell {best.best_result.fell}, "
                   f"generation {best_gen}, seed {self.s.seed}\n")
@@ -425,18 +426,20 @@ def _make_ga(s: GaSettings, run: _Run, num_generations: int, initial_population:
 
 
 def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLike,
-           log: Callable[[str], Any] = print) -> GaResult:
+           log: Callable[[str], Any] = print, fixed: dict[str, Any] | None = None) -> GaResult:
     """Evolve ``settings.genes`` with ``evaluate`` scoring each generation's new individuals.
 
     ``evaluate(genes_batch)`` gets a list of {gene name: value} (only individuals never evaluated
     before) and returns one EpisodeResult per item, in order. Writes the output folder as it goes
-    (see the module doc). If ``output_dir`` holds a checkpoint, the run continues after its
+    (see the module doc); ``fixed``: the episode's other cpg_node parameters (e.g. joints and the
+    learning budget), written into best.yaml with the genes so that the file sets a cpg_node up as
+    the episodes had it. If ``output_dir`` holds a checkpoint, the run continues after its
     generation (settings must match: ValueError naming the differences), and gives the same
     generations as an uninterrupted run; a finished run is just re-reported.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(settings, evaluate, out, log)
+    run = _Run(settings, evaluate, out, log, fixed or {})
     ckpt = load_checkpoint(out)
     if ckpt is None:
         (out / INDIVIDUALS).unlink(missing_ok=True)  # a kill during generation 0 left nothing to resume
