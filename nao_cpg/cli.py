@@ -1,9 +1,11 @@
 """The ``nao-cpg`` command: runs the pipeline as a graph of node processes.
 
-    nao-cpg demo      the whole pipeline so far, as node processes, into one folder (the README's main job)
+    nao-cpg demo      the whole pipeline, as node processes, into one folder (the README's main job)
     nao-cpg record    record the reference gait (sim, walk and recorder nodes) to a bag, with figures
     nao-cpg learn     the CPG learns the recorded gait: cpg.yaml, thesis Fig. 5.1.x / 3.1.6-7, learn.yaml
+    nao-cpg walk      the learned (or, --tuned, the GA's best) CPG walks the robot (sim, cpg, recorder nodes)
     nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
+    nao-cpg report    report.md from what the stages measured, next to the thesis, with a GIF of the walk
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
 """
@@ -53,17 +55,53 @@ def _ga(args) -> int:
     return 0
 
 
+def _walk(args) -> int:
+    from nao_cpg.stages.walk import walk_cpg
+    out = Path(args.output)
+    params = out / "ga" / "best.yaml" if args.tuned else None
+    if params is not None and not params.exists():
+        print(f"[nao-cpg] walk --tuned: no {params}; run `nao-cpg ga --output {out}` first", file=sys.stderr)
+        return 1
+    w = walk_cpg(out, seconds=args.seconds, params_file=params, domain_id=args.domain_id)
+    print(f"[walk] the {'tuned' if args.tuned else 'learned'} CPG walked {w.distance_m:.3f} m "
+          f"({w.forward_m:+.3f} m forward, {w.lateral_m:+.3f} m sideways, heading {w.heading_deg:+.1f} deg) "
+          f"in {w.walk_s:.1f} s of sim time, {'FELL' if w.fell else 'no fall'}; bag {w.bag}")
+    return 0
+
+
+def _report(args) -> int:
+    from nao_cpg.stages.report import write_report
+    r = write_report(args.output)
+    for name, (ours, thesis) in r.headline.items():
+        print(f"[report] {name}: {ours} (thesis: {thesis})")
+    if r.missing:
+        print(f"[report] not run: {', '.join(r.missing)}")
+    print(f"[report] {r.path}")
+    return 0
+
+
+#: The demo's GA budget (finishes in a few minutes on 2 cores); --thesis-ga: the thesis' size.
+DEMO_GA = {"experiment": 2, "population": 6, "generations": 2, "episode_s": 10.0}
+THESIS_GA = {"experiment": 2, "population": 30, "generations": 20, "episode_s": 20.0}
+
+
 def _demo(args) -> int:
     """The pipeline, stage after stage, into one output folder."""
     from nao_cpg.sim.picture import write_picture
     out = Path(args.output)
-    stages = (("record the reference gait", _record), ("learn the CPG", _learn))
-    for k, (what, stage) in enumerate(stages, 1):
+    ga = argparse.Namespace(**vars(args), **(THESIS_GA if args.thesis_ga else DEMO_GA), workers=None, seed=0,
+                            objective="thesis", max_learning_s=150.0)
+    stages = (("record the reference gait", _record, args), ("learn the CPG", _learn, args),
+              ("walk with the learned CPG", _walk, argparse.Namespace(**vars(args), tuned=False)),
+              ("tune the CPG with the GA", _ga, ga),
+              ("walk with the tuned CPG", _walk, argparse.Namespace(**vars(args), tuned=True)),
+              ("report", _report, args))
+    print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
+    for k, (what, stage, stage_args) in enumerate(stages, 1):
         print(f"[demo] stage {k}/{len(stages)}: {what} into {out}")
-        status = stage(args)
+        status = stage(stage_args)
         if status:
             return status
-    print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
     return 0
 
 
@@ -85,7 +123,8 @@ def _interrupted(signum, frame):
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    for name, func, text in (("demo", _demo, "the whole pipeline so far: record the reference gait, learn the CPG, write a picture"),
+    for name, func, text in (("demo", _demo, "the whole pipeline: record, learn, walk, GA (a small budget), walk "
+                                              "tuned, report"),
                              ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
         p = sub.add_parser(name, help=text)
         p.add_argument("--output", default="out", help="output folder (default: out)")
@@ -93,7 +132,20 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--no-arm-swing", action="store_true", help="arms hold StandInit (default: they swing)")
         p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"), help="rosbag2 storage")
         p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+        if name == "demo":
+            p.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each CPG walk (default 20)")
+            p.add_argument("--thesis-ga", action="store_true",
+                           help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~20 min on 2 cores)")
         p.set_defaults(func=func)
+    wa = sub.add_parser("walk", help="walk the robot with the learned CPG (--tuned: with the GA's best parameters)")
+    wa.add_argument("--output", default="out", help="output folder (default: out): reads cpg.yaml / ga/best.yaml")
+    wa.add_argument("--tuned", action="store_true", help="learn with <output>/ga/best.yaml, then walk")
+    wa.add_argument("--seconds", type=float, default=20.0, help="sim seconds to walk (default 20)")
+    wa.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+    wa.set_defaults(func=_walk)
+    rp = sub.add_parser("report", help="report.md next to the thesis, from the files of the output folder")
+    rp.add_argument("--output", default="out", help="output folder (default: out)")
+    rp.set_defaults(func=_report)
     le = sub.add_parser("learn", help="learn the CPG from the recorded gait, with the thesis' figures")
     le.add_argument("--output", default="out", help="output folder (default: out)")
     le.add_argument("--bag", default=None, help="bag to learn from (default: <output>/reference_walk, else the shipped one)")

@@ -1,7 +1,10 @@
 """The README's main job, `nao-cpg demo`, run as a user would: it exits 0, prints what it measured,
-writes a bag that reads back, a learned CPG that loads and reproduces the gait, figures and a
-picture that decode, and leaves no node process behind,
+writes a bag that reads back, a learned CPG that loads and reproduces the gait, the CPG's walks,
+a small GA run, figures, a GIF and a report whose numbers are the logs', and leaves no node process
+behind,
 also when interrupted (the bag recorded so far stays readable)."""
+import csv
+import json
 import signal
 import subprocess
 import sys
@@ -11,6 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 from matplotlib import image
+from PIL import Image
 
 from nao_cpg import bag, cpg
 from nao_cpg.cpg.teach import teaching_signal
@@ -24,7 +28,7 @@ def _node_processes_under(folder: Path) -> str:
     return subprocess.run(["pgrep", "-af", str(folder)], capture_output=True, text=True).stdout.strip()
 
 
-def test_demo_records_the_gait_learns_the_cpg_with_figures_and_a_picture(tmp_path):
+def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     out = tmp_path / "out"
     run = subprocess.run([str(NAO_CPG), "demo", "--output", str(out)], capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -48,6 +52,26 @@ def test_demo_records_the_gait_learns_the_cpg_with_figures_and_a_picture(tmp_pat
     for png in [out / "nao_standing.png"] + [out / "figures" / f for f in FIGURE_FILES] + figures:
         pixels = image.imread(png)
         assert pixels.ndim == 3 and pixels.shape[0] > 100 and pixels.shape[1] > 100 and pixels.std() > 0.05, png
+    # walk: the learned CPG walks by itself, and the bag says so
+    for name, joints in (("walk", 18), ("walk_tuned", 10)):
+        walked = yaml.safe_load((out / f"{name}.yaml").read_text())
+        assert not walked["fell"] and walked["distance_m"] > 1.0 and len(walked["joints"]) == joints, walked
+        o = bag.odometry(walked["bag"])
+        assert o.t[-1] - o.t[0] == pytest.approx(walked["walk_s"], abs=0.02)
+    # ga: a small run whose log, checkpoint and best params agree
+    checkpoint = json.loads((out / "ga" / "checkpoint.json").read_text())
+    rows = list(csv.DictReader((out / "ga" / "individuals.csv").open()))
+    assert checkpoint["done"] and len(rows) == 6 * 3
+    best = min(rows, key=lambda r: float(r["cost"]))
+    params = yaml.safe_load((out / "ga" / "best.yaml").read_text())["/**"]["ros__parameters"]
+    assert all(params[g] == float(best[g]) for g in ("epsilon", "eta", "gamma", "mu"))
+    # report: its numbers are the logs', the GIF decodes and moves
+    report = (out / "report.md").read_text()
+    tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
+    assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 20.0 s (tuned CPG, no fall)" in report
+    assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m" in report
+    gif = Image.open(out / "cpg_walk.gif")
+    assert gif.n_frames > 150 and gif.size == (320, 240)
     assert _node_processes_under(out) == ""
 
 

@@ -9,9 +9,7 @@ recorder. The bag goes to ``<output>/reference_walk``; the thesis' Fig. 4.1.1-4.
 from __future__ import annotations
 
 import math
-import re
 import shutil
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -20,10 +18,9 @@ import yaml
 
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.walk.kinematics import yaw_of_quaternion
+from nao_cpg.stages.graph_driver import START_TIMEOUT, GraphDriver, pose, stamp
 
 BAG_NAME = "reference_walk"
-START_TIMEOUT = 60.0  # wall s for the node processes to come up and discover each other
 
 
 @dataclass
@@ -46,15 +43,6 @@ class Recording:
         d = asdict(self)
         d["bag"], d["figures"] = str(self.bag), [str(f) for f in self.figures]
         return yaml.safe_dump(d, sort_keys=False)
-
-
-def _pose(msg) -> tuple[float, float, float]:
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    return p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
-
-
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
 @dataclass
@@ -87,51 +75,28 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
     from geometry_msgs.msg import Pose2D
     from nav_msgs.msg import Odometry
     from std_msgs.msg import Bool
-    from std_srvs.srv import Trigger
 
     from nao_cpg.client import ClientError
 
-    def failed(why: str) -> StageError:
-        dead = [f"{Path(p.args[0]).name} exited with {p.returncode}" for p in graph.procs if p.poll() is not None]
-        return StageError(f"{why}{' (' + ', '.join(dead) + ')' if dead else ''}; node logs in {graph.workdir}")
-
+    driver = GraphDriver(graph, ros, "record", log)
+    failed, wait, trigger = driver.failed, driver.wait, driver.trigger
     odom = ros.listen(Odometry, "odom")
     walking = ros.listen(Bool, "walk_node/walking", maxlen=10)
     first_walking = []  # sim time of the first state walk_node answered as walking
     ros.subscribe(Bool, "walk_node/walking",
-                  lambda m: first_walking.append(_stamp(odom.last)) if m.data and not first_walking else None)
+                  lambda m: first_walking.append(stamp(odom.last)) if m.data and not first_walking else None)
     fallen = ros.listen(Bool, "fallen", maxlen=10)
     pub = ros.publisher(Pose2D, "move_to")
-    alive = lambda: all(p.poll() is None for p in graph.procs)  # noqa: E731
     has_fallen = lambda: fallen.last is not None and fallen.last.data  # noqa: E731
 
-    def wait(condition, timeout: float, what: str) -> None:
-        if not ros.spin_until(lambda: condition() or not alive(), timeout) or not alive():
-            raise failed(f"{what} within {timeout:.0f} s")
-
     def stand(seconds: float) -> None:
-        t0 = _stamp(odom.last)
-        wait(lambda: _stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
-
-    def trigger(service: str, timeout: float) -> str:
-        response = ros.call(Trigger, service, timeout=timeout)
-        if not response.success:
-            raise failed(f"{service}: {response.message}")
-        log(f"[record] {service}: {response.message or 'ok'}")
-        return response.message
+        t0 = stamp(odom.last)
+        wait(lambda: stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
 
     try:
         wait(lambda: odom.last is not None and walking.last is not None, START_TIMEOUT,
              "no odometry from sim_node or no answer from walk_node")
-        deadline = time.monotonic() + START_TIMEOUT
-        while True:  # the recorder must hear every publisher before the recording starts
-            status = ros.call(Trigger, "recorder_node/status", timeout=START_TIMEOUT).message
-            unmatched = [t for t, n in re.findall(r"(\S+): (\d+) publisher", status) if int(n) == 0]
-            if not unmatched:
-                break
-            if time.monotonic() > deadline:
-                raise failed(f"recorder_node matched no publisher on {', '.join(unmatched)}")
-            ros.spin_for(0.2)
+        driver.wait_recorder_matched()  # the recorder must hear every publisher before the recording starts
         wait(lambda: pub.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
         # Paused, the sim is reset, the recorder started and the goal handed to walk_node; the walk
         # then starts on the first tick after the reset, so the same command records the same bag.
@@ -144,21 +109,21 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
         n_odom = odom.count
         trigger("unpause_physics", START_TIMEOUT)
         wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
-        start, t_goal = _pose(odom.msgs[n_odom]), _stamp(odom.msgs[n_odom])  # the reset pose
+        start, t_goal = pose(odom.msgs[n_odom]), stamp(odom.msgs[n_odom])  # the reset pose
         last_print = t_goal
         log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
         wait(lambda: walking.last.data, 30.0, "walk_node did not start walking")
         while walking.last.data and not has_fallen():
-            wait(lambda: _stamp(odom.last) - last_print >= 2.0 or not walking.last.data or has_fallen(),
+            wait(lambda: stamp(odom.last) - last_print >= 2.0 or not walking.last.data or has_fallen(),
                  walk_timeout_s, "the walk did not end")
-            last_print = _stamp(odom.last)
-            x, y, _ = _pose(odom.last)
+            last_print = stamp(odom.last)
+            x, y, _ = pose(odom.last)
             log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
-        t_end = _stamp(odom.last)
+        t_end = stamp(odom.last)
         walking_from = first_walking[0] if first_walking else None
         if not has_fallen():
             stand(settle_s)
-        end = _pose(odom.last)
+        end = pose(odom.last)
         trigger("recorder_node/stop", 30.0)
         if walking_from is None or walking_from > t_goal + 0.025:
             log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "

@@ -1,0 +1,148 @@
+"""Stage ``report``: ``<output>/report.md`` from what the other stages measured, next to the thesis.
+
+Reads whatever of these the output folder holds (a missing stage is named, not invented):
+``record.yaml`` (nao-cpg record), ``learn.yaml`` (learn), ``walk.yaml`` / ``walk_tuned.yaml``
+(walk), ``ga/checkpoint.json`` and ``ga/best.yaml`` (ga); renders the CPG walk's bag to
+``cpg_walk.gif`` (pybullet's TinyRenderer) and links every figure the stages wrote. Every number of
+ours comes from those files; the thesis' numbers are the constants below, with where they come from.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from nao_cpg.ga import read_individuals
+
+#: The thesis' results (DESIGN.md, "Thesis figures to beat"; thesis ch. 5.2): the best evolved gait
+#: walked about 0.71 m ("15 steps") for the objective 1/(walkDistance + 0.01) = 1.39; a 30 x 20 GA
+#: run took 30 hours in C++ (5 days in Matlab); Webots ran at 0.6-0.7x real time.
+THESIS = {"best_distance_m": 0.71, "best_cost": 1.39, "ga_wall_h": 30.0, "ga_size": "30 x 20",
+          "sim_real_time_factor": "0.6-0.7"}
+
+REPORT = "report.md"
+GIF = "cpg_walk.gif"
+
+
+@dataclass
+class Report:
+    path: Path
+    headline: dict  # name -> (ours, thesis) as printed
+    missing: list = field(default_factory=list)  # stages whose output was not there
+    gif: Path | None = None
+
+
+def _load_yaml(path: Path) -> dict | None:
+    return yaml.safe_load(path.read_text()) if path.exists() else None
+
+
+def _rel(out: Path, p) -> str:
+    p = Path(p)
+    try:
+        return str(p.resolve().relative_to(out.resolve()))
+    except ValueError:
+        return str(p)
+
+
+def _figures(out: Path, paths) -> list[str]:
+    return [f"![{Path(p).stem}]({_rel(out, p)})" for p in paths if Path(p).suffix == ".png" and Path(p).exists()]
+
+
+def _section(out: Path, title: str, text: str, figures=()) -> list[str]:
+    return ["", f"## {title}", "", text, ""] + _figures(out, figures)
+
+
+def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
+    """Write ``<output>/report.md`` (see the module doc); returns what it put in the headline."""
+    out = Path(output)
+    record = _load_yaml(out / "record.yaml")
+    learned = _load_yaml(out / "learn.yaml")
+    walks = {name: _load_yaml(out / f"{name}.yaml") for name in ("walk", "walk_tuned")}
+    ckpt_path = out / "ga" / "checkpoint.json"
+    ckpt = json.loads(ckpt_path.read_text()) if ckpt_path.exists() else None
+    best_params = _load_yaml(out / "ga" / "best.yaml")
+    missing = [what for what, v in (("record", record), ("learn", learned), ("walk", walks["walk"]),
+                                    ("ga", ckpt), ("walk --tuned", walks["walk_tuned"])) if v is None]
+
+    gif_path = None
+    bag = out / "cpg_walk_tuned" if (out / "cpg_walk_tuned").exists() else out / "cpg_walk"
+    if gif and (bag / "metadata.yaml").exists():
+        from nao_cpg.figures.animation import write_gif
+        gif_path = write_gif(bag, out / GIF)
+        log(f"[report] {gif_path} from {bag}")
+
+    headline: dict[str, tuple[str, str]] = {}
+    best_walk = walks["walk_tuned"] or walks["walk"]
+    if best_walk is not None:
+        which = "tuned" if walks["walk_tuned"] else "untuned"
+        headline["CPG walk distance"] = (
+            f"{best_walk['distance_m']:.3f} m in {best_walk['walk_s']:.1f} s ({which} CPG"
+            f"{', fell' if best_walk['fell'] else ', no fall'})",
+            f"{THESIS['best_distance_m']} m (\"15 steps\")")
+    if ckpt is not None:
+        hist = ckpt["history"]
+        best_cost = min(h["best_cost"] for h in hist)
+        wall_s = sum(h["wall_s"] for h in hist)
+        s = ckpt["settings"]
+        episode_s = max((e["result"].get("duration_s") or 0.0 for e in ckpt["evaluated"]), default=0.0)
+        rows = read_individuals(out / "ga") if (out / "ga" / "individuals.csv").exists() else []
+        best_row = min(rows, key=lambda r: float(r["cost"]), default=None)
+        best_d = f" = {float(best_row['distance_m']):.3f} m" if best_row else ""
+        headline[f"GA best cost ({s['objective']})"] = (
+            f"{best_cost:.3f}{best_d} in {episode_s:.0f} s episodes",
+            f"{THESIS['best_cost']} = {THESIS['best_distance_m']} m (1/(d + 0.01))")
+        headline["GA wall time"] = (
+            f"{wall_s / 60:.1f} min for {s['population']} x {s['generations']} ({ckpt['evaluations']} episodes"
+            f"{'' if ckpt['done'] else ', unfinished'})", f"{THESIS['ga_wall_h']:g} h for {THESIS['ga_size']}")
+
+    lines = [f"# nao_cpg report: {out.resolve().name}", "",
+             f"Written by `nao-cpg report` on {datetime.date.today().isoformat()} from the files in this folder; "
+             "the thesis' numbers are its published results.", "",
+             "| | ours | thesis |", "|---|---|---|"]
+    lines += [f"| {k} | {a} | {b} |" for k, (a, b) in headline.items()]
+    if missing:
+        lines += ["", "Not run (no output in this folder): " + ", ".join(missing) + "."]
+    if gif_path is not None:
+        lines += ["", f"![The CPG walk]({_rel(out, gif_path)})"]
+
+    if record is not None:
+        lines += _section(out, "The reference gait (thesis 4.1)",
+                  f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
+                  f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
+                  f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
+                  f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
+                  f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.",
+                  record.get("figures", []))
+    if learned is not None:
+        lines += _section(out, "The CPG learns the gait (thesis 5.1)",
+                  f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, {learned['cycles']} "
+                  f"cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of learning "
+                  f"({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 cycles "
+                  f"<= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad (arms); "
+                  f"model `{_rel(out, learned['model'])}`.", learned.get("figures", []))
+    for name, title in (("walk", "The learned CPG walks (thesis 5.1)"), ("walk_tuned", "The tuned CPG walks")):
+        w = walks[name]
+        if w is not None:
+            lines += ["", f"## {title}", "",
+                      f"{w['distance_m']:.3f} m ({w['forward_m']:+.3f} m forward, {w['lateral_m']:+.3f} m "
+                      f"sideways, heading {w['heading_deg']:+.1f} deg) in {w['walk_s']:.1f} s of sim time, "
+                      f"{'fell' if w['fell'] else 'no fall'}; {len(w['joints'])} joints driven."]
+    if ckpt is not None:
+        s = ckpt["settings"]
+        lines += ["", "## The GA (thesis 5.2)", "",
+                  f"Genes {', '.join(s['genes'])}; population {s['population']}, {s['generations']} generations, "
+                  f"seed {s['seed']}; {ckpt['evaluations']} episodes. Best, mean and worst cost per generation:", "",
+                  "| generation | best | mean | worst | new episodes | wall s |", "|---|---|---|---|---|---|"]
+        lines += [f"| {h['generation']} | {h['best_cost']:.4f} | {h['mean_cost']:.4f} | {h['worst_cost']:.4f} | "
+                  f"{h['evaluated']} | {h['wall_s']:.1f} |" for h in ckpt["history"]]
+        if best_params is not None:
+            genes = best_params["/**"]["ros__parameters"]
+            lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
+                      + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
+        lines += [""] + _figures(out, [out / "ga" / "fitness.png"])
+    path = out / REPORT
+    path.write_text("\n".join(lines) + "\n")
+    return Report(path, headline, missing, gif_path)

@@ -1,0 +1,267 @@
+"""Stage ``walk``: the learned CPG walks the simulated robot by itself, bagged (thesis ch. 5.1/5.2).
+
+Starts sim_node (lockstep), cpg_node and recorder_node as processes on a domain of their own; with
+the physics paused it resets the sim and starts the recorder, has cpg_node begin at the reset
+posture, unpauses and watches ``odom`` and ``fallen`` for ``seconds`` of sim time (or to the first
+fallen tick); then pauses, stops cpg_node and the recorder. Two ways to get the CPG:
+
+* ``model_file`` (default ``<output>/cpg.yaml``, written by ``nao-cpg learn``): cpg_node loads it;
+* ``params_file`` (a ROS params file such as the GA's ``best.yaml``): cpg_node starts with it and
+  learns the teaching bag (``default_teach_bag(output)``) with those parameters over its
+  ``~/learn`` service, into ``<output>/cpg_tuned.yaml``.
+
+The bag goes to ``<output>/cpg_walk`` (``cpg_walk_tuned``), the numbers to ``<output>/walk.yaml``
+(``walk_tuned.yaml``): the thesis' walkDistance |xy_end - xy_start| of the torso, forward and
+lateral in the start heading's frame, heading change, fall, sim seconds walked. Interrupted
+(Ctrl-C), the graph ends its nodes with SIGINT first and the recorder closes the bag it had, under
+``<output>/graph_walk[_tuned]/bags``.
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import yaml
+
+from nao_cpg.graph import NodeGraph
+from nao_cpg.stages import StageError
+from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
+
+LEARN_TIMEOUT = 300.0  # wall s for cpg_node/learn (the GA's learn_timeout_s)
+STALL_S = 30.0  # wall s without odometry while walking before the sim counts as dead
+
+
+@dataclass
+class CpgWalk:
+    bag: Path
+    model: str  # the CPG file cpg_node walked with
+    params_file: str | None  # the ROS params file it learned with (None: model loaded as is)
+    learned: str | None  # cpg_node/learn's answer when it learned here
+    joints: list  # the joints the CPG drove
+    seconds: float  # sim seconds asked for
+    walk_s: float  # sim seconds walked (less if it fell)
+    distance_m: float  # |xy_end - xy_start| of the torso (the thesis' walkDistance)
+    forward_m: float  # in the frame of the start heading
+    lateral_m: float
+    heading_deg: float
+    speed_m_s: float  # distance / walk_s
+    fell: bool
+    t_start: float  # sim time (odom stamp) of the first tick after the unpause (the reset pose)
+    t_end: float  # sim time of the last tick counted (seconds later, or the first fallen one)
+    start: list  # torso [x, y, yaw] at t_start (odom frame, m and rad)
+    end: list  # at t_end
+    messages: dict  # topic -> count in the bag
+
+    def to_yaml(self) -> str:
+        d = asdict(self)
+        d["bag"] = str(self.bag)
+        return yaml.safe_dump(d, sort_keys=False)
+
+
+def read_params_file(path: Path) -> dict:
+    """The parameters a ROS params file gives cpg_node (``/**`` and ``cpg_node`` sections merged);
+    StageError if it is not one."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except FileNotFoundError:
+        raise StageError(f"no params file {path}") from None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        raise StageError(f"cannot read the params file {path}: {exc}") from None
+    sections = [v.get("ros__parameters") for v in doc.values() if isinstance(v, dict)] if isinstance(doc, dict) else []
+    if not sections or not all(isinstance(s, dict) for s in sections):
+        raise StageError(f"{path} is not a ROS params file (<node>: ros__parameters: {{...}}), e.g. the GA's best.yaml")
+    params = {}
+    for node, section in doc.items():
+        if str(node).strip("/") in ("**", "cpg_node"):
+            params.update(section["ros__parameters"])
+    return params
+
+
+def start_walk_nodes(graph: NodeGraph, bag_dir: Path, cpg_params: dict, params_file: Path | None = None,
+                     storage: str = "mcap", compression: str = "zstd") -> None:
+    """sim_node (lockstep, as fast as it goes), cpg_node (``cpg_params``; ``params_file`` first, so
+    ``cpg_params`` win) and recorder_node (on sim time, bags under ``bag_dir``)."""
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    # use_sim_time off, as on the GA's workers: cpg_node stamps each command like the state it answers
+    graph.start("cpg_node", params={"use_sim_time": False, **cpg_params}, params_file=params_file)
+    graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,
+                                         "compression": compression})
+
+
+@dataclass
+class _Walked:
+    bag: Path
+    start: tuple  # (x, y, yaw)
+    end: tuple
+    t_start: float
+    t_end: float
+    fell: bool
+    learned: str | None
+
+
+def walk_and_record_cpg(graph: NodeGraph, ros, seconds: float, learn: bool = False, tag: str = "walk",
+                        log=print) -> _Walked:
+    """On a running graph (``start_walk_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with
+    the physics paused, stop cpg_node, reset the sim, (``learn``: cpg_node/learn,) start the
+    recorder and cpg_node; unpause; watch odom and fallen for ``seconds`` of sim time or to the
+    first fallen tick; pause, stop cpg_node and the recorder."""
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from std_msgs.msg import Bool
+
+    from nao_cpg.client import ClientError
+
+    drive = GraphDriver(graph, ros, tag, log)
+    # odom and fallen come once per tick, in that order: from the unpause on, element k of each is tick k
+    ticks = {"odom": [], "fallen": []}
+    last = {"odom": None, "fallen": None, "wall": time.monotonic()}
+    recording = [False]
+
+    def on(topic):
+        def callback(msg):
+            last[topic], last["wall"] = msg, time.monotonic()
+            if recording[0]:
+                ticks[topic].append(msg if topic == "odom" else msg.data)
+        return callback
+
+    ros.subscribe(Odometry, "odom", on("odom"))
+    ros.subscribe(Bool, "fallen", on("fallen"))
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10,
+                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    node = ros.node
+    try:
+        drive.wait(lambda: last["odom"] is not None and last["fallen"] is not None and running.last is not None,
+                   START_TIMEOUT, "no odometry from sim_node or no cpg_node")
+        drive.wait_recorder_matched()
+        # the sim steps in lockstep only once it sees cpg_node's commands, and cpg_node must hear the
+        # first state after the unpause: both discovered (recorder_node is the other joint_states reader)
+        def paired() -> bool:
+            return node.count_publishers("joint_trajectory") > 0 and node.count_subscribers("joint_states") >= 2
+
+        drive.wait(paired, START_TIMEOUT, "cpg_node and sim_node did not discover each other")
+        ros.spin_for(1.0)  # they see each other within moments of our seeing them
+        drive.trigger("pause_physics")
+        ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
+        drive.trigger("cpg_node/stop")
+        drive.trigger("reset_simulation")
+        learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
+        message = drive.trigger("recorder_node/start")
+        drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
+        ticks["odom"].clear()
+        ticks["fallen"].clear()
+        recording[0] = True
+        drive.trigger("unpause_physics")
+        drive.wait(lambda: ticks["odom"], CALL_TIMEOUT, "no odometry after unpause_physics")
+        t0, (x0, y0, _) = stamp(ticks["odom"][0]), pose(ticks["odom"][0])
+        log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
+        end = None
+        seen = {"odom": 0, "fallen": 0}
+        timed = fell_at = None
+        last_print = t0
+        deadline = time.monotonic() + 120.0 + 20.0 * seconds
+        while end is None:
+            ros.spin_once(0.05)
+            odoms, falls = ticks["odom"], ticks["fallen"]
+            for k in range(seen["odom"], len(odoms) if timed is None else 0):
+                if stamp(odoms[k]) - t0 >= seconds - 1e-6:  # stamps carry ~1e-9 s rounding
+                    timed = k
+                    break
+            seen["odom"] = len(odoms)
+            for k in range(seen["fallen"], len(falls) if fell_at is None else 0):
+                if falls[k]:
+                    fell_at = k
+                    break
+            seen["fallen"] = len(falls)
+            first = min((k for k in (timed, fell_at) if k is not None), default=None)
+            if first is not None and min(len(odoms), len(falls)) > first:  # every topic of that tick arrived
+                end = first
+                break
+            if odoms and stamp(odoms[-1]) - last_print >= 2.0:
+                last_print = stamp(odoms[-1])
+                x, y, _ = pose(odoms[-1])
+                log(f"[{tag}] t={last_print - t0:6.2f} s  x={x - x0:+.3f} m  y={y - y0:+.3f} m")
+            if not drive.alive():
+                raise drive.failed("a node ended during the walk")
+            if time.monotonic() - last["wall"] > STALL_S:
+                raise drive.failed(f"sim_node published no odometry for {STALL_S:.0f} s during the walk")
+            if time.monotonic() > deadline:
+                raise drive.failed(f"no {seconds:g} s of sim time walked within {120.0 + 20.0 * seconds:.0f} s")
+        drive.trigger("pause_physics")
+        recording[0] = False
+        drive.trigger("cpg_node/stop")
+        ros.spin_for(0.3)  # the last ticks reach the recorder
+        drive.trigger("recorder_node/stop")
+    except ClientError as exc:
+        raise drive.failed(str(exc)) from None
+    odoms = ticks["odom"]
+    return _Walked(Path(message.removeprefix("recording to ")), pose(odoms[0]), pose(odoms[end]), t0,
+                   stamp(odoms[end]), fell_at is not None and fell_at <= end, learned)
+
+
+def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path | None = None,
+             params_file: str | Path | None = None, joints: list | tuple | None = None,
+             domain_id: int | None = None, log=print) -> CpgWalk:
+    """The CPG walks ``seconds`` of sim time, bagged and measured (see the module doc)."""
+    from nao_cpg import bag, cpg
+    from nao_cpg.client import GraphClient
+    from nao_cpg.stages.learn import MODEL_FILE, default_teach_bag
+
+    out = Path(output)
+    if not seconds > 0:
+        raise StageError(f"seconds must be > 0, got {seconds}")
+    tuned = params_file is not None
+    suffix = "_tuned" if tuned else ""
+    if tuned:
+        params_file = Path(params_file).resolve()
+        given = read_params_file(params_file)
+        model = out / "cpg_tuned.yaml"
+        cpg_params = {"teach_bag": str(default_teach_bag(out)), "model_file": str(model)}
+        if joints:
+            cpg_params["joints"] = list(joints)
+        log(f"[walk] cpg_node learns with {params_file} ({', '.join(f'{k} {v}' for k, v in given.items())})")
+    else:
+        model = Path(model_file) if model_file else out / MODEL_FILE
+        if not model.exists():
+            raise StageError(f"no learned CPG {model}: run `nao-cpg learn --output {out}` first "
+                             "(or give a model file, or a params file to learn with)")
+        try:
+            net = cpg.load(model)
+        except (ValueError, OSError) as exc:
+            raise StageError(f"cannot load the CPG: {exc}") from None
+        if joints and tuple(joints) != tuple(net.joints):
+            raise StageError(f"{model} drives {list(net.joints)}, not {list(joints)}: learn those joints "
+                             "(or walk with a params file, which learns them here)")
+        cpg_params = {"model_file": str(model.resolve())}
+    out.mkdir(parents=True, exist_ok=True)
+    target = out / f"cpg_walk{suffix}"
+    if target.exists():
+        shutil.rmtree(target)
+    workdir = out / f"graph_walk{suffix}"
+    with NodeGraph(domain_id=domain_id, workdir=workdir) as graph:
+        log(f"[walk] sim_node, cpg_node, recorder_node on ROS_DOMAIN_ID={graph.domain_id} (localhost only)")
+        start_walk_nodes(graph, workdir / "bags", cpg_params, params_file if tuned else None)
+        with GraphClient("nao_cpg_walk", env=graph.env) as ros:
+            walked = walk_and_record_cpg(graph, ros, float(seconds), learn=tuned, log=log)
+    shutil.move(str(walked.bag), target)
+    try:
+        net = cpg.load(model)
+    except (ValueError, OSError) as exc:
+        raise StageError(f"cpg_node walked, but its CPG file does not load: {exc}") from None
+    (x0, y0, yaw0), (x1, y1, yaw1) = walked.start, walked.end
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    walk_s = walked.t_end - walked.t_start
+    distance = math.hypot(x1 - x0, y1 - y0)
+    result = CpgWalk(
+        bag=target, model=str(model.resolve()), params_file=str(params_file) if tuned else None,
+        learned=walked.learned, joints=list(net.joints), seconds=float(seconds), walk_s=walk_s,
+        distance_m=distance, forward_m=c * (x1 - x0) + s * (y1 - y0), lateral_m=-s * (x1 - x0) + c * (y1 - y0),
+        heading_deg=math.degrees(math.remainder(yaw1 - yaw0, math.tau)), speed_m_s=distance / max(walk_s, 1e-9),
+        fell=walked.fell, t_start=walked.t_start, t_end=walked.t_end, start=list(walked.start),
+        end=list(walked.end), messages={t.name: t.count for t in bag.info(target).topics.values()})
+    (out / f"walk{suffix}.yaml").write_text(result.to_yaml())
+    log(f"[walk] {distance:.3f} m in {walk_s:.2f} s ({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m "
+        f"sideways, heading {result.heading_deg:+.1f} deg){', FELL' if walked.fell else ', no fall'}; bag {target}")
+    return result
