@@ -5,6 +5,7 @@
     nao-cpg learn     the CPG learns the recorded gait: cpg.yaml, thesis Fig. 5.1.x / 3.1.6-7, learn.yaml
     nao-cpg walk      the learned (or, --tuned, the GA's best) CPG walks the robot (sim, cpg, recorder nodes)
     nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
+    nao-cpg terrain   the reference walk and the CPG on the thesis' terrains (step, inclines, rough)
     nao-cpg report    report.md from what the stages measured, next to the thesis, with a GIF of the walk
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
@@ -80,6 +81,13 @@ def _report(args) -> int:
     return 0
 
 
+def _terrain(args) -> int:
+    from nao_cpg.stages.terrain import run_terrain_study
+    run_terrain_study(args.output, trials=args.trials, gaits=args.gaits, cpg_file=args.cpg_file, seed=args.seed,
+                      workers=args.workers)  # it prints the table
+    return 0
+
+
 #: The demo's GA budget (finishes in a few minutes on 2 cores); --thesis-ga: the thesis' size.
 DEMO_GA = {"experiment": 2, "population": 6, "generations": 2, "episode_s": 10.0}
 THESIS_GA = {"experiment": 2, "population": 30, "generations": 20, "episode_s": 20.0}
@@ -143,6 +151,14 @@ def main(argv: list[str] | None = None) -> int:
     wa.add_argument("--seconds", type=float, default=20.0, help="sim seconds to walk (default 20)")
     wa.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
     wa.set_defaults(func=_walk)
+    te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
+    te.add_argument("--output", default="out", help="output folder (default: out): reads cpg_tuned.yaml or cpg.yaml")
+    te.add_argument("--trials", type=int, default=3, help="trials per gait and terrain (default 3)")
+    te.add_argument("--gaits", nargs="+", default=["reference", "cpg"], help="reference and/or cpg")
+    te.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
+    te.add_argument("--seed", type=int, default=0)
+    te.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    te.set_defaults(func=_terrain)
     rp = sub.add_parser("report", help="report.md next to the thesis, from the files of the output folder")
     rp.add_argument("--output", default="out", help="output folder (default: out)")
     rp.set_defaults(func=_report)

@@ -66,6 +66,7 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
     best_params = _load_yaml(out / "ga" / "best.yaml")
     missing = [what for what, v in (("record", record), ("learn", learned), ("walk", walks["walk"]),
                                     ("ga", ckpt), ("walk --tuned", walks["walk_tuned"])) if v is None]
+    missing += [what for what in ("terrain", "push") if not (out / f"{what}.yaml").exists()]
 
     gif_path = None
     bag = out / "cpg_walk_tuned" if (out / "cpg_walk_tuned").exists() else out / "cpg_walk"
@@ -143,6 +144,14 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
             lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
                       + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
         lines += [""] + _figures(out, [out / "ga" / "fitness.png"])
+    terrain = _load_yaml(out / "terrain.yaml")
+    if terrain is not None:
+        from nao_cpg.stages.terrain import success_table
+        lines += _section(out, "Terrain (thesis ch. 2, in simulation)",
+                          f"Success = the torso 1 m ahead without a fall within {terrain['timeout_s']:g} s; "
+                          f"{terrain['trials']} trials per cell (seed {terrain['seed']}; where the step or incline "
+                          f"begins varies per trial); CPG `{terrain['cpg_file']}`.")
+        lines += [success_table(terrain)]
     path = out / REPORT
     path.write_text("\n".join(lines) + "\n")
     return Report(path, headline, missing, gif_path)

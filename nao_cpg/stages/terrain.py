@@ -1,0 +1,356 @@
+"""Stage ``terrain``: the thesis' robustness study on uneven ground, in simulation (no ROS).
+
+The reference walk and the learned (tuned) CPG gait each walk ``trials`` times on every ground of
+``TERRAINS``: flat, a 1 cm step down, 4° and 6° inclines up and down, rough ground. A trial succeeds
+when the torso gets 1.0 m ahead (along the start heading, horizontally) without a fall, within
+``timeout_s`` of sim time. The thesis tried the real NAO: the 1 cm step was fine, 4° inclines 100 %,
+6° inclines 50 %; ``TerrainStudy.table_markdown()`` puts those next to the simulated success rates.
+
+Each gait is run as it is elsewhere in the package, in this process's library (``NaoSim`` stepped
+directly, as ``ga.episode`` does):
+
+* ``reference``: ``WalkEngine`` (arm swing on, no odometry feedback: how ``record`` recorded the
+  walk the CPG learned) from StandInit, ``move_to(REFERENCE_GOAL_M, 0, 0)``. The engine plans open
+  loop; a trial where it stands again short of 1 m is a failure ("stopped").
+* ``cpg``: the network in ``cpg_file`` (default ``<output>/cpg_tuned.yaml`` from ``walk --tuned``,
+  else ``<output>/cpg.yaml`` from ``learn``), started by ``CpgPlayer`` from the reset posture. It drives
+  the joints it learned; the others (the arms, for the GA's 10 leg joints) hold StandInit.
+
+Trial k of a terrain gets its own seed, from (``seed``, the terrain's name, k): it draws where the
+feature begins, ``distance_m`` uniform in ``FEATURE_START_M`` (so the step or the incline meets the
+gait at different phases), and the height field of rough ground. Flat ground has nothing to draw:
+its trials are the same run (the sim is deterministic), so it is simulated once per gait and
+reported ``trials`` times. Same arguments, same table: every trial is a deterministic function of
+its terrain and gait, whichever worker process runs it.
+
+Trials run in parallel processes (pybullet holds the GIL while it steps: threads would not help),
+one ``NaoSim`` each. The numbers go to ``<output>/terrain.yaml``.
+"""
+from __future__ import annotations
+
+import concurrent.futures
+import math
+import os
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from nao_cpg.stages import StageError
+
+GAITS = ("reference", "cpg")
+SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
+REFERENCE_GOAL_M = 1.2  # the reference engine's moveTo: past 1 m, with the ~0.1 m it may fall short by
+FEATURE_START_M = (0.2, 0.5)  # where step / incline / rough begin, uniform per trial (m ahead of the start)
+#: Sim seconds a trial may take. Both gaits walk ~0.08-0.09 m/s once going (1 m in ~12 s) after a
+#: start of ~2-3 s (the engine's moveInit, the CPG player's 1 s move and 2-cycle ramp): ~15 s on
+#: flat ground; twice that leaves room for a slower gait uphill. A gait that needs longer fails.
+TIMEOUT_S = 30.0
+#: Rough ground: ``Terrain.rough_amplitude_m`` is the peak-to-peak height (bumps of ~5 cm, uniform in
+#: ±amplitude/2 on a 5 cm grid, bilinearly smoothed). 1 cm, the height of the step the real NAO took
+#: "fine" in the thesis: the same obstacle height, now under every step and at any place of the sole.
+ROUGH_AMPLITUDE_M = 0.01
+HEIGHTFIELD_SIZE_M = 3.0  # the robot walks <= ~1.3 m from the origin; a smaller field is cheaper to build
+
+
+@dataclass(frozen=True)
+class TerrainCase:
+    """One ground of the study; ``thesis`` is the real NAO's result on it (None: not tried)."""
+
+    name: str
+    kind: str  # nao_cpg.sim.terrain.Terrain kind
+    incline_deg: float = 0.0
+    step_height_m: float = 0.0
+    rough_amplitude_m: float = 0.0
+    thesis: str | None = None
+
+    def terrain(self, feature_start_m: float, rough_seed: int):
+        from nao_cpg.sim.terrain import Terrain
+        if self.kind == "flat":
+            return Terrain("flat")
+        return Terrain(self.kind, incline_deg=self.incline_deg, step_height_m=self.step_height_m,
+                       distance_m=feature_start_m, rough_amplitude_m=self.rough_amplitude_m,
+                       seed=rough_seed, size_m=HEIGHTFIELD_SIZE_M)
+
+
+#: The thesis' grounds (its real-NAO results where it reports one).
+TERRAINS = (
+    TerrainCase("flat", "flat"),
+    TerrainCase("step_down_1cm", "step", step_height_m=-0.01, thesis="fine"),
+    TerrainCase("incline_up_4", "incline", incline_deg=4.0, thesis="100 %"),
+    TerrainCase("incline_down_4", "incline", incline_deg=-4.0, thesis="100 %"),
+    TerrainCase("incline_up_6", "incline", incline_deg=6.0, thesis="50 %"),
+    TerrainCase("incline_down_6", "incline", incline_deg=-6.0, thesis="50 %"),
+    TerrainCase("rough", "rough", rough_amplitude_m=ROUGH_AMPLITUDE_M),
+)
+TERRAIN_NAMES = tuple(t.name for t in TERRAINS)
+
+
+def trial_seed(seed: int, terrain: str, k: int) -> int:
+    """The seed of trial ``k`` on ``terrain`` (stable across processes and Python runs)."""
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(terrain.encode()), int(k)])
+    return int(ss.generate_state(1)[0])
+
+
+def trial_setup(case: TerrainCase, seed: int, k: int) -> dict:
+    """Trial ``k``'s seed, feature start (m; None on flat ground) and rough-ground seed."""
+    s = trial_seed(seed, case.name, k)
+    rng = np.random.default_rng(s)
+    start = float(rng.uniform(*FEATURE_START_M))
+    rough_seed = int(rng.integers(2**31))
+    if case.kind == "flat":
+        return dict(seed=s, feature_start_m=None, rough_seed=None)
+    return dict(seed=s, feature_start_m=start, rough_seed=rough_seed if case.kind == "rough" else None)
+
+
+@dataclass
+class Trial:
+    seed: int
+    feature_start_m: float | None  # where the step / incline / rough ground begins (None: flat)
+    reached_m: float  # torso forward of its start, along the start heading, at the end (m)
+    max_reached_m: float  # the furthest it got
+    fell: bool
+    sim_s: float  # sim seconds walked (to success, fall, stop or timeout)
+    outcome: str  # reached | fell | stopped (the reference engine stood short of 1 m) | timeout
+    wall_s: float
+    rough_seed: int | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "reached"
+
+
+@dataclass
+class Cell:
+    """One gait on one ground."""
+
+    gait: str
+    terrain: str
+    trials: list = field(default_factory=list)
+
+    @property
+    def successes(self) -> int:
+        return sum(t.success for t in self.trials)
+
+    @property
+    def rate(self) -> float:
+        return self.successes / len(self.trials) if self.trials else math.nan
+
+
+@dataclass
+class TerrainStudy:
+    output: Path
+    gaits: tuple
+    terrains: tuple  # names, in table order
+    trials: int
+    seed: int
+    timeout_s: float
+    cpg_file: str | None
+    cpg_joints: list | None
+    cells: dict  # (gait, terrain) -> Cell
+    wall_s: float
+    simulated: int  # runs actually simulated (flat ground once per gait)
+
+    def cell(self, gait: str, terrain: str) -> Cell:
+        return self.cells[(gait, terrain)]
+
+    def table_markdown(self) -> str:
+        return success_table(self.to_dict())
+
+    def to_dict(self) -> dict:
+        results = {}
+        for g in self.gaits:
+            results[g] = {}
+            for name in self.terrains:
+                c = self.cell(g, name)
+                results[g][name] = dict(trials=len(c.trials), successes=c.successes, rate=c.rate,
+                                        runs=[dict(asdict(t), success=t.success) for t in c.trials])
+        return dict(trials=self.trials, seed=self.seed, success_m=SUCCESS_M, timeout_s=self.timeout_s,
+                    reference_goal_m=REFERENCE_GOAL_M, feature_start_m=list(FEATURE_START_M),
+                    rough_amplitude_m=ROUGH_AMPLITUDE_M, cpg_file=self.cpg_file, cpg_joints=self.cpg_joints,
+                    gaits=list(self.gaits), terrains=list(self.terrains),
+                    thesis={t.name: t.thesis for t in TERRAINS if t.name in self.terrains and t.thesis},
+                    wall_s=round(self.wall_s, 2), simulated_runs=self.simulated, results=results)
+
+    def to_yaml(self) -> str:
+        return ("# nao_cpg terrain study: success = torso 1 m ahead without a fall (see nao_cpg.stages.terrain)\n"
+                + yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+
+def success_table(study: dict) -> str:
+    """A study's success rates (``TerrainStudy.to_dict()``, or terrain.yaml as read back) as a
+    markdown table: rows terrains, columns gaits, then the real NAO's result in the thesis."""
+    thesis = {t.name: t.thesis for t in TERRAINS}
+    gaits, results = study["gaits"], study["results"]
+    rows = ["| terrain | " + " | ".join(gaits) + " | real NAO (thesis) |", "|" + "---|" * (len(gaits) + 2)]
+    for name in study["terrains"]:
+        cols = [f"{c['rate']:.0%} ({c['successes']}/{c['trials']})".replace("%", " %")
+                for c in (results[g][name] for g in gaits)]
+        rows.append(f"| {name} | " + " | ".join(cols) + f" | {thesis.get(name) or '-'} |")
+    return "\n".join(rows) + "\n"
+
+
+# ---------------------------------------------------------------- one trial (in a worker process)
+def _forward(sim, start) -> float:
+    from nao_cpg.walk.runner import torso_pose
+    x0, y0, yaw0 = start
+    x, y, _ = torso_pose(sim)
+    return math.cos(yaw0) * (x - x0) + math.sin(yaw0) * (y - y0)
+
+
+def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | None = None) -> dict:
+    """Walk ``gait`` on ``terrain`` (a ``Terrain``) until 1 m ahead, a fall, the reference engine
+    standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``)."""
+    from nao_cpg.sim import NaoSim
+    from nao_cpg.walk.runner import send, torso_pose
+
+    wall0 = time.monotonic()
+    sim = NaoSim(terrain=terrain)
+    try:
+        start = torso_pose(sim)
+        if gait == "reference":
+            from nao_cpg.walk import WalkEngine, WalkParameters
+            engine = WalkEngine(WalkParameters(arm_swing=True), control_hz=sim.control_hz)
+            engine.move_to(REFERENCE_GOAL_M, 0.0, 0.0)
+            names, dt, step = engine.names, engine.dt, engine.step
+            done = lambda: not engine.walking  # noqa: E731
+        elif gait == "cpg":
+            from nao_cpg.cpg.player import CpgPlayer
+            from nao_cpg.cpg.state import from_dict
+            net = from_dict(cpg_doc, "the CPG file")
+            q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+            player = CpgPlayer(net, [q[j] for j in net.joints], 1.0 / sim.control_hz)
+            names, dt, step = list(net.joints), player.dt, player.step
+            done = lambda: False  # noqa: E731
+        else:
+            raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
+        n = int(round(timeout_s * sim.control_hz))
+        reached = best = 0.0
+        outcome = "timeout"
+        for _ in range(n):
+            send(sim, names, step(), dt)
+            sim.tick()
+            reached = _forward(sim, start)
+            best = max(best, reached)
+            if sim.fallen:
+                outcome = "fell"
+                break
+            if reached >= SUCCESS_M:
+                outcome = "reached"
+                break
+            if done():
+                outcome = "stopped"
+                break
+        return dict(reached_m=reached, max_reached_m=best, fell=bool(sim.fallen), sim_s=sim.time,
+                    outcome=outcome, wall_s=time.monotonic() - wall0)
+    finally:
+        sim.close()
+
+
+def _worker_init():
+    # each worker is one pybullet process; keep numpy's BLAS from starting threads of its own
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+# ---------------------------------------------------------------- the study
+def default_cpg_file(output: Path) -> Path:
+    """``<output>/cpg_tuned.yaml`` if it exists, else ``<output>/cpg.yaml``; StageError naming both."""
+    tuned, learned = output / "cpg_tuned.yaml", output / "cpg.yaml"
+    for f in (tuned, learned):
+        if f.exists():
+            return f
+    raise StageError(f"no CPG to walk: neither {tuned} (run `nao-cpg walk --tuned`) nor {learned} "
+                     "(run `nao-cpg learn`) exists; or give cpg_file")
+
+
+def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file: str | Path | None = None,
+                      seed: int = 0, workers: int | None = None, timeout_s: float = TIMEOUT_S,
+                      terrains=TERRAIN_NAMES, log=print) -> TerrainStudy:
+    """Walk every gait ``trials`` times on every terrain (see the module doc); writes
+    ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all)."""
+    from nao_cpg import cpg
+    from nao_cpg.cpg.state import to_dict
+
+    wall0 = time.monotonic()
+    out = Path(output)
+    gaits = tuple(gaits)
+    terrains = tuple(terrains)
+    if not gaits or any(g not in GAITS for g in gaits) or len(set(gaits)) != len(gaits):
+        raise StageError(f"gaits must be distinct names from {', '.join(GAITS)}, got {list(gaits)}")
+    by_name = {t.name: t for t in TERRAINS}
+    unknown = [t for t in terrains if t not in by_name]
+    if not terrains or unknown or len(set(terrains)) != len(terrains):
+        raise StageError(f"terrains must be distinct names from {', '.join(TERRAIN_NAMES)}, got {list(terrains)}")
+    if int(trials) != trials or trials < 1:
+        raise StageError(f"trials must be a positive integer, got {trials}")
+    if not timeout_s > 0:
+        raise StageError(f"timeout_s must be > 0, got {timeout_s}")
+    trials = int(trials)
+
+    cpg_doc = cpg_path = cpg_joints = None
+    if "cpg" in gaits:
+        cpg_path = Path(cpg_file) if cpg_file else default_cpg_file(out)
+        if not cpg_path.exists():
+            raise StageError(f"no CPG file {cpg_path}")
+        try:
+            net = cpg.load(cpg_path)
+        except (ValueError, OSError) as exc:
+            raise StageError(f"cannot load the CPG: {exc}") from None
+        if not net.fundamental_hz:
+            raise StageError(f"{cpg_path} has no fundamental frequency: CpgPlayer cannot time its start")
+        cpg_doc, cpg_joints = to_dict(net), list(net.joints)
+        log(f"[terrain] cpg: {cpg_path} ({len(cpg_joints)} joints: {', '.join(cpg_joints)})")
+
+    # every (gait, terrain, trial); identical runs (flat ground) simulated once
+    plan, jobs = [], {}
+    for g in gaits:
+        for name in terrains:
+            case = by_name[name]
+            for k in range(trials):
+                setup = trial_setup(case, seed, k)
+                ground = case.terrain(setup["feature_start_m"] or 0.0, setup["rough_seed"] or 0)
+                key = (g, ground)
+                jobs.setdefault(key, None)
+                plan.append((g, name, setup, key))
+    workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
+    log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
+        f"{workers} processes, up to {timeout_s:g} s of sim time each")
+    results = {}
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+        futures = {pool.submit(run_trial, g, ground, timeout_s, cpg_doc if g == "cpg" else None): (g, ground)
+                   for g, ground in jobs}
+        for fut in concurrent.futures.as_completed(futures):
+            key = futures[fut]
+            try:
+                results[key] = fut.result()
+            except Exception as exc:  # a worker's error: name the run
+                raise StageError(f"terrain trial {key[0]} on {key[1]} failed: {exc!r}") from exc
+            r = results[key]
+            log(f"[terrain] {key[0]:9s} {key[1].kind:7s} {_describe(key[1])}: {r['outcome']} at "
+                f"{r['reached_m']:.2f} m after {r['sim_s']:.1f} s ({r['wall_s']:.0f} s wall)")
+
+    cells = {(g, name): Cell(g, name) for g in gaits for name in terrains}
+    for g, name, setup, key in plan:
+        r = results[key]
+        cells[(g, name)].trials.append(Trial(seed=setup["seed"], feature_start_m=setup["feature_start_m"],
+                                             rough_seed=setup["rough_seed"], **r))
+    study = TerrainStudy(output=out, gaits=gaits, terrains=terrains, trials=trials, seed=int(seed),
+                         timeout_s=float(timeout_s), cpg_file=str(cpg_path) if cpg_path else None,
+                         cpg_joints=cpg_joints, cells=cells, wall_s=time.monotonic() - wall0,
+                         simulated=len(jobs))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "terrain.yaml").write_text(study.to_yaml())
+    log(f"[terrain] {study.wall_s:.0f} s wall; {out / 'terrain.yaml'}\n" + study.table_markdown())
+    return study
+
+
+def _describe(t) -> str:
+    if t.kind == "flat":
+        return ""
+    what = {"incline": f"{t.incline_deg:+g} deg", "step": f"{t.step_height_m * 100:+g} cm",
+            "rough": f"{t.rough_amplitude_m * 100:g} cm seed {t.seed}"}[t.kind]
+    return f"{what} from {t.distance_m:.2f} m"
