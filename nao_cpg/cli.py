@@ -6,6 +6,7 @@
     nao-cpg walk      the learned (or, --tuned, the GA's best) CPG walks the robot (sim, cpg, recorder nodes)
     nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
     nao-cpg terrain   the reference walk and the CPG on the thesis' terrains (step, inclines, rough)
+    nao-cpg push      pushes of growing impulse at random gait phases: the CPG walk's survival rate
     nao-cpg report    report.md from what the stages measured, next to the thesis, with a GIF of the walk
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
@@ -88,9 +89,18 @@ def _terrain(args) -> int:
     return 0
 
 
+def _push(args) -> int:
+    from nao_cpg.stages.push import run_push_study
+    run_push_study(args.output, impulses_ns=args.impulses, directions=args.directions, trials=args.trials,
+                   cpg_file=args.cpg_file, seed=args.seed, workers=args.workers)  # it prints the table
+    return 0
+
+
 #: The demo's GA budget (finishes in a few minutes on 2 cores); --thesis-ga: the thesis' size.
 DEMO_GA = {"experiment": 2, "population": 6, "generations": 2, "episode_s": 10.0}
 THESIS_GA = {"experiment": 2, "population": 30, "generations": 20, "episode_s": 20.0}
+DEMO_TERRAIN = {"trials": 1, "gaits": ["reference", "cpg"]}
+DEMO_PUSH = {"trials": 2, "impulses": [1.0, 2.5, 4.0], "directions": ["forward", "backward", "lateral"]}
 
 
 def _demo(args) -> int:
@@ -103,6 +113,10 @@ def _demo(args) -> int:
               ("walk with the learned CPG", _walk, argparse.Namespace(**vars(args), tuned=False)),
               ("tune the CPG with the GA", _ga, ga),
               ("walk with the tuned CPG", _walk, argparse.Namespace(**vars(args), tuned=True)),
+              ("terrain study (1 trial per cell; `nao-cpg terrain` for more)", _terrain,
+               argparse.Namespace(**vars(args), **DEMO_TERRAIN, cpg_file=None, seed=0, workers=None)),
+              ("push study (2 trials per cell; `nao-cpg push` for more)", _push,
+               argparse.Namespace(**vars(args), **DEMO_PUSH, cpg_file=None, seed=0, workers=None)),
               ("report", _report, args))
     print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
     for k, (what, stage, stage_args) in enumerate(stages, 1):
@@ -159,6 +173,15 @@ def main(argv: list[str] | None = None) -> int:
     te.add_argument("--seed", type=int, default=0)
     te.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     te.set_defaults(func=_terrain)
+    pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
+    pu.add_argument("--output", default="out", help="output folder (default: out): reads cpg_tuned.yaml or cpg.yaml")
+    pu.add_argument("--impulses", type=float, nargs="+", default=[1.0, 1.5, 2.0, 2.5, 3.0, 4.0], help="N s")
+    pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
+    pu.add_argument("--trials", type=int, default=20, help="pushes per impulse and direction (default 20)")
+    pu.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
+    pu.add_argument("--seed", type=int, default=0)
+    pu.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    pu.set_defaults(func=_push)
     rp = sub.add_parser("report", help="report.md next to the thesis, from the files of the output folder")
     rp.add_argument("--output", default="out", help="output folder (default: out)")
     rp.set_defaults(func=_report)

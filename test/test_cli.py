@@ -70,6 +70,12 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
     assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 20.0 s (tuned CPG, no fall)" in report
     assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m" in report
+    terrain = yaml.safe_load((out / "terrain.yaml").read_text())
+    assert terrain["results"]["reference"]["flat"]["rate"] == 1.0 and terrain["results"]["cpg"]["flat"]["rate"] == 1.0
+    push = yaml.safe_load((out / "push.yaml").read_text())
+    rates = {d: [lv["rate"] for lv in push["results"][d]] for d in push["directions"]}
+    assert all(r[0] == 1.0 and r[-1] == 0.0 for r in rates.values()), rates  # 1 N·s survived, 4 N·s not
+    assert "| flat | 100 % (1/1) | 100 % (1/1) | - |" in report and "## Pushes during the CPG walk" in report
     gif = Image.open(out / "cpg_walk.gif")
     assert gif.n_frames > 150 and gif.size == (320, 240)
     assert _node_processes_under(out) == ""

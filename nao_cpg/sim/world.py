@@ -252,6 +252,7 @@ class NaoSim:
         lift = self.fixed_base_lift_m if self.fixed_base else 1e-4
         self._set_torso_pose([0, 0, 0.5 - sole_z + ground + lift], rel)
         self._drive()
+        self._push_steps = 0  # a pending push does not outlive the reset
         self.step_count = 0
         self.fallen = False
         self._accel = np.zeros(3)
@@ -297,6 +298,8 @@ class NaoSim:
         for _ in range(self.steps_per_tick):
             self.commander.advance(self.time + self.dt, self.dt)
             self._drive()
+            if self._push_steps:
+                self._apply_push()
             p.stepSimulation(physicsClientId=self.client)
             self.step_count += 1
         self._sense()
@@ -306,6 +309,50 @@ class NaoSim:
     def run(self, seconds: float) -> None:
         for _ in range(int(round(seconds * self.control_hz))):
             self.tick()
+
+    # ---------------------------------------------------------------- perturbations
+    _push_steps = 0  # physics steps the pending push still acts in (0: none)
+
+    def push(self, force_n, duration_s: float, point=None) -> float:
+        """Push the torso: ``force_n`` (N, world frame, 3-vector) acts for ``duration_s`` of sim time from
+        the next tick on, in every physics step of it, so the impulse is ``force_n`` x the duration
+        returned.
+
+        ``duration_s`` is rounded to the nearest whole number of physics steps (``1 / physics_hz``),
+        at least one; the sim seconds it will act (that rounded duration) are returned. ``point`` is
+        where the force acts, in the torso link frame (m), default the torso's centre of mass (no
+        torque about it); it moves with the torso. The push may span several ticks; a new push
+        replaces a pending one; ``reset`` drops it. ValueError (nothing applied) for a force that is not
+        three finite numbers, a duration that is not finite and > 0, or a bad point."""
+        force = np.asarray(force_n, dtype=float)
+        if force.shape != (3,) or not np.isfinite(force).all():
+            raise ValueError(f"force_n must be 3 finite numbers (N, world frame), got {force_n!r}")
+        try:
+            duration = float(duration_s)
+        except (TypeError, ValueError):
+            raise ValueError(f"duration_s must be a number > 0, got {duration_s!r}") from None
+        if not (math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration_s must be finite and > 0, got {duration_s!r}")
+        if point is None:
+            offset = None
+        else:
+            offset = np.asarray(point, dtype=float)
+            if offset.shape != (3,) or not np.isfinite(offset).all():
+                raise ValueError(f"point must be 3 finite numbers (m, torso frame) or None, got {point!r}")
+            offset = offset.tolist()
+        steps = max(1, int(round(duration * self.physics_hz)))
+        self._push_force, self._push_point, self._push_steps = force.tolist(), offset, steps
+        return steps * self.dt
+
+    def _apply_push(self) -> None:
+        """The pending push in the coming physics step (pybullet clears external forces after each step)."""
+        c = self.client
+        if self._push_point is None:
+            at = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0]  # the base's CoM
+        else:
+            at = p.multiplyTransforms(*self._link_pose(-1), self._push_point, [0, 0, 0, 1])[0]
+        p.applyExternalForce(self.robot, -1, self._push_force, at, p.WORLD_FRAME, physicsClientId=c)
+        self._push_steps -= 1
 
     # ---------------------------------------------------------------- commands
     def set_angles(self, names, angles, fraction_max_speed: float | None = None) -> None:

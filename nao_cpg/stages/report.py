@@ -152,6 +152,16 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
                           f"{terrain['trials']} trials per cell (seed {terrain['seed']}; where the step or incline "
                           f"begins varies per trial); CPG `{terrain['cpg_file']}`.")
         lines += [success_table(terrain)]
+    push = _load_yaml(out / "push.yaml")
+    if push is not None:
+        from nao_cpg.stages.push import survival_table
+        half = ", ".join(f"{d} {v:.2f} N·s" if v is not None else f"{d} -" for d, v in push["half_survival_ns"].items())
+        lines += _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
+                          f"A horizontal push of {push['push_s']:g} s on the torso, {push['trials']} trials per cell, "
+                          f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "
+                          f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{push['cpg_file']}`.",
+                          [push["figure"]] if push.get("figure") else [])
+        lines += ["", survival_table(push)]
     path = out / REPORT
     path.write_text("\n".join(lines) + "\n")
     return Report(path, headline, missing, gif_path)

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError
+from nao_cpg.stages import StageError, default_cpg_file
 
 GAITS = ("reference", "cpg")
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
@@ -257,16 +257,6 @@ def _worker_init():
 
 
 # ---------------------------------------------------------------- the study
-def default_cpg_file(output: Path) -> Path:
-    """``<output>/cpg_tuned.yaml`` if it exists, else ``<output>/cpg.yaml``; StageError naming both."""
-    tuned, learned = output / "cpg_tuned.yaml", output / "cpg.yaml"
-    for f in (tuned, learned):
-        if f.exists():
-            return f
-    raise StageError(f"no CPG to walk: neither {tuned} (run `nao-cpg walk --tuned`) nor {learned} "
-                     "(run `nao-cpg learn`) exists; or give cpg_file")
-
-
 def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file: str | Path | None = None,
                       seed: int = 0, workers: int | None = None, timeout_s: float = TIMEOUT_S,
                       terrains=TERRAIN_NAMES, log=print) -> TerrainStudy:
