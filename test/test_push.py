@@ -173,3 +173,38 @@ def test_the_study_names_both_cpg_files_when_neither_exists_and_prefers_the_tune
 def test_bad_study_arguments_raise_value_error(tmp_path, bad):
     with pytest.raises(ValueError):
         run_push_study(tmp_path, **bad)
+
+
+def test_nao_cpg_push_ends_at_once_on_sigterm_and_leaves_no_worker(learned_dir):
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    cmd = [str(Path(sys.executable).parent / "nao-cpg"), "push", "--output", str(learned_dir), "--trials", "20"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        while "walks of" not in proc.stdout.readline():  # the workers are starting
+            assert proc.poll() is None, "nao-cpg push ended before it started its walks"
+        time.sleep(3.0)
+        workers = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _parent(d) == proc.pid]
+        assert workers, "no worker processes"
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        rest, _ = proc.communicate(timeout=30)
+        waited = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, rest
+    assert waited < 10.0, f"took {waited:.1f} s: it waited for the walks in flight"  # a walk is ~1 s of CPU
+    time.sleep(0.5)
+    assert not [w for w in workers if Path(f"/proc/{w}").exists()], "worker processes left running"
+
+
+def _parent(proc_dir) -> int:
+    try:
+        return int(next(ln for ln in (proc_dir / "status").read_text().splitlines() if ln.startswith("PPid:")).split()[1])
+    except (OSError, StopIteration, ValueError):
+        return -1

@@ -3,6 +3,8 @@ graph of node processes driven over ROS like a user would; the terrain and push 
 library in parallel processes."""
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -19,3 +21,19 @@ def default_cpg_file(output: Path) -> Path:
             return f
     raise StageError(f"no CPG to walk: neither {tuned} (run `nao-cpg walk --tuned`) nor {learned} "
                      "(run `nao-cpg learn`) exists; or give cpg_file")
+
+
+@contextmanager
+def process_pool(workers: int, initializer=None, initargs=()):
+    """A ProcessPoolExecutor that, when the block raises (Ctrl-C, SIGTERM, a failed trial), drops its
+    queued work and ends its worker processes at once instead of waiting for them (the executor has
+    no public way to do that: its ``_processes``)."""
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=initializer, initargs=initargs)
+    try:
+        yield pool
+    except BaseException:
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()

@@ -36,14 +36,13 @@ import math
 import os
 import time
 import zlib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, default_cpg_file
+from nao_cpg.stages import StageError, default_cpg_file, process_pool
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
 DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "left": math.pi / 2,
@@ -284,8 +283,8 @@ def run_push_study(output: str | Path, impulses_ns=IMPULSES_NS, directions=("for
             _WORKER.pop("sim").close()
             _WORKER.clear()
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(doc, str(path))) as pool:
-            results = list(pool.map(_trial, specs, chunksize=max(1, len(specs) // (8 * workers))))
+        with process_pool(workers, _init_worker, (doc, str(path))) as pool:
+            results = list(pool.map(_trial, specs))  # one walk per task: an interrupt waits for none
     wall = time.monotonic() - wall0
     it = iter(results)
     levels = {d: [PushLevel(d, imp, imp / push_s, [next(it) for _ in range(trials)]) for imp in impulses]

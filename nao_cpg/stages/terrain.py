@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, default_cpg_file
+from nao_cpg.stages import StageError, default_cpg_file, process_pool
 
 GAITS = ("reference", "cpg")
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
@@ -310,7 +310,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file
     log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
         f"{workers} processes, up to {timeout_s:g} s of sim time each")
     results = {}
-    with concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+    with process_pool(workers, _worker_init) as pool:
         futures = {pool.submit(run_trial, g, ground, timeout_s, cpg_doc if g == "cpg" else None): (g, ground)
                    for g, ground in jobs}
         for fut in concurrent.futures.as_completed(futures):
