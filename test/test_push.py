@@ -12,7 +12,8 @@ from nao_cpg import cpg
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.sim import NaoSim
 from nao_cpg.stages import StageError
-from nao_cpg.stages.push import default_cpg_file, run_push_study, trial_seed
+from nao_cpg.stages import default_cpg_file
+from nao_cpg.stages.push import run_push_study, trial_seed
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
 

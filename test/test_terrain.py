@@ -9,8 +9,8 @@ from nao_cpg import cpg, model
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.nodes.cpg_node import default_bag
 from nao_cpg.stages import StageError
-from nao_cpg.stages.terrain import (FEATURE_START_M, SUCCESS_M, TERRAIN_NAMES, TERRAINS, default_cpg_file,
-                                    run_terrain_study, trial_setup)
+from nao_cpg.stages import default_cpg_file
+from nao_cpg.stages.terrain import FEATURE_START_M, SUCCESS_M, TERRAIN_NAMES, TERRAINS, run_terrain_study, trial_setup
 
 CHEAP = dict(trials=1, terrains=("flat", "incline_up_4"), workers=2, log=lambda *a: None)
 

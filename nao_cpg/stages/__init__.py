@@ -23,6 +23,23 @@ def default_cpg_file(output: Path) -> Path:
                      "(run `nao-cpg learn`) exists; or give cpg_file")
 
 
+def load_study_cpg(output: Path, cpg_file=None):
+    """(path, HopfCpg): the CPG a study walks, ``cpg_file`` or ``default_cpg_file(output)``;
+    StageError if it is missing, unreadable or has no gait period (CpgPlayer times its start by it)."""
+    from nao_cpg import cpg
+
+    path = Path(cpg_file) if cpg_file else default_cpg_file(Path(output))
+    if not path.exists():
+        raise StageError(f"no CPG file {path}")
+    try:
+        net = cpg.load(path)
+    except (ValueError, OSError) as exc:
+        raise StageError(f"cannot load the CPG: {exc}") from None
+    if not net.fundamental_hz:
+        raise StageError(f"{path} has no fundamental frequency: no gait period to time the walk by")
+    return path, net
+
+
 @contextmanager
 def process_pool(workers: int, initializer=None, initargs=()):
     """A ProcessPoolExecutor that, when the block raises (Ctrl-C, SIGTERM, a failed trial), drops its

@@ -42,7 +42,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, default_cpg_file, process_pool
+from nao_cpg.stages import StageError, load_study_cpg, process_pool
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
 DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "left": math.pi / 2,
@@ -256,13 +256,7 @@ def run_push_study(output: str | Path, impulses_ns=IMPULSES_NS, directions=("for
     if not (math.isfinite(settle_s) and settle_s >= 0 and math.isfinite(observe_s) and observe_s > 0):
         raise ValueError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
     out = Path(output)
-    path = Path(cpg_file) if cpg_file else default_cpg_file(out)
-    try:
-        net = cpg.load(path)
-    except (ValueError, OSError) as exc:
-        raise StageError(f"cannot load the CPG: {exc}") from None
-    if not net.fundamental_hz:
-        raise StageError(f"{path} has no fundamental frequency: no gait period to draw the push phase from")
+    path, net = load_study_cpg(out, cpg_file)
     period = 1.0 / net.fundamental_hz
     with NaoSim() as probe:
         mass = float(probe.link_masses.sum())

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, default_cpg_file, process_pool
+from nao_cpg.stages import StageError, load_study_cpg, process_pool
 
 GAITS = ("reference", "cpg")
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
@@ -262,7 +262,6 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file
                       terrains=TERRAIN_NAMES, log=print) -> TerrainStudy:
     """Walk every gait ``trials`` times on every terrain (see the module doc); writes
     ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all)."""
-    from nao_cpg import cpg
     from nao_cpg.cpg.state import to_dict
 
     wall0 = time.monotonic()
@@ -283,15 +282,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file
 
     cpg_doc = cpg_path = cpg_joints = None
     if "cpg" in gaits:
-        cpg_path = Path(cpg_file) if cpg_file else default_cpg_file(out)
-        if not cpg_path.exists():
-            raise StageError(f"no CPG file {cpg_path}")
-        try:
-            net = cpg.load(cpg_path)
-        except (ValueError, OSError) as exc:
-            raise StageError(f"cannot load the CPG: {exc}") from None
-        if not net.fundamental_hz:
-            raise StageError(f"{cpg_path} has no fundamental frequency: CpgPlayer cannot time its start")
+        cpg_path, net = load_study_cpg(out, cpg_file)
         cpg_doc, cpg_joints = to_dict(net), list(net.joints)
         log(f"[terrain] cpg: {cpg_path} ({len(cpg_joints)} joints: {', '.join(cpg_joints)})")
 
