@@ -35,8 +35,7 @@ def _record(args) -> int:
 
 def _learn(args) -> int:
     from nao_cpg.stages.learn import learn_cpg
-    r = learn_cpg(args.output, bag=getattr(args, "bag", None), source=getattr(args, "source", "joint_trajectory"),
-                  compare_rates=not getattr(args, "no_rates", False))
+    r = learn_cpg(args.output, bag=args.bag, source=args.source, compare_rates=not args.no_rates)
     print(f"[learn] reproduction over 10 cycles: RMS legs <= {r.rms_legs_max:.4f} rad, arms <= {r.rms_arms_max:.4f} "
           f"rad; fundamental {r.learned_fundamental_hz[0]:.4f}-{r.learned_fundamental_hz[1]:.4f} Hz "
           f"(gait {r.fundamental_hz:.4f} Hz); network {r.model}")
@@ -64,10 +63,7 @@ def _walk(args) -> int:
     if params is not None and not params.exists():
         print(f"[nao-cpg] walk --tuned: no {params}; run `nao-cpg ga --output {out}` first", file=sys.stderr)
         return 1
-    w = walk_cpg(out, seconds=args.seconds, params_file=params, domain_id=args.domain_id)
-    print(f"[walk] the {'tuned' if args.tuned else 'learned'} CPG walked {w.distance_m:.3f} m "
-          f"({w.forward_m:+.3f} m forward, {w.lateral_m:+.3f} m sideways, heading {w.heading_deg:+.1f} deg) "
-          f"in {w.walk_s:.1f} s of sim time, {'FELL' if w.fell else 'no fall'}; bag {w.bag}")
+    walk_cpg(out, seconds=args.seconds, params_file=params, domain_id=args.domain_id)  # it prints what it walked
     return 0
 
 
@@ -103,21 +99,30 @@ DEMO_TERRAIN = {"trials": 1, "gaits": ["reference", "cpg"]}
 DEMO_PUSH = {"trials": 2, "impulses": [1.0, 2.5, 4.0], "directions": ["forward", "backward", "lateral"]}
 
 
+def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Namespace]]:
+    """The demo's stages in order: (what it does, the subcommand's function, its arguments). A stage
+    gets its subcommand's defaults, the demo's own arguments (output, domain id, seconds, ...) and the
+    demo's budget."""
+    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
+
+    def stage(name: str, what: str, **budget) -> tuple[str, object, argparse.Namespace]:
+        defaults = vars(parser().parse_args([name]))
+        return what, defaults["func"], argparse.Namespace(**{**defaults, **demo, **budget})
+    return [stage("record", "record the reference gait"),
+            stage("learn", "learn the CPG"),
+            stage("walk", "walk with the learned CPG"),
+            stage("ga", "tune the CPG with the GA", **(THESIS_GA if args.thesis_ga else DEMO_GA)),
+            stage("walk", "walk with the tuned CPG", tuned=True),
+            stage("terrain", "terrain study (1 trial per cell; `nao-cpg terrain` for more)", **DEMO_TERRAIN),
+            stage("push", "push study (2 trials per cell; `nao-cpg push` for more)", **DEMO_PUSH),
+            stage("report", "report")]
+
+
 def _demo(args) -> int:
     """The pipeline, stage after stage, into one output folder."""
     from nao_cpg.sim.picture import write_picture
     out = Path(args.output)
-    ga = argparse.Namespace(**vars(args), **(THESIS_GA if args.thesis_ga else DEMO_GA), workers=None, seed=0,
-                            objective="thesis", max_learning_s=150.0)
-    stages = (("record the reference gait", _record, args), ("learn the CPG", _learn, args),
-              ("walk with the learned CPG", _walk, argparse.Namespace(**vars(args), tuned=False)),
-              ("tune the CPG with the GA", _ga, ga),
-              ("walk with the tuned CPG", _walk, argparse.Namespace(**vars(args), tuned=True)),
-              ("terrain study (1 trial per cell; `nao-cpg terrain` for more)", _terrain,
-               argparse.Namespace(**vars(args), **DEMO_TERRAIN, cpg_file=None, seed=0, workers=None)),
-              ("push study (2 trials per cell; `nao-cpg push` for more)", _push,
-               argparse.Namespace(**vars(args), **DEMO_PUSH, cpg_file=None, seed=0, workers=None)),
-              ("report", _report, args))
+    stages = demo_stages(args)
     print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
     for k, (what, stage, stage_args) in enumerate(stages, 1):
         print(f"[demo] stage {k}/{len(stages)}: {what} into {out}")
@@ -142,58 +147,67 @@ def _interrupted(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def main(argv: list[str] | None = None) -> int:
+def _add_output(p: argparse.ArgumentParser, reads: str = "") -> None:
+    p.add_argument("--output", default="out", help=f"output folder (default: out){reads}")
+
+
+def _add_domain_id(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+
+
+def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> None:
+    """The arguments terrain and push share."""
+    _add_output(p, ": reads cpg_tuned.yaml or cpg.yaml")
+    p.add_argument("--trials", type=int, default=trials, help=f"{trials_help} (default {trials})")
+    p.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+
+
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
     for name, func, text in (("demo", _demo, "the whole pipeline: record, learn, walk, GA (a small budget), walk "
                                               "tuned, report"),
                              ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
         p = sub.add_parser(name, help=text)
-        p.add_argument("--output", default="out", help="output folder (default: out)")
+        _add_output(p)
         p.add_argument("--distance", type=float, default=1.0, help="moveTo distance straight ahead (m, default 1.0)")
         p.add_argument("--no-arm-swing", action="store_true", help="arms hold StandInit (default: they swing)")
         p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"), help="rosbag2 storage")
-        p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+        _add_domain_id(p)
         if name == "demo":
             p.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each CPG walk (default 20)")
             p.add_argument("--thesis-ga", action="store_true",
                            help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~20 min on 2 cores)")
         p.set_defaults(func=func)
     wa = sub.add_parser("walk", help="walk the robot with the learned CPG (--tuned: with the GA's best parameters)")
-    wa.add_argument("--output", default="out", help="output folder (default: out): reads cpg.yaml / ga/best.yaml")
+    _add_output(wa, ": reads cpg.yaml / ga/best.yaml")
     wa.add_argument("--tuned", action="store_true", help="learn with <output>/ga/best.yaml, then walk")
     wa.add_argument("--seconds", type=float, default=20.0, help="sim seconds to walk (default 20)")
-    wa.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+    _add_domain_id(wa)
     wa.set_defaults(func=_walk)
     te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
-    te.add_argument("--output", default="out", help="output folder (default: out): reads cpg_tuned.yaml or cpg.yaml")
-    te.add_argument("--trials", type=int, default=3, help="trials per gait and terrain (default 3)")
+    _add_study(te, 3, "trials per gait and terrain")
     te.add_argument("--gaits", nargs="+", default=["reference", "cpg"], help="reference and/or cpg")
-    te.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
-    te.add_argument("--seed", type=int, default=0)
-    te.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     te.set_defaults(func=_terrain)
     pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
-    pu.add_argument("--output", default="out", help="output folder (default: out): reads cpg_tuned.yaml or cpg.yaml")
+    _add_study(pu, 20, "pushes per impulse and direction")
     pu.add_argument("--impulses", type=float, nargs="+", default=[1.0, 1.5, 2.0, 2.5, 3.0, 4.0], help="N s")
     pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
-    pu.add_argument("--trials", type=int, default=20, help="pushes per impulse and direction (default 20)")
-    pu.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
-    pu.add_argument("--seed", type=int, default=0)
-    pu.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     pu.set_defaults(func=_push)
     rp = sub.add_parser("report", help="report.md next to the thesis, from the files of the output folder")
-    rp.add_argument("--output", default="out", help="output folder (default: out)")
+    _add_output(rp)
     rp.set_defaults(func=_report)
     le = sub.add_parser("learn", help="learn the CPG from the recorded gait, with the thesis' figures")
-    le.add_argument("--output", default="out", help="output folder (default: out)")
+    _add_output(le)
     le.add_argument("--bag", default=None, help="bag to learn from (default: <output>/reference_walk, else the shipped one)")
     le.add_argument("--source", default="joint_trajectory", choices=("joint_trajectory", "joint_states"),
                     help="the walk's commands (default) or the measured angles (as the thesis)")
     le.add_argument("--no-rates", action="store_true", help="skip the thesis' low/high learning-rate comparison")
     le.set_defaults(func=_learn)
     g = sub.add_parser("ga", help="tune the CPG with the thesis' GA on parallel workers (resumes from --output)")
-    g.add_argument("--output", default="out", help="output folder (default: out; the GA writes <output>/ga)")
+    _add_output(g, "; the GA writes <output>/ga")
     g.add_argument("--experiment", type=int, default=1, choices=(1, 2),
                    help="1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]")
     g.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
@@ -203,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--objective", default="thesis", help="thesis, distance_fall_penalty, cop_margin, heading")
     g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
-    g.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+    _add_domain_id(g)
     g.set_defaults(func=_ga)
     pic = sub.add_parser("picture", help="render the robot to a PNG")
     pic.add_argument("--output", default="docs/nao_standing.png")
@@ -212,7 +226,11 @@ def main(argv: list[str] | None = None) -> int:
     ur = sub.add_parser("urdf", help="regenerate urdf/nao.urdf from the facts")
     ur.add_argument("--check", action="store_true", help="exit 1 if the committed file is stale")
     ur.set_defaults(func=_urdf)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     from nao_cpg.stages import StageError
     # `kill` ends the graph like Ctrl-C does (the nodes run in sessions of their own: nothing else
     # would end them). An ignored SIGINT (started in the background by a shell) stays ignored.

@@ -100,3 +100,25 @@ def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path, s
     assert _node_processes_under(out) == ""
     (partial,) = [p for p in (out / "graph" / "bags").iterdir()]
     assert len(bag.joint_states(partial).t) > 100  # the recorder closed what it had on Ctrl-C
+
+
+def _stage_names(stages) -> list[str]:
+    return [func.__name__.strip("_") for _, func, _ in stages]
+
+
+@pytest.mark.parametrize("flag, size", [([], (6, 2, 10.0)), (["--thesis-ga"], (30, 20, 20.0))])
+def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(flag, size):
+    from nao_cpg.cli import demo_stages, parser
+    args = parser().parse_args(["demo", "--output", "/tmp/x", "--domain-id", "42", *flag])
+    stages = demo_stages(args)
+    assert _stage_names(stages) == ["record", "learn", "walk", "ga", "walk", "terrain", "push", "report"]
+    for _, func, stage_args in stages:
+        name = func.__name__.strip("_")
+        wanted = vars(parser().parse_args([name])).keys() - {"func", "command"}
+        assert wanted <= vars(stage_args).keys(), f"{name} lacks {wanted - vars(stage_args).keys()}"
+        assert stage_args.output == "/tmp/x"
+        if "domain_id" in wanted:
+            assert stage_args.domain_id == 42
+    ga = dict(zip(_stage_names(stages), (a for _, _, a in stages)))["ga"]
+    assert (ga.experiment, ga.population, ga.generations, ga.episode_s) == (2, *size)
+    assert [a.tuned for _, f, a in stages if f.__name__ == "_walk"] == [False, True]

@@ -93,3 +93,30 @@ def test_the_thesis_rate_contrast_on_the_recorded_walk(learned):
           f"low {low_learning:.4f} / {low:.4f}; thesis form, high {thesis_learning:.4f} / {thesis_high:.4f} rad")
     assert thesis_learning <= 0.1 and thesis_high >= 10 * thesis_learning  # adapts, then fails to reproduce
     assert high <= 0.03 and high < low  # ours: the high rates reproduce, and better than the low ones
+
+
+def _shifted_copy(src: Path, dst: Path, shift_ns: int) -> None:
+    """``src``'s joint_states and joint_trajectory, header stamps and receive times ``shift_ns`` later."""
+    from nao_cpg import bag
+    Time = bag.typestore().types["builtin_interfaces/msg/Time"]
+    records = []
+    for topic, msgtype in (("joint_states", "sensor_msgs/msg/JointState"),
+                           ("joint_trajectory", "trajectory_msgs/msg/JointTrajectory")):
+        t_recv, msgs = bag.read_messages(src, topic, msgtype)
+        for t, m in zip(t_recv, msgs):
+            stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec + shift_ns
+            m.header.stamp = Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000)
+            records.append((topic, msgtype, int(round(t * 1e9)) + shift_ns, bag.encode(m, msgtype)))
+    bag.write_bag(dst, sorted(records, key=lambda r: r[2]))
+
+
+@pytest.mark.parametrize("source", ["joint_trajectory", "joint_states"])
+def test_the_same_walk_recorded_at_another_sim_time_teaches_the_same_signal_bit_for_bit(tmp_path, source):
+    # the demo's record stage starts its walk at whatever sim time the graph reached: its GA must not
+    # take another path for that
+    later = tmp_path / "later"
+    _shifted_copy(SHIPPED, later, shift_ns=7_315_000_123)
+    a, b = teaching_signal(SHIPPED, source=source), teaching_signal(later, source=source)
+    assert b.t0 - a.t0 == pytest.approx(7.315000123, abs=1e-9)
+    assert a.period_s == b.period_s and a.cycles == b.cycles
+    assert np.array_equal(a.t, b.t) and np.array_equal(a.q, b.q)

@@ -29,8 +29,10 @@ SOURCES = ("joint_trajectory", "joint_states")
 
 @dataclass(frozen=True)
 class TeachingSignal:
-    """``q`` (T, J) on the uniform grid ``t`` (T,) [s of bag time], whole steady cycles of
-    ``period_s`` from ``t[0]`` to ``t[0] + cycles * period_s`` (exclusive), for ``joints``."""
+    """``q`` (T, J) on the uniform grid ``t`` (T,), whole steady cycles of ``period_s`` from ``t[0]``
+    to ``t[0] + cycles * period_s`` (exclusive), for ``joints``. ``t`` counts seconds from the first
+    sample the bag holds of the source, at bag time ``t0`` [s]: the same walk recorded at another sim
+    time gives the same signal, bit for bit."""
     t: np.ndarray
     q: np.ndarray
     joints: tuple[str, ...]
@@ -38,6 +40,7 @@ class TeachingSignal:
     cycles: int
     source: str
     bag: str
+    t0: float = 0.0
 
     @property
     def dt(self) -> float:
@@ -92,7 +95,11 @@ def teaching_signal(bag_path: str | Path, joints=WALK_JOINTS, source: str = "joi
         t_raw, q_raw = states.t, states.select(joints)
     else:
         t_raw, q_raw = _commanded(path, joints)
-    t, q = bag.resample(t_raw, q_raw, rate_hz)
+    t0 = float(t_raw[0])
+    # whole nanoseconds from the first sample: the stamps are integer ns, so this undoes the rounding
+    # of sec + nanosec * 1e-9 at a large sim time
+    t_rel = np.round((t_raw - t0) * 1e9) * 1e-9
+    t, q = bag.resample(t_rel, q_raw, rate_hz)
     ref = joints.index(reference) if reference in joints else 0
     try:
         walk = bag.steady_cycles(t, q, reference=ref, min_cycles=min_cycles)
@@ -101,4 +108,4 @@ def teaching_signal(bag_path: str | Path, joints=WALK_JOINTS, source: str = "joi
     n = int(round(walk.cycles.count * walk.period_s * rate_hz))
     t_grid = walk.t_start + np.arange(n) / rate_hz
     q_grid = np.column_stack([np.interp(t_grid, t, q[:, j]) for j in range(len(joints))])
-    return TeachingSignal(t_grid, q_grid, joints, walk.period_s, walk.cycles.count, source, str(path))
+    return TeachingSignal(t_grid, q_grid, joints, walk.period_s, walk.cycles.count, source, str(path), t0)

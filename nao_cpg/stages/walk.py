@@ -262,6 +262,6 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
         fell=walked.fell, t_start=walked.t_start, t_end=walked.t_end, start=list(walked.start),
         end=list(walked.end), messages={t.name: t.count for t in bag.info(target).topics.values()})
     (out / f"walk{suffix}.yaml").write_text(result.to_yaml())
-    log(f"[walk] {distance:.3f} m in {walk_s:.2f} s ({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m "
+    log(f"[walk] the {'tuned' if tuned else 'learned'} CPG walked {distance:.3f} m in {walk_s:.2f} s of sim time ({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m "
         f"sideways, heading {result.heading_deg:+.1f} deg){', FELL' if walked.fell else ', no fall'}; bag {target}")
     return result
