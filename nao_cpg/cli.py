@@ -167,8 +167,8 @@ def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> Non
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True)
-    for name, func, text in (("demo", _demo, "the whole pipeline: record, learn, walk, GA (a small budget), walk "
-                                              "tuned, report"),
+    for name, func, text in (("demo", _demo, "the whole pipeline: picture, record, learn, walk, GA (a small budget), "
+                                              "walk tuned, terrain, push, report"),
                              ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
         p = sub.add_parser(name, help=text)
         _add_output(p)

@@ -19,6 +19,7 @@ from PIL import Image
 from nao_cpg import bag, cpg
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.figures.gait import FIGURE_FILES
+from nao_cpg.stages.report import write_report
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
 pytestmark = pytest.mark.graph
@@ -69,7 +70,8 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     report = (out / "report.md").read_text()
     tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
     assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 20.0 s (tuned CPG, no fall)" in report
-    assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m" in report
+    assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m in 10 s " \
+           "episodes" in report and "| GA wall time | " in report
     terrain = yaml.safe_load((out / "terrain.yaml").read_text())
     assert terrain["results"]["reference"]["flat"]["rate"] == 1.0 and terrain["results"]["cpg"]["flat"]["rate"] == 1.0
     push = yaml.safe_load((out / "push.yaml").read_text())
@@ -79,6 +81,12 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     gif = Image.open(out / "cpg_walk.gif")
     assert gif.n_frames > 150 and gif.size == (320, 240)
     assert _node_processes_under(out) == ""
+    # the folder moved elsewhere still reports every figure
+    def figure_links(text: str) -> int:
+        return text.count("](figures/") + text.count("](ga/")
+    moved = out.rename(tmp_path / "moved")
+    assert figure_links(report) >= 14 + 4 + 2
+    assert figure_links(write_report(moved, gif=False, log=print).path.read_text()) == figure_links(report)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl_c", "kill"])

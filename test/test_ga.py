@@ -150,6 +150,20 @@ def test_resume_with_other_settings_names_the_difference(straight, tmp_path):
         run_ga(dataclasses.replace(EXPERIMENTS[1], seed=7), synthetic, tmp_path, log=quiet)
 
 
+def test_resume_with_other_episode_conditions_names_the_difference(tmp_path):
+    # the results are cached by genes: 10 s episodes must not stand in for 20 s ones
+    with pytest.raises(KeyboardInterrupt):
+        run_ga(EXPERIMENTS[1], Counting(3, KeyboardInterrupt), tmp_path, log=quiet, fixed={"joints": ["LHipPitch"]},
+               conditions={"episode_s": 10.0})
+    assert json.loads((tmp_path / "checkpoint.json").read_text())["conditions"] == \
+        {"joints": ["LHipPitch"], "episode_s": 10.0}
+    with pytest.raises(ValueError, match=r"episode_s: checkpoint 10.0 != asked 20.0"):
+        run_ga(EXPERIMENTS[1], synthetic, tmp_path, log=quiet, fixed={"joints": ["LHipPitch"]},
+               conditions={"episode_s": 20.0})
+    run_ga(EXPERIMENTS[1], synthetic, tmp_path, log=quiet, fixed={"joints": ["LHipPitch"]},
+           conditions={"episode_s": 10.0})  # the same conditions resume
+
+
 # ------------------------------------------------------------------------------ output files
 def test_output_is_plain_data_never_pickles(straight):
     res, out, _ = straight

@@ -11,8 +11,7 @@ import yaml
 from nao_cpg import cpg
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.sim import NaoSim
-from nao_cpg.stages import StageError
-from nao_cpg.stages import default_cpg_file
+from nao_cpg.stages import StageError, default_cpg_file
 from nao_cpg.stages.push import run_push_study, trial_seed
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
@@ -171,8 +170,8 @@ def test_the_study_names_both_cpg_files_when_neither_exists_and_prefers_the_tune
 
 @pytest.mark.parametrize("bad", [dict(impulses_ns=()), dict(impulses_ns=(-1.0,)), dict(impulses_ns=(1.0, 1.0)),
                                  dict(directions=("up",)), dict(trials=0), dict(trials=1.5), dict(push_s=0.0)])
-def test_bad_study_arguments_raise_value_error(tmp_path, bad):
-    with pytest.raises(ValueError):
+def test_bad_study_arguments_are_stage_errors(tmp_path, bad):
+    with pytest.raises(StageError):
         run_push_study(tmp_path, **bad)
 
 
@@ -209,3 +208,16 @@ def _parent(proc_dir) -> int:
         return int(next(ln for ln in (proc_dir / "status").read_text().splitlines() if ln.startswith("PPid:")).split()[1])
     except (OSError, StopIteration, ValueError):
         return -1
+
+
+@pytest.mark.parametrize("rates, half", [((1.0, 0.5, 0.0), 2.5), ((1.0, 1.0, 0.0), 2.5 + 0.75),
+                                         ((0.0, 0.5, 0.0), 1.0), ((1.0, 1.0, 0.5), None)])
+def test_half_survival_is_where_survival_first_falls_below_half(rates, half):
+    from nao_cpg.stages.push import PushLevel, PushStudy, PushTrial
+
+    def level(impulse, rate):
+        runs = [PushTrial(k, k, 0.0, 0.0, 0.0, 0.0, k < rate * 2, None if k < rate * 2 else 0.5) for k in range(2)]
+        return PushLevel("forward", impulse, impulse / 0.1, runs)
+    study = PushStudy(Path("x"), [1.0, 2.5, 4.0], ["forward"], 2, 0, 0.1, 4.0, 5.0, 0.84, 5.2, 0.0, 1,
+                      {"forward": [level(i, r) for i, r in zip((1.0, 2.5, 4.0), rates)]})
+    assert study.half_survival_ns("forward") == (pytest.approx(half) if half is not None else None)

@@ -49,6 +49,13 @@ class CpgPlayer:
         self.move_s, self.ramp_s = float(move_s), float(ramp_cycles) * float(period_s)
         self.time = 0.0
 
+    @classmethod
+    def from_sim(cls, cpg: HopfCpg, sim, **kwargs) -> "CpgPlayer":
+        """A player starting from ``sim``'s measured posture (anything with NaoSim's ``joint_names``,
+        ``joint_state()`` and ``control_hz``), one step per control tick."""
+        q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+        return cls(cpg, [q[j] for j in cpg.joints], 1.0 / sim.control_hz, **kwargs)
+
     @property
     def ramped_in(self) -> bool:
         return self.time >= self.move_s + self.ramp_s - 1e-9

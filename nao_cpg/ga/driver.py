@@ -239,8 +239,9 @@ def _nudge_mutation(settings: GaSettings) -> Callable[[np.ndarray, Any], np.ndar
 
 class _Run:
     def __init__(self, settings: GaSettings, evaluate: Evaluate, out: Path, log: Callable[[str], Any],
-                 fixed: dict[str, Any]):
+                 fixed: dict[str, Any], conditions: dict[str, Any]):
         self.s, self.evaluate, self.out, self.log, self.fixed = settings, evaluate, out, log, dict(fixed)
+        self.conditions = {**fixed, **conditions}
         self.cache: dict[tuple[float, ...], EpisodeResult] = {}
         self.cost: dict[tuple[float, ...], float] = {}
         self.history: list[GenerationStats] = []
@@ -318,6 +319,7 @@ class _Run:
         ckpt = {
             "format": FORMAT,
             "settings": self.s.to_dict(),
+            "conditions": self.conditions,
             "generation": g,
             "done": g >= self.s.generations,
             "population": [list(k) for k in keys],
@@ -426,26 +428,30 @@ def _make_ga(s: GaSettings, run: _Run, num_generations: int, initial_population:
 
 
 def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLike,
-           log: Callable[[str], Any] = print, fixed: dict[str, Any] | None = None) -> GaResult:
+           log: Callable[[str], Any] = print, fixed: dict[str, Any] | None = None,
+           conditions: dict[str, Any] | None = None) -> GaResult:
     """Evolve ``settings.genes`` with ``evaluate`` scoring each generation's new individuals.
 
     ``evaluate(genes_batch)`` gets a list of {gene name: value} (only individuals never evaluated
     before) and returns one EpisodeResult per item, in order. Writes the output folder as it goes
     (see the module doc); ``fixed``: the episode's other cpg_node parameters (e.g. joints and the
     learning budget), written into best.yaml with the genes so that the file sets a cpg_node up as
-    the episodes had it. If ``output_dir`` holds a checkpoint, the run continues after its
-    generation (settings must match: ValueError naming the differences), and gives the same
-    generations as an uninterrupted run; a finished run is just re-reported.
+    the episodes had it. ``conditions``: what else defines an episode (e.g. its length); with
+    ``fixed`` they go into the checkpoint. If ``output_dir`` holds a checkpoint, the run continues
+    after its generation (settings and conditions must match, since results are cached by genes:
+    ValueError naming the differences), and gives the same generations as an uninterrupted run; a
+    finished run is just re-reported.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(settings, evaluate, out, log, fixed or {})
+    run = _Run(settings, evaluate, out, log, fixed or {}, conditions or {})
     ckpt = load_checkpoint(out)
     if ckpt is None:
         (out / INDIVIDUALS).unlink(missing_ok=True)  # a kill during generation 0 left nothing to resume
         ga = _make_ga(settings, run, settings.generations, None)
     else:
-        diff = _settings_difference(ckpt["settings"], settings.to_dict())
+        diff = (_settings_difference(ckpt["settings"], settings.to_dict())
+                + _settings_difference(ckpt.get("conditions", {}), json.loads(json.dumps(run.conditions))))
         if diff:
             raise ValueError(f"{out / CHECKPOINT} was written with other settings: " + "; ".join(diff))
         run.restore(ckpt)

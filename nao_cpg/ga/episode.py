@@ -13,7 +13,7 @@ from nao_cpg import cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import TeachingSignal
 from nao_cpg.sim import NaoSim
-from nao_cpg.walk.runner import send, torso_pose
+from nao_cpg.walk.runner import displacement, send, torso_pose
 
 from .objectives import EpisodeResult
 
@@ -29,20 +29,17 @@ def run_episode(sim: NaoSim, signal: TeachingSignal, genes: dict, episode_s: flo
     except cpg.CpgDiverged as exc:
         return EpisodeResult(float("nan"), wall_s=time.monotonic() - wall0, extra={"failed": str(exc)[:300]})
     sim.reset()
-    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
-    player = CpgPlayer(net, [q[j] for j in signal.joints], 1.0 / sim.control_hz)
-    x0, y0, yaw0 = torso_pose(sim)
+    player = CpgPlayer.from_sim(net, sim)
+    start = torso_pose(sim)
     t0, margin = sim.time, math.inf
     while sim.time - t0 < episode_s - 1e-9 and not sim.fallen:
         send(sim, signal.joints, player.step(), player.dt)
         sim.tick()
         m = sim.support_margin()
         margin = min(margin, m) if math.isfinite(m) else margin
-    x1, y1, yaw1 = torso_pose(sim)
-    c, s = math.cos(yaw0), math.sin(yaw0)
+    moved = displacement(start, torso_pose(sim))
     return EpisodeResult(
-        distance_m=math.hypot(x1 - x0, y1 - y0), forward_m=c * (x1 - x0) + s * (y1 - y0),
-        lateral_m=-s * (x1 - x0) + c * (y1 - y0), heading_change_rad=math.remainder(yaw1 - yaw0, math.tau),
-        fell=bool(sim.fallen), duration_s=sim.time - t0, cop_margin_m=margin if math.isfinite(margin) else None,
+        distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
+        heading_change_rad=moved.heading_change_rad, fell=bool(sim.fallen), duration_s=sim.time - t0, cop_margin_m=margin if math.isfinite(margin) else None,
         wall_s=time.monotonic() - wall0)
 

@@ -71,7 +71,8 @@ class GaNode(Node):
         log = self.get_logger()
         log.info(f"GA over {self.settings.genes} on workers {self.workers}, {self.settings.population} x "
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
-        result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed)
+        result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
+                            conditions={"episode_s": self.episode_s})
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
         log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")

@@ -3,9 +3,14 @@ graph of node processes driven over ROS like a user would; the terrain and push 
 library in parallel processes."""
 from __future__ import annotations
 
+import signal
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Iterator
+
+if TYPE_CHECKING:
+    from nao_cpg.cpg import HopfCpg
 
 
 class StageError(RuntimeError):
@@ -23,7 +28,7 @@ def default_cpg_file(output: Path) -> Path:
                      "(run `nao-cpg learn`) exists; or give cpg_file")
 
 
-def load_study_cpg(output: Path, cpg_file=None):
+def load_study_cpg(output: str | Path, cpg_file: str | Path | None = None) -> tuple[Path, "HopfCpg"]:
     """(path, HopfCpg): the CPG a study walks, ``cpg_file`` or ``default_cpg_file(output)``;
     StageError if it is missing, unreadable or has no gait period (CpgPlayer times its start by it)."""
     from nao_cpg import cpg
@@ -40,12 +45,22 @@ def load_study_cpg(output: Path, cpg_file=None):
     return path, net
 
 
+def _start_worker(initializer: Callable | None, initargs: tuple) -> None:
+    # A forked worker inherits nao-cpg's SIGTERM handler (raise KeyboardInterrupt), which the executor's
+    # worker loop would catch and report as a result before taking the next queued call; and Ctrl-C
+    # in a terminal reaches the whole process group. The parent alone decides: it terminates us.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if initializer is not None:
+        initializer(*initargs)
+
+
 @contextmanager
-def process_pool(workers: int, initializer=None, initargs=()):
-    """A ProcessPoolExecutor that, when the block raises (Ctrl-C, SIGTERM, a failed trial), drops its
-    queued work and ends its worker processes at once instead of waiting for them (the executor has
-    no public way to do that: its ``_processes``)."""
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=initializer, initargs=initargs)
+def process_pool(workers: int, initializer: Callable | None = None, initargs: tuple = ()) -> Iterator[ProcessPoolExecutor]:
+    """A ProcessPoolExecutor whose workers leave signals to the parent and that, when the block raises
+    (Ctrl-C, SIGTERM, a failed trial), drops its queued work and ends its worker processes at once
+    instead of waiting for them (the executor has no public way to do that: its ``_processes``)."""
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_start_worker, initargs=(initializer, initargs))
     try:
         yield pool
     except BaseException:

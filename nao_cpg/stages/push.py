@@ -10,7 +10,7 @@ One trial (in a process of its own pool, as the GA's in-process episode walks: `
    (whole control ticks) drawn from the trial's seed: the random gait phase;
 2. ``NaoSim.push``: impulse / ``push_s`` newtons on the torso's centre of mass for ``push_s`` (0.1 s),
    horizontal, in the direction relative to the torso's heading (yaw) at that tick: ``forward``
-   (+x of the robot), ``backward``, ``lateral`` (= ``left``, +y of the robot) or ``right``;
+   (+x of the robot), ``backward``, ``lateral`` (to its left, +y of the robot) or ``right``;
 3. the walk goes on for ``observe_s`` (5 s) from the start of the push: survived = not ``fallen``
    (torso lower than 0.20 m or tilted more than 0.8 rad) in that time. Measured on the reference
    CPG (``nao-cpg learn``): of the default study's 154 falls, 153 came 0.34-1.96 s after the push
@@ -45,8 +45,7 @@ import yaml
 from nao_cpg.stages import StageError, load_study_cpg, process_pool
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
-DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "left": math.pi / 2,
-              "right": -math.pi / 2}
+DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "right": -math.pi / 2}
 #: Default impulse levels (N*s): on the reference CPG 100 % survival at 1 N*s, 0 % at 4 N*s (3 x 20
 #: trials each), 45-70 % at 2.5 N*s (see push.yaml's half_survival_ns).
 IMPULSES_NS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
@@ -133,11 +132,11 @@ class PushStudy:
         """The impulse (N*s) where the survival rate first falls to 50 %, linearly interpolated between
         the levels; None if it never does."""
         levels = self.levels[direction]
+        if levels and levels[0].rate < 0.5:
+            return levels[0].impulse_ns  # at or below the smallest level
         for a, b in zip(levels, levels[1:]):
             if a.rate >= 0.5 > b.rate:
                 return a.impulse_ns + (a.rate - 0.5) / (a.rate - b.rate) * (b.impulse_ns - a.impulse_ns)
-        if levels and levels[0].rate < 0.5:
-            return levels[0].impulse_ns  # at or below the smallest level
         return None
 
     def table_markdown(self) -> str:
@@ -199,8 +198,7 @@ def _trial(spec: tuple) -> PushTrial:
     ref = net.joints.index(PHASE_JOINT) if PHASE_JOINT in net.joints else 0
 
     sim.reset()
-    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
-    player = CpgPlayer(net, [q[j] for j in net.joints], 1.0 / hz)
+    player = CpgPlayer.from_sim(net, sim)
     phase = heading = push_time = math.nan
     fall_after = None
     fell_before = False
@@ -228,17 +226,17 @@ def _trial(spec: tuple) -> PushTrial:
 def _check_args(impulses_ns, directions, trials, push_s) -> tuple[list, list]:
     impulses = [float(i) for i in impulses_ns]
     if not impulses or not all(math.isfinite(i) and i >= 0 for i in impulses):
-        raise ValueError(f"impulses_ns must be finite numbers >= 0, got {impulses_ns!r}")
+        raise StageError(f"impulses_ns must be finite numbers >= 0, got {impulses_ns!r}")
     if len(set(impulses)) != len(impulses):
-        raise ValueError(f"impulses_ns has repeated levels: {impulses_ns!r}")
+        raise StageError(f"impulses_ns has repeated levels: {impulses_ns!r}")
     directions = list(directions)
     bad = [d for d in directions if d not in DIRECTIONS]
     if not directions or bad or len(set(directions)) != len(directions):
-        raise ValueError(f"directions must be distinct names from {list(DIRECTIONS)}, got {directions!r}")
+        raise StageError(f"directions must be distinct names from {list(DIRECTIONS)}, got {directions!r}")
     if isinstance(trials, bool) or int(trials) != trials or trials < 1:
-        raise ValueError(f"trials must be an integer >= 1, got {trials!r}")
+        raise StageError(f"trials must be an integer >= 1, got {trials!r}")
     if not (math.isfinite(push_s) and push_s > 0):
-        raise ValueError(f"push_s must be finite and > 0, got {push_s!r}")
+        raise StageError(f"push_s must be finite and > 0, got {push_s!r}")
     return sorted(impulses), directions
 
 
@@ -247,14 +245,13 @@ def run_push_study(output: str | Path, impulses_ns=IMPULSES_NS, directions=("for
                    workers: int | None = None, settle_s: float = SETTLE_S, observe_s: float = OBSERVE_S,
                    log=print) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
-    ``<output>/figures/push_survival.png``. ValueError for bad arguments, StageError when there is
-    no CPG to load."""
+    ``<output>/figures/push_survival.png``. StageError naming a bad argument or a missing CPG."""
     from nao_cpg import cpg
     from nao_cpg.sim import NaoSim
 
     impulses, directions = _check_args(impulses_ns, directions, trials, push_s)
     if not (math.isfinite(settle_s) and settle_s >= 0 and math.isfinite(observe_s) and observe_s > 0):
-        raise ValueError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
+        raise StageError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
     out = Path(output)
     path, net = load_study_cpg(out, cpg_file)
     period = 1.0 / net.fundamental_hz

@@ -9,13 +9,14 @@ ours comes from those files; the thesis' numbers are the constants below, with w
 from __future__ import annotations
 
 import datetime
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from nao_cpg.ga import read_individuals
+from nao_cpg.ga import load_checkpoint, read_individuals
+from nao_cpg.stages import StageError
+from nao_cpg.stages.walk import read_params_file
 
 #: The thesis' results (DESIGN.md, "Thesis figures to beat"; thesis ch. 5.2): the best evolved gait
 #: walked about 0.71 m ("15 steps") for the objective 1/(walkDistance + 0.01) = 1.39; a 30 x 20 GA
@@ -47,8 +48,20 @@ def _rel(out: Path, p) -> str:
         return str(p)
 
 
+def _find(out: Path, p) -> Path | None:
+    """A figure a stage listed, by its name in this folder's figures/ or ga/ (where the stages write
+    them: the folder may have been moved or copied since, or the stage ran from another working
+    directory), else where the stage wrote it."""
+    p = Path(p)
+    for candidate in (out / "figures" / p.name, out / "ga" / p.name, p):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
 def _figures(out: Path, paths) -> list[str]:
-    return [f"![{Path(p).stem}]({_rel(out, p)})" for p in paths if Path(p).suffix == ".png" and Path(p).exists()]
+    found = [_find(out, p) for p in paths if Path(p).suffix == ".png"]
+    return [f"![{f.stem}]({_rel(out, f)})" for f in found if f is not None]
 
 
 def _section(out: Path, title: str, text: str, figures=()) -> list[str]:
@@ -61,9 +74,11 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
     record = _load_yaml(out / "record.yaml")
     learned = _load_yaml(out / "learn.yaml")
     walks = {name: _load_yaml(out / f"{name}.yaml") for name in ("walk", "walk_tuned")}
-    ckpt_path = out / "ga" / "checkpoint.json"
-    ckpt = json.loads(ckpt_path.read_text()) if ckpt_path.exists() else None
-    best_params = _load_yaml(out / "ga" / "best.yaml")
+    try:
+        ckpt = load_checkpoint(out / "ga")
+    except ValueError as exc:
+        raise StageError(str(exc)) from None
+    best_params = read_params_file(out / "ga" / "best.yaml") if (out / "ga" / "best.yaml").exists() else None
     missing = [what for what, v in (("record", record), ("learn", learned), ("walk", walks["walk"]),
                                     ("ga", ckpt), ("walk --tuned", walks["walk_tuned"])) if v is None]
     missing += [what for what in ("terrain", "push") if not (out / f"{what}.yaml").exists()]
@@ -88,12 +103,12 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         best_cost = min(h["best_cost"] for h in hist)
         wall_s = sum(h["wall_s"] for h in hist)
         s = ckpt["settings"]
-        episode_s = max((e["result"].get("duration_s") or 0.0 for e in ckpt["evaluated"]), default=0.0)
+        episode_s = ckpt.get("conditions", {}).get("episode_s")
         rows = read_individuals(out / "ga") if (out / "ga" / "individuals.csv").exists() else []
         best_row = min(rows, key=lambda r: float(r["cost"]), default=None)
         best_d = f" = {float(best_row['distance_m']):.3f} m" if best_row else ""
         headline[f"GA best cost ({s['objective']})"] = (
-            f"{best_cost:.3f}{best_d} in {episode_s:.0f} s episodes",
+            f"{best_cost:.3f}{best_d}" + (f" in {episode_s:g} s episodes" if episode_s else ""),
             f"{THESIS['best_cost']} = {THESIS['best_distance_m']} m (1/(d + 0.01))")
         headline["GA wall time"] = (
             f"{wall_s / 60:.1f} min for {s['population']} x {s['generations']} ({ckpt['evaluations']} episodes"
@@ -140,7 +155,7 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         lines += [f"| {h['generation']} | {h['best_cost']:.4f} | {h['mean_cost']:.4f} | {h['worst_cost']:.4f} | "
                   f"{h['evaluated']} | {h['wall_s']:.1f} |" for h in ckpt["history"]]
         if best_params is not None:
-            genes = best_params["/**"]["ros__parameters"]
+            genes = best_params
             lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
                       + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
         lines += [""] + _figures(out, [out / "ga" / "fitness.png"])

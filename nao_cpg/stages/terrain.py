@@ -194,18 +194,11 @@ def success_table(study: dict) -> str:
 
 
 # ---------------------------------------------------------------- one trial (in a worker process)
-def _forward(sim, start) -> float:
-    from nao_cpg.walk.runner import torso_pose
-    x0, y0, yaw0 = start
-    x, y, _ = torso_pose(sim)
-    return math.cos(yaw0) * (x - x0) + math.sin(yaw0) * (y - y0)
-
-
 def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | None = None) -> dict:
     """Walk ``gait`` on ``terrain`` (a ``Terrain``) until 1 m ahead, a fall, the reference engine
     standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``)."""
     from nao_cpg.sim import NaoSim
-    from nao_cpg.walk.runner import send, torso_pose
+    from nao_cpg.walk.runner import displacement, send, torso_pose
 
     wall0 = time.monotonic()
     sim = NaoSim(terrain=terrain)
@@ -221,8 +214,7 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
             from nao_cpg.cpg.player import CpgPlayer
             from nao_cpg.cpg.state import from_dict
             net = from_dict(cpg_doc, "the CPG file")
-            q = dict(zip(sim.joint_names, sim.joint_state()[0]))
-            player = CpgPlayer(net, [q[j] for j in net.joints], 1.0 / sim.control_hz)
+            player = CpgPlayer.from_sim(net, sim)
             names, dt, step = list(net.joints), player.dt, player.step
             done = lambda: False  # noqa: E731
         else:
@@ -233,7 +225,7 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
         for _ in range(n):
             send(sim, names, step(), dt)
             sim.tick()
-            reached = _forward(sim, start)
+            reached = displacement(start, torso_pose(sim)).forward_m
             best = max(best, reached)
             if sim.fallen:
                 outcome = "fell"
@@ -248,12 +240,6 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
                     outcome=outcome, wall_s=time.monotonic() - wall0)
     finally:
         sim.close()
-
-
-def _worker_init():
-    # each worker is one pybullet process; keep numpy's BLAS from starting threads of its own
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
 
 
 # ---------------------------------------------------------------- the study
@@ -301,7 +287,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file
     log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
         f"{workers} processes, up to {timeout_s:g} s of sim time each")
     results = {}
-    with process_pool(workers, _worker_init) as pool:
+    with process_pool(workers) as pool:
         futures = {pool.submit(run_trial, g, ground, timeout_s, cpg_doc if g == "cpg" else None): (g, ground)
                    for g, ground in jobs}
         for fut in concurrent.futures.as_completed(futures):

@@ -29,6 +29,7 @@ import yaml
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
+from nao_cpg.walk.runner import displacement
 
 LEARN_TIMEOUT = 300.0  # wall s for cpg_node/learn (the GA's learn_timeout_s)
 STALL_S = 30.0  # wall s without odometry while walking before the sim counts as dead
@@ -250,15 +251,14 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
         net = cpg.load(model)
     except (ValueError, OSError) as exc:
         raise StageError(f"cpg_node walked, but its CPG file does not load: {exc}") from None
-    (x0, y0, yaw0), (x1, y1, yaw1) = walked.start, walked.end
-    c, s = math.cos(yaw0), math.sin(yaw0)
+    moved = displacement(walked.start, walked.end)
     walk_s = walked.t_end - walked.t_start
-    distance = math.hypot(x1 - x0, y1 - y0)
+    distance = moved.distance_m
     result = CpgWalk(
         bag=target, model=str(model.resolve()), params_file=str(params_file) if tuned else None,
         learned=walked.learned, joints=list(net.joints), seconds=float(seconds), walk_s=walk_s,
-        distance_m=distance, forward_m=c * (x1 - x0) + s * (y1 - y0), lateral_m=-s * (x1 - x0) + c * (y1 - y0),
-        heading_deg=math.degrees(math.remainder(yaw1 - yaw0, math.tau)), speed_m_s=distance / max(walk_s, 1e-9),
+        distance_m=distance, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
+        heading_deg=math.degrees(moved.heading_change_rad), speed_m_s=distance / max(walk_s, 1e-9),
         fell=walked.fell, t_start=walked.t_start, t_end=walked.t_end, start=list(walked.start),
         end=list(walked.end), messages={t.name: t.count for t in bag.info(target).topics.values()})
     (out / f"walk{suffix}.yaml").write_text(result.to_yaml())

@@ -8,7 +8,9 @@ that reaches them one control period later — what ``walk_node`` sends as a Joi
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -20,6 +22,22 @@ def torso_pose(sim) -> tuple[float, float, float]:
     t = sim.torso()
     yaw = yaw_of_quaternion(*(float(v) for v in t.orientation))
     return float(t.position[0]), float(t.position[1]), yaw
+
+
+class Displacement(NamedTuple):
+    """How far the torso went from ``start`` to ``end`` (x, y, yaw poses): straight-line distance,
+    forward and lateral (+ = left) in the start heading's frame (m), heading change (rad, in (-pi, pi])."""
+    distance_m: float
+    forward_m: float
+    lateral_m: float
+    heading_change_rad: float
+
+
+def displacement(start: tuple[float, float, float], end: tuple[float, float, float]) -> Displacement:
+    (x0, y0, yaw0), (x1, y1, yaw1) = start, end
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    dx, dy = x1 - x0, y1 - y0
+    return Displacement(math.hypot(dx, dy), c * dx + s * dy, -s * dx + c * dy, math.remainder(yaw1 - yaw0, math.tau))
 
 
 def send(sim, names, angles, dt: float) -> None:
