@@ -80,9 +80,15 @@ class GraphClient:
         self.spin_until(lambda: False, seconds)
 
     # -- entities (``release()`` destroys them all; ``destroy(e)`` one)
-    def listen(self, msg_type, topic: str, maxlen: int = 100_000, depth: int = 1000, qos=None) -> Listener:
+    def listen(self, msg_type, topic: str, maxlen: int = 100_000, depth: int = 1000, latched: bool = False) -> Listener:
+        """Keep the last ``maxlen`` messages of ``topic``; ``latched``: also the last one published
+        before we subscribed (a transient-local topic, like ``fallen`` or ``cpg_node/running``)."""
         listener = Listener(maxlen)
-        self.subscribe(msg_type, topic, listener, depth if qos is None else qos)
+        if latched:
+            from rclpy.qos import DurabilityPolicy, QoSProfile
+            self.subscribe(msg_type, topic, listener, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        else:
+            self.subscribe(msg_type, topic, listener, depth)
         return listener
 
     def subscribe(self, msg_type, topic: str, callback, depth=1000):

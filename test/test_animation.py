@@ -67,11 +67,10 @@ def test_robot_moves_and_stays_in_view(reference_gif):
 def test_recorded_robot_stands_on_the_ground():
     rec = animation.Recording(REFERENCE_WALK, fps=20.0, max_seconds=4.0)
     with NaoSim() as sim:
-        poser = animation.Poser(sim)
         lowest = []
         for k in range(len(rec)):
-            poser.pose(rec.q[k], rec.xyz[k], rec.quaternion[k])
-            lowest.append(poser.lowest_sole_z())
+            sim.set_posture(rec.q[k], rec.xyz[k], rec.quaternion[k])
+            lowest.append(sim.lowest_sole_z())
     # the recorded soles touch the ground, sinking no more than the sim's contact softness
     assert -0.01 < min(lowest) and max(lowest) < 0.005, (min(lowest), max(lowest))
 

@@ -8,7 +8,6 @@ import pytest
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -129,8 +128,7 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     odom = ros.listen(Odometry, "odom")
     fallen = ros.listen(Bool, "fallen", maxlen=10)
     output = ros.listen(JointState, "cpg_node/output", maxlen=10)
-    running = ros.listen(Bool, "cpg_node/running", maxlen=10,
-                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     response = ros.call(Trigger, "cpg_node/learn", timeout=120.0)
     print(response.message)
     assert response.success, response.message + graph.log("cpg_node")

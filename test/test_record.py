@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from nav_msgs.msg import Odometry
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -109,8 +108,7 @@ def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, sour
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
     graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
     odom = ros.listen(Odometry, "odom")
-    playing = ros.listen(Bool, "replay_node/playing", maxlen=10,
-                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    playing = ros.listen(Bool, "replay_node/playing", maxlen=10, latched=True)
     fallen = ros.listen(Bool, "fallen", maxlen=10)
     assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("replay_node"))

@@ -25,18 +25,18 @@ import math
 import tempfile
 import time
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import pybullet as p
 
 from nao_cpg import bag, model
 from nao_cpg.sim.picture import CAMERA_DISTANCE_M, CAMERA_PITCH_DEG, CAMERA_TARGET_Z_M, CAMERA_YAW_DEG
-from nao_cpg.sim.terrain import KINDS as TERRAIN_KINDS, Terrain
+from nao_cpg.sim.terrain import GROUND_RGB, KINDS as TERRAIN_KINDS, Terrain
 from nao_cpg.sim.world import NaoSim
 
 GRID_M = 0.25               # side of the ground's checker squares
 CHECKER_CONTRAST = 0.07     # their brightness: the terrain's colour +- this fraction
-GROUND_RGB = (0.75, 0.72, 0.65)  # the terrain's colour (terrain.py)
 TEXTURE_TILE_M = 2.0        # pybullet's plane shows one texture tile per 2 m x 2 m
 TEXTURE_PX = 64
 FOLLOW_SMOOTHING_S = 1.0    # the camera follows the torso's x/y averaged over this window (about one
@@ -134,38 +134,6 @@ class Recording:
         return len(self.times)
 
 
-class Poser:
-    """Puts a NaoSim's robot in a recorded posture: joint angles by resetJointState, torso link pose
-    by resetBasePositionAndOrientation (composed with the root link's inertial frame, as pybullet
-    places the base by its centre of mass). No physics step is taken."""
-
-    def __init__(self, sim: NaoSim):
-        self.sim = sim
-        self.client, self.robot = sim.client, sim.robot
-        self.joints = [int(i) for i in sim.joint_index]
-        info = p.getDynamicsInfo(self.robot, -1, physicsClientId=self.client)
-        self.inertial = (list(info[3]), list(info[4]))
-
-    def pose(self, q, xyz, quaternion) -> None:
-        c = self.client
-        for i, a in zip(self.joints, np.asarray(q, float).tolist()):
-            p.resetJointState(self.robot, i, a, 0.0, physicsClientId=c)
-        pos, orn = p.multiplyTransforms(list(map(float, xyz)), list(map(float, quaternion)), *self.inertial)
-        p.resetBasePositionAndOrientation(self.robot, pos, orn, physicsClientId=c)
-
-    def lowest_sole_z(self) -> float:
-        """Height of the lowest sole corner (world, m) in the current posture."""
-        z = model.sole_z()
-        lowest = math.inf
-        for foot, side in zip(self.sim.feet, ("left", "right")):
-            s = model.sole(side)
-            st = p.getLinkState(self.robot, foot, computeForwardKinematics=True, physicsClientId=self.client)
-            for x in (s["x_min"], s["x_max"]):
-                for y in (s["y_min"], s["y_max"]):
-                    lowest = min(lowest, p.multiplyTransforms(st[4], st[5], [x, y, z], [0, 0, 0, 1])[0][2])
-        return lowest
-
-
 def _grid_texture(client: int, ground: int) -> None:
     """A checkerboard of GRID_M squares on the flat ground, so that the walk's progress shows while the
     camera follows: a texture on the terrain's visual (free to render, unlike extra bodies, which
@@ -188,13 +156,12 @@ def _grid_texture(client: int, ground: int) -> None:
 
 def render_frames(bag_path, fps: float = 10.0, width: int = 320, height: int = 240,
                   max_seconds: float | None = None, follow: bool = True, terrain: Terrain | None = None,
-                  grid: bool = True):
+                  grid: bool = True) -> Iterator[np.ndarray]:
     """Yield the frames (height x width x 3 uint8 arrays) of the walk recorded in ``bag_path``."""
     rec = Recording(bag_path, fps, max_seconds)
     with NaoSim(terrain=terrain) as sim:
         if grid and sim.terrain.kind == "flat":
             _grid_texture(sim.client, sim.ground)
-        poser = Poser(sim)
         distance = CAMERA_DISTANCE_M
         fixed = None
         if not follow:  # one camera for the whole walk: aimed at the middle of the path, pulled back by its extent
@@ -202,7 +169,7 @@ def render_frames(bag_path, fps: float = 10.0, width: int = 320, height: int = 2
             fixed = (lo + hi) / 2
             distance += float(np.linalg.norm(hi - lo))
         for k in range(len(rec)):
-            poser.pose(rec.q[k], rec.xyz[k], rec.quaternion[k])
+            sim.set_posture(rec.q[k], rec.xyz[k], rec.quaternion[k])
             x, y = rec.target_xy[k] if follow else fixed
             ground = float(sim.terrain.height(float(x), float(y))) if follow else 0.0
             yield sim.render(width, height, distance=distance, yaw=CAMERA_YAW_DEG, pitch=CAMERA_PITCH_DEG,
@@ -242,7 +209,7 @@ def write_gif(bag_path, out_path, fps: float = 10.0, width: int = 320, height: i
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("bag", help="rosbag2 folder with joint_states and odom")
     parser.add_argument("--output", default="walk.gif", help="GIF file to write (%(default)s)")

@@ -13,6 +13,7 @@ import numpy as np
 import pybullet as p
 
 KINDS = ("flat", "incline", "step", "rough")
+GROUND_RGB = (0.75, 0.72, 0.65)  # the ground's colour (the GIF's checkerboard is shades of it)
 
 
 @dataclass(frozen=True)
@@ -112,5 +113,5 @@ class Terrain:
             mid = (grid.max() + grid.min()) / 2
             body = p.createMultiBody(0, shape, basePosition=[0.0, 0.0, mid], physicsClientId=client)
         p.changeDynamics(body, -1, lateralFriction=self.friction, physicsClientId=client)
-        p.changeVisualShape(body, -1, rgbaColor=[0.75, 0.72, 0.65, 1.0], physicsClientId=client)
+        p.changeVisualShape(body, -1, rgbaColor=[*GROUND_RGB, 1.0], physicsClientId=client)
         return body

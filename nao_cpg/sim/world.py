@@ -247,7 +247,7 @@ class NaoSim:
         inv = p.invertTransform([0, 0, 0], foot_orn)[1]
         rel = p.multiplyTransforms([0, 0, 0], inv, [0, 0, 0], torso_orn)[1]
         self._set_torso_pose([0, 0, 0.5], rel)
-        sole_z = min(self._sole_corners(f)[:, 2].min() for f in self.feet)
+        sole_z = self.lowest_sole_z()
         ground = float(self.terrain.height(0.0, 0.0))
         lift = self.fixed_base_lift_m if self.fixed_base else 1e-4
         self._set_torso_pose([0, 0, 0.5 - sole_z + ground + lift], rel)
@@ -271,6 +271,17 @@ class NaoSim:
         pos, orn = p.multiplyTransforms(position, orientation, self._base_inertial_pos.tolist(),
                                         self._base_inertial_orn.tolist())
         p.resetBasePositionAndOrientation(self.robot, pos, orn, physicsClientId=self.client)
+
+    def set_posture(self, q, torso_position, torso_orientation) -> None:
+        """Put the robot in a posture without a physics step (to render a recording): the joint angles
+        ``q`` (``joint_names`` order) and the torso link's world pose (x, y, z; quaternion x, y, z, w)."""
+        for i, a in zip(self.joint_list, np.asarray(q, float).tolist()):
+            p.resetJointState(self.robot, i, a, 0.0, physicsClientId=self.client)
+        self._set_torso_pose([float(v) for v in torso_position], [float(v) for v in torso_orientation])
+
+    def lowest_sole_z(self) -> float:
+        """Height (world, m) of the lowest sole corner in the current posture."""
+        return float(min(self._sole_corners(f)[:, 2].min() for f in self.feet))
 
     def _sole_corners(self, foot: int) -> np.ndarray:
         side = "left" if foot == self.feet[0] else "right"

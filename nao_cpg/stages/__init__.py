@@ -4,6 +4,7 @@ library in parallel processes."""
 from __future__ import annotations
 
 import signal
+import zlib
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -43,6 +44,17 @@ def load_study_cpg(output: str | Path, cpg_file: str | Path | None = None) -> tu
     if not net.fundamental_hz:
         raise StageError(f"{path} has no fundamental frequency: no gait period to time the walk by")
     return path, net
+
+
+def trial_seed(seed: int, *names: str | int | float) -> int:
+    """The 32-bit seed of one trial of a study seeded with ``seed``, the trial named by ``names``
+    (e.g. terrain and trial number), the same in every process and Python run (no ``hash()``);
+    a float name counts in millionths."""
+    import numpy as np
+
+    words = [int(seed) & 0xFFFFFFFF] + [zlib.crc32(n.encode()) if isinstance(n, str) else
+                                        int(round(n * 1e6)) if isinstance(n, float) else int(n) for n in names]
+    return int(np.random.SeedSequence(words).generate_state(1)[0])
 
 
 def _start_worker(initializer: Callable | None, initargs: tuple) -> None:

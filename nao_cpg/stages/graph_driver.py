@@ -6,22 +6,28 @@ from __future__ import annotations
 import re
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 
+if TYPE_CHECKING:
+    from nav_msgs.msg import Odometry
+
+    from nao_cpg.client import GraphClient
+
 START_TIMEOUT = 60.0  # wall s for the node processes to come up and discover each other
 CALL_TIMEOUT = 30.0
 
 
-def pose(msg) -> tuple[float, float, float]:
+def pose(msg: Odometry) -> tuple[float, float, float]:
     """(x, y, yaw) of an Odometry message."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     return p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
 
 
-def stamp(msg) -> float:
+def stamp(msg: Any) -> float:
     """A stamped message's header time, s."""
     return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
@@ -30,7 +36,7 @@ class GraphDriver:
     """The waits, service calls and failures of a stage on a running graph, every wait bounded; a
     StageError names what did not happen, the nodes that died and where their logs are."""
 
-    def __init__(self, graph: NodeGraph, ros, tag: str, log=print):
+    def __init__(self, graph: NodeGraph, ros: GraphClient, tag: str, log: Callable[[str], Any] = print):
         self.graph, self.ros, self.tag, self.log = graph, ros, tag, log
 
     def alive(self) -> bool:

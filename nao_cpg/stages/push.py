@@ -35,14 +35,14 @@ from __future__ import annotations
 import math
 import os
 import time
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, load_study_cpg, process_pool
+from nao_cpg.stages import StageError, load_study_cpg, process_pool, trial_seed
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
 DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "right": -math.pi / 2}
@@ -166,12 +166,6 @@ def survival_table(study: dict) -> str:
     return "\n".join(rows)
 
 
-def trial_seed(seed: int, direction: str, impulse_ns: float, trial: int) -> int:
-    """The trial's 32-bit seed from (seed, direction, impulse, trial)."""
-    words = [int(seed) & 0xFFFFFFFF, zlib.crc32(direction.encode()), int(round(impulse_ns * 1e6)), int(trial)]
-    return int(np.random.SeedSequence(words).generate_state(1)[0])
-
-
 # ------------------------------------------------------------------ one trial (in a worker process)
 _WORKER: dict = {}
 
@@ -240,10 +234,11 @@ def _check_args(impulses_ns, directions, trials, push_s) -> tuple[list, list]:
     return sorted(impulses), directions
 
 
-def run_push_study(output: str | Path, impulses_ns=IMPULSES_NS, directions=("forward", "backward", "lateral"),
+def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_NS,
+                   directions: Sequence[str] = ("forward", "backward", "lateral"),
                    trials: int = 20, cpg_file: str | Path | None = None, seed: int = 0, push_s: float = 0.1,
                    workers: int | None = None, settle_s: float = SETTLE_S, observe_s: float = OBSERVE_S,
-                   log=print) -> PushStudy:
+                   log: Callable[[str], Any] = print) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
     ``<output>/figures/push_survival.png``. StageError naming a bad argument or a missing CPG."""
     from nao_cpg import cpg

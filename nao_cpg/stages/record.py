@@ -2,7 +2,7 @@
 
 Starts sim_node (lockstep), walk_node and recorder_node as processes on a domain of their own,
 resets the sim, starts the recorder, stands ``settle_s``, sends one ``move_to`` straight ahead,
-waits for ``walk_node/walking`` to go true and then false, stands ``settle_s`` again and stops the
+waits for ``walk_node/walking`` to go true and then false, stands ``settle_s`` again, pauses and stops the
 recorder. The bag goes to ``<output>/reference_walk``; the thesis' Fig. 4.1.1-4.1.4 analogues to
 ``<output>/figures``; the measured numbers to ``<output>/record.yaml``.
 """
@@ -18,7 +18,7 @@ import yaml
 
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.stages.graph_driver import START_TIMEOUT, GraphDriver, pose, stamp
+from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
 
 BAG_NAME = "reference_walk"
 
@@ -70,7 +70,7 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
                     walk_timeout_s: float = 600.0, log=print) -> Walked:
     """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with the
     physics paused, reset the sim, start the recorder and send moveTo(distance_m, 0, 0); unpause;
-    wait for the walk to end, stand ``settle_s``, stop the recorder. StageError if a node dies, a
+    wait for the walk to end, stand ``settle_s``, pause, stop the recorder, unpause. StageError if a node dies, a
     service fails or something does not happen in time."""
     from geometry_msgs.msg import Pose2D
     from nav_msgs.msg import Odometry
@@ -123,8 +123,12 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
         walking_from = first_walking[0] if first_walking else None
         if not has_fallen():
             stand(settle_s)
+        # paused first, so the bag ends on a whole tick: every topic's last message is the same tick's
+        trigger("pause_physics", CALL_TIMEOUT)
+        ros.spin_for(0.3)
         end = pose(odom.last)
         trigger("recorder_node/stop", 30.0)
+        trigger("unpause_physics", CALL_TIMEOUT)  # as it was before the call
         if walking_from is None or walking_from > t_goal + 0.025:
             log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
                 f"(t={t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")

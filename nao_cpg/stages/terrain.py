@@ -32,14 +32,17 @@ import concurrent.futures
 import math
 import os
 import time
-import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, load_study_cpg, process_pool
+from nao_cpg.stages import StageError, load_study_cpg, process_pool, trial_seed
+
+if TYPE_CHECKING:
+    from nao_cpg.sim.terrain import Terrain
 
 GAITS = ("reference", "cpg")
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
@@ -67,7 +70,7 @@ class TerrainCase:
     rough_amplitude_m: float = 0.0
     thesis: str | None = None
 
-    def terrain(self, feature_start_m: float, rough_seed: int):
+    def terrain(self, feature_start_m: float, rough_seed: int) -> "Terrain":
         from nao_cpg.sim.terrain import Terrain
         if self.kind == "flat":
             return Terrain("flat")
@@ -87,12 +90,6 @@ TERRAINS = (
     TerrainCase("rough", "rough", rough_amplitude_m=ROUGH_AMPLITUDE_M),
 )
 TERRAIN_NAMES = tuple(t.name for t in TERRAINS)
-
-
-def trial_seed(seed: int, terrain: str, k: int) -> int:
-    """The seed of trial ``k`` on ``terrain`` (stable across processes and Python runs)."""
-    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, zlib.crc32(terrain.encode()), int(k)])
-    return int(ss.generate_state(1)[0])
 
 
 def trial_setup(case: TerrainCase, seed: int, k: int) -> dict:
@@ -243,9 +240,9 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
 
 
 # ---------------------------------------------------------------- the study
-def run_terrain_study(output: str | Path, trials: int = 3, gaits=GAITS, cpg_file: str | Path | None = None,
+def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = GAITS, cpg_file: str | Path | None = None,
                       seed: int = 0, workers: int | None = None, timeout_s: float = TIMEOUT_S,
-                      terrains=TERRAIN_NAMES, log=print) -> TerrainStudy:
+                      terrains: Sequence[str] = TERRAIN_NAMES, log: Callable[[str], Any] = print) -> TerrainStudy:
     """Walk every gait ``trials`` times on every terrain (see the module doc); writes
     ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all)."""
     from nao_cpg.cpg.state import to_dict

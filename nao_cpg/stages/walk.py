@@ -23,6 +23,7 @@ import shutil
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import yaml
 
@@ -30,6 +31,9 @@ from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
 from nao_cpg.walk.runner import displacement
+
+if TYPE_CHECKING:
+    from nao_cpg.client import GraphClient
 
 LEARN_TIMEOUT = 300.0  # wall s for cpg_node/learn (the GA's learn_timeout_s)
 STALL_S = 30.0  # wall s without odometry while walking before the sim counts as dead
@@ -93,7 +97,7 @@ def start_walk_nodes(graph: NodeGraph, bag_dir: Path, cpg_params: dict, params_f
 
 
 @dataclass
-class _Walked:
+class RecordedCpgWalk:
     bag: Path
     start: tuple  # (x, y, yaw)
     end: tuple
@@ -103,14 +107,13 @@ class _Walked:
     learned: str | None
 
 
-def walk_and_record_cpg(graph: NodeGraph, ros, seconds: float, learn: bool = False, tag: str = "walk",
-                        log=print) -> _Walked:
+def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, learn: bool = False, tag: str = "walk",
+                        log=print) -> RecordedCpgWalk:
     """On a running graph (``start_walk_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with
     the physics paused, stop cpg_node, reset the sim, (``learn``: cpg_node/learn,) start the
     recorder and cpg_node; unpause; watch odom and fallen for ``seconds`` of sim time or to the
     first fallen tick; pause, stop cpg_node and the recorder."""
     from nav_msgs.msg import Odometry
-    from rclpy.qos import DurabilityPolicy, QoSProfile
     from std_msgs.msg import Bool
 
     from nao_cpg.client import ClientError
@@ -130,8 +133,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros, seconds: float, learn: bool = Fal
 
     ros.subscribe(Odometry, "odom", on("odom"))
     ros.subscribe(Bool, "fallen", on("fallen"))
-    running = ros.listen(Bool, "cpg_node/running", maxlen=10,
-                         qos=QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     node = ros.node
     try:
         drive.wait(lambda: last["odom"] is not None and last["fallen"] is not None and running.last is not None,
@@ -198,7 +200,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros, seconds: float, learn: bool = Fal
     except ClientError as exc:
         raise drive.failed(str(exc)) from None
     odoms = ticks["odom"]
-    return _Walked(Path(message.removeprefix("recording to ")), pose(odoms[0]), pose(odoms[end]), t0,
+    return RecordedCpgWalk(Path(message.removeprefix("recording to ")), pose(odoms[0]), pose(odoms[end]), t0,
                    stamp(odoms[end]), fell_at is not None and fell_at <= end, learned)
 
 
