@@ -59,6 +59,10 @@ def _find(out: Path, p) -> Path | None:
     return None
 
 
+def _per_cell(trials: int) -> str:
+    return f"{trials} trial{'' if trials == 1 else 's'} per cell"
+
+
 def _figures(out: Path, paths) -> list[str]:
     found = [_find(out, p) for p in paths if Path(p).suffix == ".png"]
     return [f"![{f.stem}]({_rel(out, f)})" for f in found if f is not None]
@@ -164,17 +168,17 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         from nao_cpg.stages.terrain import success_table
         lines += _section(out, "Terrain (thesis ch. 2, in simulation)",
                           f"Success = the torso 1 m ahead without a fall within {terrain['timeout_s']:g} s; "
-                          f"{terrain['trials']} trials per cell (seed {terrain['seed']}; where the step or incline "
-                          f"begins varies per trial); CPG `{terrain['cpg_file']}`.")
+                          f"{_per_cell(terrain['trials'])} (seed {terrain['seed']}; where the step or incline "
+                          f"begins varies per trial); CPG `{_rel(out, terrain['cpg_file'])}`.")
         lines += [success_table(terrain)]
     push = _load_yaml(out / "push.yaml")
     if push is not None:
         from nao_cpg.stages.push import survival_table
         half = ", ".join(f"{d} {v:.2f} N·s" if v is not None else f"{d} -" for d, v in push["half_survival_ns"].items())
         lines += _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
-                          f"A horizontal push of {push['push_s']:g} s on the torso, {push['trials']} trials per cell, "
+                          f"A horizontal push of {push['push_s']:g} s on the torso, {_per_cell(push['trials'])}, "
                           f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "
-                          f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{push['cpg_file']}`.",
+                          f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{_rel(out, push['cpg_file'])}`.",
                           [push["figure"]] if push.get("figure") else [])
         lines += ["", survival_table(push)]
     path = out / REPORT
