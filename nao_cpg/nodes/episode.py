@@ -34,6 +34,7 @@ from nao_cpg.ga import EpisodeResult
 from nao_cpg.nodes import cdr
 from nao_cpg.nodes.common import make_executor
 from nao_cpg.walk.kinematics import yaw_of_quaternion
+from nao_cpg.walk.runner import displacement
 
 
 class WorkerError(RuntimeError):
@@ -169,13 +170,11 @@ class RosWorker:
         self.recording = False
         odoms, margins, fell = self.odoms[:end + 1], self.margins[:end + 1], any(self.falls[:end + 1])
         (t0, (x0, y0, _, *q0)), (t1, (x1, y1, _, *q1)) = odoms[0], odoms[-1]
-        yaw0, yaw1 = yaw_of_quaternion(*q0), yaw_of_quaternion(*q1)
-        c, s = math.cos(yaw0), math.sin(yaw0)
+        moved = displacement((x0, y0, yaw_of_quaternion(*q0)), (x1, y1, yaw_of_quaternion(*q1)))
         finite = [m for m in margins if math.isfinite(m)]  # none without cop_margin
         return EpisodeResult(
-            distance_m=math.hypot(x1 - x0, y1 - y0), forward_m=c * (x1 - x0) + s * (y1 - y0),
-            lateral_m=-s * (x1 - x0) + c * (y1 - y0), heading_change_rad=math.remainder(yaw1 - yaw0, math.tau),
-            fell=fell, duration_s=t1 - t0, cop_margin_m=min(finite) if finite else None,
+            distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
+            heading_change_rad=moved.heading_change_rad, fell=fell, duration_s=t1 - t0, cop_margin_m=min(finite) if finite else None,
             worker=self.ns, wall_s=time.monotonic() - wall0)
 
     def _match_topics(self) -> None:
