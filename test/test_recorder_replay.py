@@ -517,7 +517,8 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
 
 def test_replay_start_without_a_readable_bag_answers_false(procs, ros, call, module_graph, tmp_path):
     module_graph.start("replay_node", name="replay_empty", namespace=NS, log="replay_empty")
-    resp = call(Trigger, name("replay_empty/start"), timeout=START_TIMEOUT)
+    # safe to repeat: a just-started server can drop its first answer (see GraphClient.call)
+    resp = call(Trigger, name("replay_empty/start"), timeout=START_TIMEOUT, retries=2)
     assert not resp.success and "no bag" in resp.message, resp.message
     foreign = tmp_path / "foreign"
     foreign.mkdir()

@@ -109,6 +109,15 @@ class Sim:
             f"sim time did not advance {sim_s} s within {timeout} s wall (at {self.now:.3f}, wanted {end:.3f})"
         return self.now
 
+    def command(self, pub, msg, joint: str, timeout: float = 10.0) -> float:
+        """Publish ``msg`` and spin until ``joint`` starts to move; the sim time it did. A free-running
+        sim can be many ticks past the publish by the time the message lands on a loaded machine."""
+        before = self.positions()[joint]
+        pub.publish(msg)
+        assert self.ros.spin_until(lambda: abs(self.positions()[joint] - before) > 0.002, timeout), \
+            f"{joint} did not start to move within {timeout} s of the command"
+        return self.now
+
     def positions(self, msg=None) -> dict:
         msg = msg or self.js.last
         return dict(zip(msg.name, msg.position))
@@ -525,9 +534,9 @@ def test_set_angles_moves_at_fraction_of_max_speed_others_keep_targets(sim, ros)
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
     t_cmd = sim.now
-    pub.publish(set_angles(["LShoulderPitch"], [0.0]))
+    sim.command(pub, set_angles(["LShoulderPitch"], [0.0]), "LShoulderPitch")
     sim.run_for(0.15)
-    pub.publish(set_angles(["RShoulderPitch", "HeadYaw"], [0.9, 0.3]))  # does not stop the left arm
+    sim.command(pub, set_angles(["RShoulderPitch", "HeadYaw"], [0.9, 0.3]), "RShoulderPitch")  # does not stop the left arm
     sim.run_for(1.0)
     t, x = sim.series("LShoulderPitch", since=t_cmd)
     speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
@@ -592,14 +601,14 @@ def test_timed_trajectory_reaches_each_point_at_its_time(sim, ros):
 def test_targets_beyond_limits_are_clipped(sim, ros):
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
-    pub.publish(set_angles(["LShoulderPitch", "HeadYaw", "LElbowRoll"], [3.0, -5.0, 1.0]))
-    sim.run_for(2.0)  # HeadYaw needs 0.84 s at 0.3 x max speed; the command may land late under load
+    sim.command(pub, set_angles(["LShoulderPitch", "HeadYaw", "LElbowRoll"], [3.0, -5.0, 1.0]), "HeadYaw")
+    sim.run_for(1.2)  # HeadYaw needs 0.84 s at 0.3 x max speed
     q = sim.positions()
     for name, end in (("LShoulderPitch", JOINT["LShoulderPitch"].upper), ("HeadYaw", JOINT["HeadYaw"].lower),
                       ("LElbowRoll", JOINT["LElbowRoll"].upper)):
         assert abs(q[name] - end) < 0.03, f"{name} at {q[name]:.4f}, its limit is {end}"
     # a timed trajectory is clipped too
-    pub.publish(trajectory(["RElbowRoll"], [(0.3, [3.0])]))
+    sim.command(pub, trajectory(["RElbowRoll"], [(0.3, [3.0])]), "RElbowRoll")
     sim.run_for(0.8)
     assert abs(sim.positions()["RElbowRoll"] - JOINT["RElbowRoll"].upper) < 0.03
 
@@ -607,12 +616,13 @@ def test_targets_beyond_limits_are_clipped(sim, ros):
 def test_rhipyawpitch_follows_lhipyawpitch(sim, ros):
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
-    pub.publish(set_angles(["LHipYawPitch"], [-0.2]))
+    sim.command(pub, set_angles(["LHipYawPitch"], [-0.2]), "LHipYawPitch")
     sim.run_for(0.8)
     q = sim.positions()
     assert abs(q["LHipYawPitch"] + 0.2) < 0.03 and abs(q["RHipYawPitch"] + 0.2) < 0.03, \
         (q["LHipYawPitch"], q["RHipYawPitch"])
     pub.publish(set_angles(["RHipYawPitch"], [0.3]))  # the slave alone: it keeps following its master
+    sim.command(pub, set_angles(["HeadYaw"], [0.3]), "HeadYaw")  # landed after the slave's command
     sim.run_for(0.5)
     q = sim.positions()
     assert abs(q["RHipYawPitch"] + 0.2) < 0.03 and abs(q["LHipYawPitch"] + 0.2) < 0.03, \
@@ -663,7 +673,7 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     sim.run_for(0.2)
     pos = odom.last.pose.pose.position
     assert math.hypot(pos.x, pos.y) > 0.03 or pos.z < 0.2, "the robot did not move away"
-    pub.publish(set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]))  # in motion at the reset
+    sim.command(pub, set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]), "LShoulderPitch")  # in motion at the reset
     sim.run_for(0.05)
     sim.trigger("reset_simulation")
     t_reset = sim.now
