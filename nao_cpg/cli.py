@@ -102,19 +102,28 @@ DEMO_PUSH = {"trials": 2, "impulses": [1.0, 2.5, 4.0], "directions": ["forward",
 def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Namespace]]:
     """The demo's stages in order: (what it does, the subcommand's function, its arguments). A stage
     gets its subcommand's defaults, the demo's own arguments (output, domain id, seconds, ...) and the
-    demo's budget."""
-    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command")}
+    demo's budget, with what the budget flags give in place of the constants above."""
+    budget_flags = ("population", "generations", "episode_s", "trials")
+    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command", *budget_flags)}
+    given = {k: getattr(args, k) for k in budget_flags if getattr(args, k) is not None}
+    ga = {**(THESIS_GA if args.thesis_ga else DEMO_GA), **{k: v for k, v in given.items() if k != "trials"}}
+    terrain = {**DEMO_TERRAIN, **{k: v for k, v in given.items() if k == "trials"}}
+    push = {**DEMO_PUSH, **{k: v for k, v in given.items() if k == "trials"}}
 
     def stage(name: str, what: str, **budget) -> tuple[str, object, argparse.Namespace]:
         defaults = vars(parser().parse_args([name]))
         return what, defaults["func"], argparse.Namespace(**{**defaults, **demo, **budget})
+
+    def per_cell(trials: int) -> str:
+        return f"{trials} trial{'s' if trials != 1 else ''} per cell"
     return [stage("record", "record the reference gait"),
             stage("learn", "learn the CPG"),
             stage("walk", "walk with the learned CPG"),
-            stage("ga", "tune the CPG with the GA", **(THESIS_GA if args.thesis_ga else DEMO_GA)),
+            stage("ga", f"tune the CPG with the GA ({ga['population']} x {ga['generations']}, "
+                        f"{ga['episode_s']:g} s episodes)", **ga),
             stage("walk", "walk with the tuned CPG", tuned=True),
-            stage("terrain", "terrain study (1 trial per cell; `nao-cpg terrain` for more)", **DEMO_TERRAIN),
-            stage("push", "push study (2 trials per cell; `nao-cpg push` for more)", **DEMO_PUSH),
+            stage("terrain", f"terrain study ({per_cell(terrain['trials'])}; `nao-cpg terrain` for more)", **terrain),
+            stage("push", f"push study ({per_cell(push['trials'])}; `nao-cpg push` for more)", **push),
             stage("report", "report")]
 
 
@@ -179,7 +188,13 @@ def parser() -> argparse.ArgumentParser:
         if name == "demo":
             p.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each CPG walk (default 20)")
             p.add_argument("--thesis-ga", action="store_true",
-                           help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~20 min on 2 cores)")
+                           help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~25 min on 2 cores)")
+            p.add_argument("--population", type=int, default=None, help="the GA's population (overrides the above)")
+            p.add_argument("--generations", type=int, default=None, help="the GA's generations (overrides the above)")
+            p.add_argument("--episode-s", type=float, default=None, help="sim seconds per GA episode (overrides the above)")
+            p.add_argument("--trials", type=int, default=None,
+                           help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
+                                f"and {DEMO_PUSH['trials']})")
         p.set_defaults(func=func)
     wa = sub.add_parser("walk", help="walk the robot with the learned CPG (--tuned: with the GA's best parameters)")
     _add_output(wa, ": reads cpg.yaml / ga/best.yaml")

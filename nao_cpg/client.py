@@ -3,12 +3,41 @@ something happens — every wait bounded by a wall-clock timeout.
 
 The ``nao-cpg`` stages drive the graph through it exactly as a user would with ``ros2 topic`` and
 ``ros2 service``, and the graph tests use it as their test-side node. It has an rclpy context of its
-own and installs no signal handlers, so Ctrl-C stays with the program (which then ends the graph).
+own and installs no signal handlers, so Ctrl-C stays with the program (which then ends the graph);
+it holds Ctrl-C while rclpy takes a message and hands it on after.
 """
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from collections import deque
+from contextlib import contextmanager
+
+
+@contextmanager
+def _interrupts_held():
+    """Hold SIGINT and SIGTERM while rclpy takes messages, then hand one that came to the program's
+    own handler. Raised inside rclpy's C++ message conversion, Ctrl-C's KeyboardInterrupt comes out
+    as "RuntimeError: Unable to convert call argument" and the program's Ctrl-C handling never sees
+    it. Only in the main thread, and only over handlers set from Python."""
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    if threading.current_thread() is not threading.main_thread() or any(signal.getsignal(s) is None for s in sigs):
+        yield
+        return
+    came: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, frame: came.append(signum)) for s in sigs}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if came:
+            handler = previous[came[0]]
+            if callable(handler):
+                handler(came[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(came[0])
 
 
 class ClientError(RuntimeError):
@@ -63,7 +92,8 @@ class GraphClient:
 
     # -- spinning, always bounded by a wall-clock timeout
     def spin_once(self, timeout: float = 0.05) -> None:
-        self.executor.spin_once(timeout_sec=timeout)
+        with _interrupts_held():
+            self.executor.spin_once(timeout_sec=timeout)
 
     def spin_until(self, condition, timeout: float, poll: float = 0.05) -> bool:
         """Spin until ``condition()`` is true (returns True) or ``timeout`` wall seconds pass (False)."""

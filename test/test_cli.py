@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import yaml
@@ -19,9 +20,13 @@ from PIL import Image
 from nao_cpg import bag, cpg
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.figures.gait import FIGURE_FILES
+from nao_cpg.stages.push import survival_table
 from nao_cpg.stages.report import write_report
 
+from checks import check_walk_bag
+
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
+TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1"]  # the e2e test's budget
 pytestmark = pytest.mark.graph
 
 
@@ -31,7 +36,8 @@ def _node_processes_under(folder: Path) -> str:
 
 def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     out = tmp_path / "out"
-    run = subprocess.run([str(NAO_CPG), "demo", "--output", str(out)], capture_output=True, text=True, timeout=600)
+    run = subprocess.run([str(NAO_CPG), "demo", "--output", str(out), *TINY], capture_output=True, text=True,
+                         timeout=600)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "no fall" in run.stdout and "steady cycles" in run.stdout, run.stdout
     # learn: the network it saved reproduces the recorded gait as learn.yaml says
@@ -57,12 +63,11 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     for name, joints in (("walk", 18), ("walk_tuned", 10)):
         walked = yaml.safe_load((out / f"{name}.yaml").read_text())
         assert not walked["fell"] and walked["distance_m"] > 1.0 and len(walked["joints"]) == joints, walked
-        o = bag.odometry(walked["bag"])
-        assert o.t[-1] - o.t[0] == pytest.approx(walked["walk_s"], abs=0.02)
+        check_walk_bag(SimpleNamespace(**dict(walked, bag=Path(walked["bag"]))), walked["joints"])
     # ga: a small run whose log, checkpoint and best params agree
     checkpoint = json.loads((out / "ga" / "checkpoint.json").read_text())
     rows = list(csv.DictReader((out / "ga" / "individuals.csv").open()))
-    assert checkpoint["done"] and len(rows) == 6 * 3
+    assert checkpoint["done"] and len(rows) == 4 * 2
     best = min(rows, key=lambda r: float(r["cost"]))
     params = yaml.safe_load((out / "ga" / "best.yaml").read_text())["/**"]["ros__parameters"]
     assert all(params[g] == float(best[g]) for g in ("epsilon", "eta", "gamma", "mu"))
@@ -70,13 +75,14 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     report = (out / "report.md").read_text()
     tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
     assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 20.0 s (tuned CPG, no fall)" in report
-    assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m in 10 s " \
+    assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m in 5 s " \
            "episodes" in report and "| GA wall time | " in report
     terrain = yaml.safe_load((out / "terrain.yaml").read_text())
     assert terrain["results"]["reference"]["flat"]["rate"] == 1.0 and terrain["results"]["cpg"]["flat"]["rate"] == 1.0
     push = yaml.safe_load((out / "push.yaml").read_text())
     rates = {d: [lv["rate"] for lv in push["results"][d]] for d in push["directions"]}
-    assert all(r[0] == 1.0 and r[-1] == 0.0 for r in rates.values()), rates  # 1 N·s survived, 4 N·s not
+    assert all(r[-1] == 0.0 for r in rates.values()), rates  # 4 N·s throws it over (test_push: 1 N·s does not)
+    assert survival_table(push) in report and "50 % survival at: forward" in report
     assert "| flat | 100 % (1/1) | 100 % (1/1) | - |" in report and "## Pushes during the CPG walk" in report
     gif = Image.open(out / "cpg_walk.gif")
     assert gif.n_frames > 150 and gif.size == (320, 240)
@@ -114,8 +120,11 @@ def _stage_names(stages) -> list[str]:
     return [func.__name__.strip("_") for _, func, _ in stages]
 
 
-@pytest.mark.parametrize("flag, size", [([], (6, 2, 10.0)), (["--thesis-ga"], (30, 20, 20.0))])
-def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(flag, size):
+@pytest.mark.parametrize("flag, size, trials", [
+    ([], (6, 2, 10.0), (1, 2)), (["--thesis-ga"], (30, 20, 20.0), (1, 2)),
+    (["--thesis-ga", "--generations", "3", "--trials", "4"], (30, 3, 20.0), (4, 4)),
+    (TINY, (4, 1, 5.0), (1, 1))])
+def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(flag, size, trials):
     from nao_cpg.cli import demo_stages, parser
     args = parser().parse_args(["demo", "--output", "/tmp/x", "--domain-id", "42", *flag])
     stages = demo_stages(args)
@@ -129,4 +138,28 @@ def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(f
             assert stage_args.domain_id == 42
     ga = dict(zip(_stage_names(stages), (a for _, _, a in stages)))["ga"]
     assert (ga.experiment, ga.population, ga.generations, ga.episode_s) == (2, *size)
+    by_name = {f.__name__.strip("_"): a for _, f, a in stages}
+    assert (by_name["terrain"].trials, by_name["push"].trials) == trials
     assert [a.tuned for _, f, a in stages if f.__name__ == "_walk"] == [False, True]
+
+
+def test_ctrl_c_while_rclpy_takes_a_message_ends_the_wait_as_a_keyboard_interrupt(ros):
+    """Ctrl-C during a callback is held until rclpy is done with the message, then raised: inside its
+    message conversion it would come out as a RuntimeError that no Ctrl-C handling catches."""
+    import os
+
+    from std_msgs.msg import String
+    pub = ros.publisher(String, "/ctrl_c_test/chatter")
+    finished = []
+
+    def callback(msg):
+        os.kill(os.getpid(), signal.SIGINT)
+        finished.append(sum(range(1000)))  # bytecode on which a signal handler would run
+
+    ros.subscribe(String, "/ctrl_c_test/chatter", callback)
+    assert ros.wait_for_subscriber(pub)
+    pub.publish(String(data="hello"))
+    with pytest.raises(KeyboardInterrupt):
+        ros.spin_until(lambda: False, 10.0)
+    assert finished, "the interrupt cut the callback short"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -3,13 +3,11 @@ the CPG that ``learn`` wrote walks the robot forward by itself without a fall, w
 the bag's odometry shows and the bag's commands drive the CPG's joints; with a GA-style params file
 cpg_node learns with those genes first (and the joints asked for); without a model the stage says
 to run ``nao-cpg learn``; Ctrl-C leaves the bag recorded so far readable and no node behind."""
-import math
 import shutil
 import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
@@ -18,6 +16,8 @@ from nao_cpg.model import LEG_JOINTS
 from nao_cpg.stages import StageError
 from nao_cpg.stages.learn import learn_cpg
 from nao_cpg.stages.walk import walk_cpg
+
+from checks import check_walk_bag
 
 pytestmark = pytest.mark.graph
 SECONDS = 6.0
@@ -40,24 +40,6 @@ def learned(tmp_path_factory):
     out = tmp_path_factory.mktemp("walk_stage") / "out"
     learn_cpg(out, compare_rates=False, log=_quiet)
     return out
-
-
-def _check_bag_matches(walked, joints):
-    """walk.yaml's numbers are the bag's odometry at its first tick and at t_end; its commands drive ``joints``."""
-    o = bag.odometry(walked.bag)
-    assert o.t[0] == pytest.approx(walked.t_start, abs=1e-6)  # the recording begins at the reset pose
-    assert np.allclose(o.xyz[0, :2], walked.start[:2], atol=1e-9)
-    assert np.allclose(np.diff(o.t), 0.01, atol=1e-6), "one odom per 10 ms tick, none lost"
-    (k,) = np.flatnonzero(np.abs(o.t - walked.t_end) < 1e-6)
-    assert np.allclose(o.xyz[k, :2], walked.end[:2], atol=1e-9)
-    assert math.hypot(*(o.xyz[k, :2] - o.xyz[0, :2])) == pytest.approx(walked.distance_m, abs=1e-9)
-    assert o.t[-1] - o.t[0] >= walked.walk_s - 1e-6 and o.t[-1] - walked.t_end <= 0.05  # paused right after
-    counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
-    assert counts == walked.messages and set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
-    commands = bag.commands(walked.bag)
-    moving = [c for c in commands if c.points]
-    assert len(moving) >= walked.walk_s * 100, (len(moving), len(commands))  # the CPG answered every tick
-    assert {c.names for c in moving} == {tuple(joints)}
 
 
 def test_without_a_model_the_stage_says_to_run_learn(tmp_path):
@@ -89,7 +71,7 @@ def test_the_learned_cpg_walks_forward_without_a_fall_into_a_bag(learned):
     summary = yaml.safe_load((learned / "walk.yaml").read_text())
     assert summary == yaml.safe_load(walked.to_yaml()) and summary["bag"] == str(learned / "cpg_walk")
     assert walked.bag == learned / "cpg_walk" and not list((learned / "graph_walk" / "bags").iterdir())
-    _check_bag_matches(walked, net.joints)
+    check_walk_bag(walked, net.joints)
     assert bag.odometry(walked.bag).xyz[:, 2].min() > 0.29  # the torso never came down
     assert _node_processes_under(learned) == ""
 
@@ -112,7 +94,7 @@ def test_a_params_file_learns_the_genes_in_cpg_node_and_walks(learned, tmp_path)
     assert walked.bag == learned / "cpg_walk_tuned"
     assert yaml.safe_load((learned / "walk_tuned.yaml").read_text()) == yaml.safe_load(walked.to_yaml())
     assert not walked.fell and walked.forward_m > MIN_DISTANCE_M
-    _check_bag_matches(walked, LEG_JOINTS)
+    check_walk_bag(walked, LEG_JOINTS)
     assert _node_processes_under(learned) == ""
 
 

@@ -9,7 +9,6 @@ empty JointTrajectory (which commands nothing) answers each tick. ``~/playing`` 
 """
 from __future__ import annotations
 
-import rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock

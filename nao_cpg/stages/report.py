@@ -59,6 +59,16 @@ def _find(out: Path, p) -> Path | None:
     return None
 
 
+def _half_survival(direction: str, impulse_ns: float | None, push: dict) -> str:
+    """Where survival falls to 50 %: between two impulses, below the smallest, or past the largest."""
+    levels = push["results"][direction]
+    if impulse_ns is None:
+        return f"{direction} > {levels[-1]['impulse_ns']:g} N·s (the largest tried)"
+    if levels[0]["rate"] < 0.5:
+        return f"{direction} ≤ {levels[0]['impulse_ns']:g} N·s (the smallest tried)"
+    return f"{direction} {impulse_ns:.2f} N·s"
+
+
 def _per_cell(trials: int) -> str:
     return f"{trials} trial{'' if trials == 1 else 's'} per cell"
 
@@ -174,7 +184,7 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
     push = _load_yaml(out / "push.yaml")
     if push is not None:
         from nao_cpg.stages.push import survival_table
-        half = ", ".join(f"{d} {v:.2f} N·s" if v is not None else f"{d} -" for d, v in push["half_survival_ns"].items())
+        half = ", ".join(_half_survival(d, v, push) for d, v in push["half_survival_ns"].items())
         lines += _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
                           f"A horizontal push of {push['push_s']:g} s on the torso, {_per_cell(push['trials'])}, "
                           f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "

@@ -1,0 +1,29 @@
+"""Checks shared by the tests of the walk stage and of the demo that runs it."""
+import math
+
+import numpy as np
+import pytest
+
+from nao_cpg import bag
+
+# The stage pauses the lockstep sim once it sees the tick at t_end; the sim steps on while the call
+# is in flight, so the bag ends a few ticks later (0 to 2 here, more on a loaded machine).
+TAIL_S = 0.5
+
+
+def check_walk_bag(walked, joints) -> None:
+    """walk.yaml's numbers are the bag's odometry at its first tick and at t_end; its commands drive ``joints``."""
+    o = bag.odometry(walked.bag)
+    assert o.t[0] == pytest.approx(walked.t_start, abs=1e-6)  # the recording begins at the reset pose
+    assert np.allclose(o.xyz[0, :2], walked.start[:2], atol=1e-9)
+    assert np.allclose(np.diff(o.t), 0.01, atol=1e-6), "one odom per 10 ms tick, none lost"
+    (k,) = np.flatnonzero(np.abs(o.t - walked.t_end) < 1e-6)
+    assert np.allclose(o.xyz[k, :2], walked.end[:2], atol=1e-9)
+    assert math.hypot(*(o.xyz[k, :2] - o.xyz[0, :2])) == pytest.approx(walked.distance_m, abs=1e-9)
+    assert o.t[-1] - o.t[0] >= walked.walk_s - 1e-6 and o.t[-1] - walked.t_end <= TAIL_S
+    counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
+    assert counts == walked.messages and set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
+    commands = bag.commands(walked.bag)
+    moving = [c for c in commands if c.points]
+    assert len(moving) >= walked.walk_s * 100, (len(moving), len(commands))  # the CPG answered every tick
+    assert {c.names for c in moving} == {tuple(joints)}
