@@ -2,6 +2,8 @@
 flat ground and the 4° incline up) with the reference walk and a CPG learned from the shipped bag.
 Flat ground succeeds for both gaits; terrain.yaml says what the returned study says; the same
 arguments give the same trials, another seed other feature positions; no CPG file, a clear error."""
+import os
+
 import pytest
 import yaml
 
@@ -103,6 +105,9 @@ def test_without_a_cpg_file_the_study_says_which_files_it_looked_for(tmp_path):
     assert default_cpg_file(tmp_path) == tmp_path / "cpg.yaml"
     (tmp_path / "cpg_tuned.yaml").write_text("x")
     assert default_cpg_file(tmp_path) == tmp_path / "cpg_tuned.yaml"  # the tuned gait first
+    tuned_ns = (tmp_path / "cpg_tuned.yaml").stat().st_mtime_ns
+    os.utime(tmp_path / "cpg.yaml", ns=(tuned_ns + 10**9, tuned_ns + 10**9))  # `nao-cpg learn` again
+    assert default_cpg_file(tmp_path) == tmp_path / "cpg.yaml", "walked a tuned CPG older than the learned one"
     with pytest.raises(StageError, match="cannot load the CPG"):
         run_terrain_study(tmp_path, **CHEAP)
     with pytest.raises(StageError, match="terrains must be"):

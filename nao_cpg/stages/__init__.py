@@ -19,12 +19,14 @@ class StageError(RuntimeError):
 
 
 def default_cpg_file(output: Path) -> Path:
-    """The CPG a study walks: ``<output>/cpg_tuned.yaml`` (``nao-cpg walk --tuned``) if it exists,
-    else ``<output>/cpg.yaml`` (``nao-cpg learn``); StageError naming both."""
+    """The CPG a study walks: ``<output>/cpg_tuned.yaml`` (``nao-cpg walk --tuned``) unless
+    ``cpg.yaml`` was learned after it (from another recording, maybe: the tuned one is stale), else
+    ``<output>/cpg.yaml`` (``nao-cpg learn``); StageError naming both."""
     tuned, learned = output / "cpg_tuned.yaml", output / "cpg.yaml"
-    for f in (tuned, learned):
-        if f.is_file():
-            return f
+    if tuned.is_file() and not (learned.is_file() and learned.stat().st_mtime_ns > tuned.stat().st_mtime_ns):
+        return tuned
+    if learned.is_file():
+        return learned
     raise StageError(f"no CPG to walk: neither {tuned} (run `nao-cpg walk --tuned`) nor {learned} "
                      "(run `nao-cpg learn`) exists; or give cpg_file")
 
