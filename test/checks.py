@@ -6,9 +6,10 @@ import pytest
 
 from nao_cpg import bag
 
-# The stage pauses the lockstep sim once it sees the tick at t_end; the sim steps on while the call
-# is in flight, so the bag ends a few ticks later (0 to 2 here, more on a loaded machine).
-TAIL_S = 0.5
+# The stage pauses the lockstep sim once it has read the tick at t_end; the sim steps on while the
+# stage catches up and the call is in flight, so the bag ends later: 0 to 2 ticks on an idle
+# machine, 1.64 s of sim time with a busy process on the other core (measured).
+TAIL_S = 5.0
 
 
 def check_walk_bag(walked, joints) -> None:
