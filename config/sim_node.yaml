@@ -9,6 +9,7 @@
     real_time_factor: 1.0     # 1 = real time, 0 = as fast as possible
     lockstep: false           # wait (bounded) for the controller's command each tick: deterministic
     lockstep_timeout_s: 1.0   # longest wait for a command (wall seconds)
+    pause_at_s: 0.0           # pause once the state of this sim time (s) is published (0 = never)
     fraction_max_speed: 0.3   # setAngles speed fraction of one-point trajectories (thesis: 0.3)
     initial_posture: StandInit  # StandInit, StandZero or Crouch
     terrain: flat             # flat, incline, step, rough

@@ -6,11 +6,6 @@ import pytest
 
 from nao_cpg import bag
 
-# The stage pauses the lockstep sim once it has read the tick at t_end; the sim steps on while the
-# stage catches up and the call is in flight, so the bag ends later: 0 to 2 ticks on an idle
-# machine, 1.64 s of sim time with a busy process on the other core (measured).
-TAIL_S = 5.0
-
 
 def check_walk_bag(walked, joints) -> None:
     """walk.yaml's numbers are the bag's odometry at its first tick and at t_end; its commands drive ``joints``."""
@@ -21,7 +16,7 @@ def check_walk_bag(walked, joints) -> None:
     (k,) = np.flatnonzero(np.abs(o.t - walked.t_end) < 1e-6)
     assert np.allclose(o.xyz[k, :2], walked.end[:2], atol=1e-9)
     assert math.hypot(*(o.xyz[k, :2] - o.xyz[0, :2])) == pytest.approx(walked.distance_m, abs=1e-9)
-    assert o.t[-1] - o.t[0] >= walked.walk_s - 1e-6 and o.t[-1] - walked.t_end <= TAIL_S
+    assert o.t[-1] == pytest.approx(walked.t_end, abs=1e-6), "the sim paused itself at t_end (pause_at_s)"
     counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
     assert counts == walked.messages and set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
     commands = bag.commands(walked.bag)

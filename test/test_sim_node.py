@@ -689,6 +689,30 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     assert sim.now > t_reset
 
 
+def test_pause_at_pauses_right_after_the_state_of_that_time(sim, ros):
+    sim.trigger("pause_physics")  # set while paused: the sim cannot run past it first
+    sim.drain()
+    at = round(sim.now + 0.5, 6)
+    set_param(ros, "/sim_node", "pause_at_s", at)
+    try:
+        sim.trigger("unpause_physics")
+        assert ros.spin_until(lambda: sim.now >= at - 1e-9, 20.0), f"sim time did not reach {at}"
+        sim.drain()
+        assert sim.now == pytest.approx(at, abs=1e-6), "the last state published is the one of pause_at_s"
+        count = sim.js.count
+        ros.spin_for(0.5)
+        assert sim.js.count == count, "joint_states went on after pause_at_s"
+        sim.trigger("unpause_physics")
+        sim.run_for(0.3)  # on from there, not paused again
+        req = SetParameters.Request(parameters=[Parameter(name="pause_at_s", value=ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
+        result = ros.call(SetParameters, "/sim_node/set_parameters", req).results[0]
+        assert not result.successful and "pause_at_s" in result.reason
+    finally:
+        set_param(ros, "/sim_node", "pause_at_s", 0.0)
+        sim.trigger("unpause_physics")
+
+
 def test_pause_and_unpause_physics(sim, ros):
     clock = sim.listen(Clock, "clock")
     sim.run_for(0.2)

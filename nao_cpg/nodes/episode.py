@@ -25,7 +25,6 @@ import time
 
 import rclpy
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
@@ -33,29 +32,13 @@ from std_srvs.srv import Trigger
 from nao_cpg.ga import EpisodeResult
 from nao_cpg.nodes import cdr
 from nao_cpg.nodes.common import make_executor
+from nao_cpg.nodes.messages import parameter
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 from nao_cpg.walk.runner import displacement
 
 
 class WorkerError(RuntimeError):
     """The worker did not answer or stopped publishing: the episode did not happen."""
-
-
-def parameter(name: str, value) -> Parameter:
-    v = ParameterValue()
-    if isinstance(value, bool):
-        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
-    elif isinstance(value, int):
-        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
-    elif isinstance(value, float):
-        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
-    elif isinstance(value, str):
-        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
-    elif isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value):
-        v.type, v.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(value)
-    else:
-        raise TypeError(f"parameter {name}: unsupported value {value!r}")
-    return Parameter(name=name, value=v)
 
 
 class RosWorker:

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 
@@ -78,3 +79,20 @@ def trajectory_msg(t: float, names, points, frame_id: str = "") -> JointTrajecto
                                        effort=floats(e), time_from_start=duration(tfs))
                   for tfs, p, v, a, e in points]
     return msg
+
+
+def parameter(name: str, value) -> Parameter:
+    v = ParameterValue()
+    if isinstance(value, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
+    elif isinstance(value, (list, tuple)) and all(isinstance(x, str) for x in value):
+        v.type, v.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(value)
+    else:
+        raise TypeError(f"parameter {name}: unsupported value {value!r}")
+    return Parameter(name=name, value=v)

@@ -33,6 +33,7 @@ class SimNode(Node):
         self.real_time_factor = d("real_time_factor", 1.0, "1 = real time, 0 = as fast as possible", False)
         self.lockstep = d("lockstep", False, "wait for each tick's command before stepping on", False)
         self.lockstep_timeout_s = d("lockstep_timeout_s", 1.0, "longest wait for a command (wall s)", False)
+        self.pause_at_s = d("pause_at_s", 0.0, "pause once the state of this sim time (s, to half a tick) is out (0 = never)", False)
         fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False)
         posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
         terrain = Terrain(
@@ -49,6 +50,8 @@ class SimNode(Node):
             raise ParameterError(f"control_hz must be > 0, got {control_hz}")
         if self.lockstep_timeout_s <= 0:
             raise ParameterError(f"lockstep_timeout_s must be > 0, got {self.lockstep_timeout_s}")
+        if self.pause_at_s < 0:
+            raise ParameterError(f"pause_at_s must be >= 0, got {self.pause_at_s}")
         try:
             model.posture(posture)
         except KeyError as exc:
@@ -90,10 +93,12 @@ class SimNode(Node):
                 return SetParametersResult(successful=False, reason="real_time_factor must be >= 0")
             if prm.name == "lockstep_timeout_s" and prm.value <= 0:
                 return SetParametersResult(successful=False, reason="lockstep_timeout_s must be > 0")
+            if prm.name == "pause_at_s" and prm.value < 0:
+                return SetParametersResult(successful=False, reason="pause_at_s must be >= 0")
         for prm in params:
             if prm.name == "fraction_max_speed":
                 self.sim.fraction_max_speed = float(prm.value)
-            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s"):
+            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s"):
                 setattr(self, prm.name, prm.value)
         return SetParametersResult(successful=True)
 
@@ -181,6 +186,7 @@ def spin(node: SimNode) -> None:
             deadline = time.perf_counter()
             continue
         node.answered = False
+        before = node.state_stamp
         node.publish_state()
         node.sim.tick()
         spun = False
@@ -202,6 +208,8 @@ def spin(node: SimNode) -> None:
                 deadline = time.perf_counter()
         elif not spun:
             executor.spin_once(timeout_sec=0)
+        if before < node.pause_at_s - 0.5 * tick_s <= node.state_stamp:  # as pause_physics after this tick
+            node.paused = True
 
 
 def main(args=None) -> int:

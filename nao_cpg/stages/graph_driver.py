@@ -58,6 +58,15 @@ class GraphDriver:
         self.log(f"[{self.tag}] {service}: {response.message or 'ok'}")
         return response.message
 
+    def set_parameter(self, node: str, name: str, value, timeout: float = CALL_TIMEOUT) -> None:
+        from rcl_interfaces.srv import SetParameters
+
+        from nao_cpg.nodes.messages import parameter
+        request = SetParameters.Request(parameters=[parameter(name, value)])
+        (result,) = self.ros.call(SetParameters, f"{node}/set_parameters", request, timeout=timeout).results
+        if not result.successful:
+            raise self.failed(f"{node}: {name} = {value!r} refused: {result.reason}")
+
     def wait_recorder_matched(self, timeout: float = START_TIMEOUT) -> None:
         """Until recorder_node hears a publisher on every topic it records."""
         from std_srvs.srv import Trigger

@@ -3,7 +3,8 @@
 Starts sim_node (lockstep), cpg_node and recorder_node as processes on a domain of their own; with
 the physics paused it resets the sim and starts the recorder, has cpg_node begin at the reset
 posture, unpauses and watches ``odom`` and ``fallen`` for ``seconds`` of sim time (or to the first
-fallen tick); then pauses, stops cpg_node and the recorder. Two ways to get the CPG:
+fallen tick); the sim pauses itself at the last tick (sim_node's ``pause_at_s``: the bag ends there
+however far behind this process reads), or is paused at a fall; then it stops cpg_node and the recorder. Two ways to get the CPG:
 
 * ``model_file`` (default ``<output>/cpg.yaml``, written by ``nao-cpg learn``): cpg_node loads it;
 * ``params_file`` (a ROS params file such as the GA's ``best.yaml``): cpg_node starts with it and
@@ -159,6 +160,8 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         drive.trigger("unpause_physics")
         drive.wait(lambda: ticks["odom"], CALL_TIMEOUT, "no odometry after unpause_physics")
         t0, (x0, y0, _) = stamp(ticks["odom"][0]), pose(ticks["odom"][0])
+        # the sim pauses itself at t0 + seconds, so the bag ends there however far behind we read
+        drive.set_parameter("sim_node", "pause_at_s", t0 + seconds)
         log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
         end = None
         seen = {"odom": 0, "fallen": 0}
@@ -192,7 +195,8 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
                 raise drive.failed(f"sim_node published no odometry for {STALL_S:.0f} s during the walk")
             if time.monotonic() > deadline:
                 raise drive.failed(f"no {seconds:g} s of sim time walked within {120.0 + 20.0 * seconds:.0f} s")
-        drive.trigger("pause_physics")
+        drive.trigger("pause_physics")  # after a fall, or if we set pause_at_s too late
+        drive.set_parameter("sim_node", "pause_at_s", 0.0)
         recording[0] = False
         drive.trigger("cpg_node/stop")
         ros.spin_for(0.3)  # the last ticks reach the recorder
