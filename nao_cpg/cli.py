@@ -103,19 +103,18 @@ def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Na
     """The demo's stages in order: (what it does, the subcommand's function, its arguments). A stage
     gets its subcommand's defaults, the demo's own arguments (output, domain id, seconds, ...) and the
     demo's budget, with what the budget flags give in place of the constants above."""
-    budget_flags = ("population", "generations", "episode_s", "trials")
-    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command", *budget_flags)}
-    given = {k: getattr(args, k) for k in budget_flags if getattr(args, k) is not None}
-    ga = {**(THESIS_GA if args.thesis_ga else DEMO_GA), **{k: v for k, v in given.items() if k != "trials"}}
-    terrain = {**DEMO_TERRAIN, **{k: v for k, v in given.items() if k == "trials"}}
-    push = {**DEMO_PUSH, **{k: v for k, v in given.items() if k == "trials"}}
+    from nao_cpg.stages import per_cell
+
+    ga_flags = ("population", "generations", "episode_s")
+    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command", "trials", *ga_flags)}
+    ga = {**(THESIS_GA if args.thesis_ga else DEMO_GA),
+          **{k: getattr(args, k) for k in ga_flags if getattr(args, k) is not None}}
+    trials = {} if args.trials is None else {"trials": args.trials}
+    terrain, push = {**DEMO_TERRAIN, **trials}, {**DEMO_PUSH, **trials}
 
     def stage(name: str, what: str, **budget) -> tuple[str, object, argparse.Namespace]:
         defaults = vars(parser().parse_args([name]))
         return what, defaults["func"], argparse.Namespace(**{**defaults, **demo, **budget})
-
-    def per_cell(trials: int) -> str:
-        return f"{trials} trial{'s' if trials != 1 else ''} per cell"
     return [stage("record", "record the reference gait"),
             stage("learn", "learn the CPG"),
             stage("walk", "walk with the learned CPG"),

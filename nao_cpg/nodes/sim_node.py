@@ -33,7 +33,7 @@ class SimNode(Node):
         self.real_time_factor = d("real_time_factor", 1.0, "1 = real time, 0 = as fast as possible", False)
         self.lockstep = d("lockstep", False, "wait for each tick's command before stepping on", False)
         self.lockstep_timeout_s = d("lockstep_timeout_s", 1.0, "longest wait for a command (wall s)", False)
-        self.pause_at_s = d("pause_at_s", 0.0, "pause once the state of this sim time (s, to half a tick) is out (0 = never)", False)
+        self.pause_at_s = d("pause_at_s", 0.0, "pause after the state of this sim time (s; 0 = never)", False)
         fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False)
         posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
         terrain = Terrain(

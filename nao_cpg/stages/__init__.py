@@ -18,6 +18,10 @@ class StageError(RuntimeError):
     """A stage could not do its job; the message says why (and where the node logs are)."""
 
 
+def per_cell(trials: int) -> str:
+    return f"{trials} trial{'' if trials == 1 else 's'} per cell"
+
+
 def default_cpg_file(output: Path) -> Path:
     """The CPG a study walks: ``<output>/cpg_tuned.yaml`` (``nao-cpg walk --tuned``) unless
     ``cpg.yaml`` was learned after it (from another recording, maybe: the tuned one is stale), else

@@ -15,7 +15,7 @@ from pathlib import Path
 import yaml
 
 from nao_cpg.ga import load_checkpoint, read_individuals
-from nao_cpg.stages import StageError
+from nao_cpg.stages import StageError, per_cell
 from nao_cpg.stages.walk import read_params_file
 
 #: The thesis' results (DESIGN.md, "Thesis figures to beat"; thesis ch. 5.2): the best evolved gait
@@ -67,10 +67,6 @@ def _half_survival(direction: str, impulse_ns: float | None, push: dict) -> str:
     if levels[0]["rate"] < 0.5:
         return f"{direction} ≤ {levels[0]['impulse_ns']:g} N·s (the smallest tried)"
     return f"{direction} {impulse_ns:.2f} N·s"
-
-
-def _per_cell(trials: int) -> str:
-    return f"{trials} trial{'' if trials == 1 else 's'} per cell"
 
 
 def _figures(out: Path, paths) -> list[str]:
@@ -178,7 +174,7 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         from nao_cpg.stages.terrain import success_table
         lines += _section(out, "Terrain (thesis ch. 2, in simulation)",
                           f"Success = the torso 1 m ahead without a fall within {terrain['timeout_s']:g} s; "
-                          f"{_per_cell(terrain['trials'])} (seed {terrain['seed']}; where the step or incline "
+                          f"{per_cell(terrain['trials'])} (seed {terrain['seed']}; where the step or incline "
                           f"begins varies per trial); CPG `{_rel(out, terrain['cpg_file'])}`.")
         lines += [success_table(terrain)]
     push = _load_yaml(out / "push.yaml")
@@ -186,7 +182,7 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         from nao_cpg.stages.push import survival_table
         half = ", ".join(_half_survival(d, v, push) for d, v in push["half_survival_ns"].items())
         lines += _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
-                          f"A horizontal push of {push['push_s']:g} s on the torso, {_per_cell(push['trials'])}, "
+                          f"A horizontal push of {push['push_s']:g} s on the torso, {per_cell(push['trials'])}, "
                           f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "
                           f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{_rel(out, push['cpg_file'])}`.",
                           [push["figure"]] if push.get("figure") else [])
