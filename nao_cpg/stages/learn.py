@@ -7,13 +7,15 @@ measures what the thesis showed: the reproduction after the teaching signal is r
 low against its high learning rates (Fig. 5.1.1-5.1.8, same learning budget for both; also with
 the network in the thesis' own form, ``cpg.THESIS_FORM``, numbers only), and the
 recovery from a 0.5 s perturbation (Fig. 3.1.6/3.1.7). Figures go to ``<output>/figures``, the
-numbers to ``<output>/learn.yaml``. Learning is the library (``nao_cpg.cpg``) in this process: the
-same code ``cpg_node``'s ``~/learn`` runs, here with its log kept for the figures.
+numbers to ``<output>/learn.yaml``. Learning is the library (``nao_cpg.cpg``), the same code
+``cpg_node``'s ``~/learn`` runs, here with its log kept for the figures; the runs of the comparison
+share the cores (worker processes, one per core).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,7 +23,7 @@ import numpy as np
 import yaml
 
 from nao_cpg import cpg, model
-from nao_cpg.stages import StageError
+from nao_cpg.stages import StageError, process_pool
 
 MODEL_FILE = "cpg.yaml"
 #: The thesis' two settings of ch. 5.1 (everything else: our defaults).
@@ -76,11 +78,29 @@ def _run(signal, params: cpg.CpgParameters, stop: cpg.StopRule):
                      joints=signal.joints, source=signal.bag)
 
 
+def _learn_run(signal, name: str, params: cpg.CpgParameters, stop: cpg.StopRule, figures_dir: Path):
+    """One run of the comparison, in a worker process: (name, its learn.yaml entry, the figures it
+    drew, (network, log, reproduction RMS) of the default run, else None)."""
+    from nao_cpg.figures.cpg import learning_figures
+
+    try:
+        net, learning = _run(signal, params, stop)
+    except cpg.CpgDiverged as exc:
+        return name, dict(epsilon=params.epsilon, eta=params.eta, diverged=str(exc)), [], None
+    rms = signal.reproduction_rms(net, cycles=10)
+    entry = dict(epsilon=params.epsilon, eta=params.eta, stopped=learning.stopped,
+                 learning_s=round(learning.learning_s, 1), wall_s=round(learning.wall_s, 2),
+                 last_loop_rms_max=float(learning.rms_error[-1].max()),
+                 reproduction_rms_max=float(rms.max()), reproduction_rms_mean=float(rms.mean()))
+    drawn = learning_figures(net, learning, figures_dir, name, FIGURE_NUMBERS[name]) if name in FIGURE_NUMBERS else []
+    return name, entry, drawn, (net, learning, rms) if name == "default" else None
+
+
 def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "joint_trajectory",
               compare_rates: bool = True, log=print) -> Learned:
     """Learn, save, measure and draw (see the module doc)."""
     from nao_cpg.cpg.teach import teaching_signal
-    from nao_cpg.figures.cpg import learning_figures, perturbation_figures
+    from nao_cpg.figures.cpg import perturbation_figures
 
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
@@ -99,27 +119,22 @@ def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "
         runs.update({f"thesis_form_{name}": cpg.CpgParameters(**rates, **cpg.THESIS_FORM)
                      for name, rates in THESIS_RATES.items()})
     results, figures = {}, []
-    for name, params in runs.items():
-        try:
-            net, learning = _run(signal, params, stop)
-        except cpg.CpgDiverged as exc:
+    with process_pool(min(len(runs), os.cpu_count() or 1)) as pool:  # the runs are independent
+        done = [pool.submit(_learn_run, signal, name, params, stop, figures_dir) for name, params in runs.items()]
+        outcomes = [job.result() for job in done]
+    for name, entry, drawn, kept in outcomes:
+        results[name], figures = entry, figures + drawn
+        rates = f"{name} rates (epsilon {entry['epsilon']:g}, eta {entry['eta']:g})"
+        if "diverged" in entry:
             if name == "default":
-                raise StageError(f"learning with the default parameters diverged: {exc}") from None
-            results[name] = dict(epsilon=params.epsilon, eta=params.eta, diverged=str(exc))
-            log(f"[learn] {name} rates (epsilon {params.epsilon:g}, eta {params.eta:g}): diverged")
+                raise StageError(f"learning with the default parameters diverged: {entry['diverged']}")
+            log(f"[learn] {rates}: diverged")
             continue
-        rms = signal.reproduction_rms(net, cycles=10)
-        results[name] = dict(epsilon=params.epsilon, eta=params.eta, stopped=learning.stopped,
-                             learning_s=round(learning.learning_s, 1), wall_s=round(learning.wall_s, 2),
-                             last_loop_rms_max=float(learning.rms_error[-1].max()),
-                             reproduction_rms_max=float(rms.max()), reproduction_rms_mean=float(rms.mean()))
-        log(f"[learn] {name} rates (epsilon {params.epsilon:g}, eta {params.eta:g}): {learning.stopped} after "
-            f"{learning.learning_s:.0f} s of learning ({learning.wall_s:.1f} s wall); RMS worst joint "
-            f"{results[name]['last_loop_rms_max']:.4f} rad while learning, {rms.max():.4f} rad reproducing")
-        if name in FIGURE_NUMBERS:
-            figures += learning_figures(net, learning, figures_dir, name, FIGURE_NUMBERS[name])
-        if name == "default":
-            best, best_log, best_rms = net, learning, rms
+        log(f"[learn] {rates}: {entry['stopped']} after {entry['learning_s']:.0f} s of learning ({entry['wall_s']:.1f} s "
+            f"wall); RMS worst joint {entry['last_loop_rms_max']:.4f} rad while learning, "
+            f"{entry['reproduction_rms_max']:.4f} rad reproducing")
+        if kept is not None:
+            best, best_log, best_rms = kept
     cpg.save(best, out / MODEL_FILE)
     response = cpg.perturbation_response(best, **PUSH)
     after = response.t >= response.end_s
