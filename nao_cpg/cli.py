@@ -190,7 +190,8 @@ def parser() -> argparse.ArgumentParser:
                            help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~25 min on 2 cores)")
             p.add_argument("--population", type=int, default=None, help="the GA's population (overrides the above)")
             p.add_argument("--generations", type=int, default=None, help="the GA's generations (overrides the above)")
-            p.add_argument("--episode-s", type=float, default=None, help="sim seconds per GA episode (overrides the above)")
+            p.add_argument("--episode-s", type=float, default=None,
+                           help="sim seconds per GA episode (overrides the above)")
             p.add_argument("--trials", type=int, default=None,
                            help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
                                 f"and {DEMO_PUSH['trials']})")

@@ -536,7 +536,8 @@ def test_set_angles_moves_at_fraction_of_max_speed_others_keep_targets(sim, ros)
     t_cmd = sim.now
     sim.command(pub, set_angles(["LShoulderPitch"], [0.0]), "LShoulderPitch")
     sim.run_for(0.15)
-    sim.command(pub, set_angles(["RShoulderPitch", "HeadYaw"], [0.9, 0.3]), "RShoulderPitch")  # does not stop the left arm
+    # does not stop the left arm
+    sim.command(pub, set_angles(["RShoulderPitch", "HeadYaw"], [0.9, 0.3]), "RShoulderPitch")
     sim.run_for(1.0)
     t, x = sim.series("LShoulderPitch", since=t_cmd)
     speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
@@ -673,7 +674,8 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     sim.run_for(0.2)
     pos = odom.last.pose.pose.position
     assert math.hypot(pos.x, pos.y) > 0.03 or pos.z < 0.2, "the robot did not move away"
-    sim.command(pub, set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]), "LShoulderPitch")  # in motion at the reset
+    # in motion at the reset
+    sim.command(pub, set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]), "LShoulderPitch")
     sim.run_for(0.05)
     sim.trigger("reset_simulation")
     t_reset = sim.now

@@ -157,8 +157,8 @@ class RosWorker:
         finite = [m for m in margins if math.isfinite(m)]  # none without cop_margin
         return EpisodeResult(
             distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
-            heading_change_rad=moved.heading_change_rad, fell=fell, duration_s=t1 - t0, cop_margin_m=min(finite) if finite else None,
-            worker=self.ns, wall_s=time.monotonic() - wall0)
+            heading_change_rad=moved.heading_change_rad, fell=fell, duration_s=t1 - t0,
+            cop_margin_m=min(finite) if finite else None, worker=self.ns, wall_s=time.monotonic() - wall0)
 
     def _match_topics(self) -> None:
         """Before the first episode: every topic matched with its publisher, and the worker's sim and

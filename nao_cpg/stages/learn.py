@@ -73,18 +73,14 @@ def default_teach_bag(output: Path) -> Path:
     return Path(shipped)
 
 
-def _run(signal, params: cpg.CpgParameters, stop: cpg.StopRule):
-    return cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz, stop=stop,
-                     joints=signal.joints, source=signal.bag)
-
-
 def _learn_run(signal, name: str, params: cpg.CpgParameters, stop: cpg.StopRule, figures_dir: Path):
     """One run of the comparison, in a worker process: (name, its learn.yaml entry, the figures it
     drew, (network, log, reproduction RMS) of the default run, else None)."""
     from nao_cpg.figures.cpg import learning_figures
 
     try:
-        net, learning = _run(signal, params, stop)
+        net, learning = cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz, stop=stop,
+                                  joints=signal.joints, source=signal.bag)
     except cpg.CpgDiverged as exc:
         return name, dict(epsilon=params.epsilon, eta=params.eta, diverged=str(exc)), [], None
     rms = signal.reproduction_rms(net, cycles=10)

@@ -4,7 +4,8 @@ Starts sim_node (lockstep), cpg_node and recorder_node as processes on a domain 
 the physics paused it resets the sim and starts the recorder, has cpg_node begin at the reset
 posture, unpauses and watches ``odom`` and ``fallen`` for ``seconds`` of sim time (or to the first
 fallen tick); the sim pauses itself at the last tick (sim_node's ``pause_at_s``: the bag ends there
-however far behind this process reads), or is paused at a fall; then it stops cpg_node and the recorder. Two ways to get the CPG:
+however far behind this process reads), or is paused at a fall; then it stops cpg_node and the
+recorder. Two ways to get the CPG:
 
 * ``model_file`` (default ``<output>/cpg.yaml``, written by ``nao-cpg learn``): cpg_node loads it;
 * ``params_file`` (a ROS params file such as the GA's ``best.yaml``): cpg_node starts with it and
