@@ -146,7 +146,7 @@ def test_resume_with_other_settings_names_the_difference(straight, tmp_path):
     _, out, _ = straight
     with pytest.raises(KeyboardInterrupt):
         run_ga(EXPERIMENTS[1], Counting(3, KeyboardInterrupt), tmp_path, log=quiet)
-    with pytest.raises(ValueError, match=r"seed: checkpoint 0 != asked 7"):
+    with pytest.raises(ga.CheckpointError, match=r"seed: checkpoint 0 != asked 7"):
         run_ga(dataclasses.replace(EXPERIMENTS[1], seed=7), synthetic, tmp_path, log=quiet)
 
 
@@ -162,6 +162,77 @@ def test_resume_with_other_episode_conditions_names_the_difference(tmp_path):
                conditions={"episode_s": 20.0})
     run_ga(EXPERIMENTS[1], synthetic, tmp_path, log=quiet, fixed={"joints": ["LHipPitch"]},
            conditions={"episode_s": 10.0})  # the same conditions resume
+
+
+def test_a_finished_run_extended_with_more_generations_equals_the_longer_straight_run(tmp_path):
+    short, long_ = (dataclasses.replace(EXPERIMENTS[1], population=8, generations=n) for n in (2, 5))
+    run_ga(long_, synthetic, tmp_path / "straight", log=quiet)
+    run_ga(short, synthetic, tmp_path / "extended", log=quiet)
+    log, ev = [], Counting()
+    extended = run_ga(long_, ev, tmp_path / "extended", log=log.append)
+    assert "extending the finished run from generation 2 to 5" in log[0]
+    assert rows(tmp_path / "extended") == rows(tmp_path / "straight")
+    assert json.loads((tmp_path / "extended" / "checkpoint.json").read_text())["settings"]["generations"] == 5
+    assert extended.best_genes == run_ga(long_, Counting(), tmp_path / "straight", log=quiet).best_genes
+    # and it cannot be shortened: the reason says how many generations it holds
+    with pytest.raises(ga.CheckpointError, match=r"checkpoint.json holds generation 5, past the 3 generations"):
+        run_ga(dataclasses.replace(long_, generations=3), synthetic, tmp_path / "extended", log=quiet)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "not_an_object", "no_history", "bad_log_row"])
+def test_a_damaged_checkpoint_is_one_reason_naming_the_file(straight, tmp_path, damage):
+    import shutil
+    _, done, _ = straight
+    out = tmp_path / "out"
+    shutil.copytree(done, out)
+    ckpt = out / "checkpoint.json"
+    text = ckpt.read_text()
+    if damage == "truncated":
+        ckpt.write_text(text[: len(text) // 2])  # a full disk, or a copy cut short
+    elif damage == "empty":
+        ckpt.write_text("")
+    elif damage == "not_an_object":
+        ckpt.write_text("[1, 2]\n")
+    elif damage == "no_history":
+        ckpt.write_text(json.dumps({k: v for k, v in json.loads(text).items() if k != "history"}))
+    else:
+        with open(out / "individuals.csv", "a") as f:
+            f.write("garbage,row\n")
+        doc = json.loads(text)
+        doc.update(generation=doc["generation"] - 1, done=False)  # a resume reads the log
+        ckpt.write_text(json.dumps(doc))
+    damaged = ckpt.read_text()
+    with pytest.raises(ga.CheckpointError) as err:
+        run_ga(EXPERIMENTS[1], synthetic, out, log=quiet)
+    last_line = len((out / "individuals.csv").read_text().splitlines())
+    named = out / (f"individuals.csv line {last_line}" if damage == "bad_log_row" else "checkpoint.json")
+    assert str(named) in str(err.value) and "\n" not in str(err.value)
+    assert ckpt.read_text() == damaged  # left as it was, for the user to look at
+
+
+# ------------------------------------------------------------------------------ the run's parameters
+def test_ga_run_is_the_one_check_of_the_run_parameters():
+    run = ga.ga_run({"experiment": 2, "population": 6, "episode_s": 10})
+    assert run.settings == dataclasses.replace(EXPERIMENTS[2], population=6) and run.episode_s == 10.0
+    assert run.conditions == {"joints": list(ga.params.DEFAULTS["joints"]), "max_learning_s": 150.0,
+                              "episode_s": 10.0}
+    custom = ga.ga_run({"experiment": 0, "genes": ["tau"], "gene_ranges": [0.1, 2.0]})
+    assert custom.settings.genes == ("tau",) and custom.settings.gene_ranges == ((0.1, 2.0),)
+
+
+@pytest.mark.parametrize("values, match", [
+    ({"population": -3}, r"GaSettings\.population: needs an integer >= 2 \(got -3\)"),
+    ({"experiment": 3}, "experiment must be 0, 1 or 2, got 3"),
+    ({"experiment": 0, "genes": ["tau"], "gene_ranges": [0.1]}, "gene_ranges must hold 2 values per gene"),
+    ({"episode_s": 0.0}, "episode_s must be a number > 0, got 0.0"),
+    ({"max_learning_s": math.nan}, "max_learning_s must be a number > 0"),
+    ({"joints": []}, "joints must name one or more joints"),
+    ({"objective": "speed"}, r"GaSettings\.objective"),
+    ({"popsize": 3}, r"unknown GA parameters \['popsize'\]"),
+])
+def test_ga_run_refuses_a_bad_parameter_by_name(values, match):
+    with pytest.raises(ValueError, match=match):
+        ga.ga_run(values)
 
 
 # ------------------------------------------------------------------------------ output files

@@ -24,7 +24,8 @@ Output folder (plain data only; nothing in it can run code when loaded):
   individuals.csv  one row per population member per generation (``evaluated`` = 1 if its episode
                    ran in that generation, 0 if its result came from the cache), flushed per generation
   checkpoint.json  written atomically per generation: settings, generation, population, costs,
-                   RNG states, every evaluated individual's result, per-generation stats
+                   RNG states, every evaluated individual's result, per-generation stats; a
+                   finished run's checkpoint resumes too, when more generations are asked for
   best.yaml        the best genes as a ROS 2 params file (/**: ros__parameters: ...)
   fitness.png      best/mean/worst cost per generation (thesis Fig. 5.2.1/5.2.2)
 """
@@ -203,20 +204,60 @@ def _rng_state_from_json(ga: Any, state: dict[str, Any]) -> None:
     ga.python_random_generator.setstate((version, tuple(internal), gauss_next))
 
 
+class CheckpointError(ValueError):
+    """An output folder's checkpoint (or log) that this run cannot resume: damaged, of another
+    format, or written by a run of other settings; the message names the file and the problem."""
+
+
 def load_checkpoint(output_dir: str | os.PathLike) -> dict[str, Any] | None:
-    """The checkpoint in ``output_dir`` as plain data (json), or None if there is none."""
+    """The checkpoint in ``output_dir`` as plain data (json), or None if there is none;
+    CheckpointError if it is not a whole checkpoint (e.g. cut short by a full disk)."""
     path = Path(output_dir) / CHECKPOINT
-    if not path.exists():
+    try:
+        ckpt = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
         return None
-    ckpt = json.loads(path.read_text(encoding="utf-8"))
-    if ckpt.get("format") != FORMAT:
-        raise ValueError(f"{path}: not a {FORMAT} checkpoint (format {ckpt.get('format')!r})")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CheckpointError(f"{path} is unreadable ({exc}); remove it to start the run afresh") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+        raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (format {got!r})")
+    missing = [k for k in ("settings", "generation", "population", "rng", "evaluations", "evaluated", "history")
+               if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"{path}: not a whole checkpoint (no {', '.join(missing)})")
     return ckpt
 
 
 def _settings_difference(saved: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
     return [f"{k}: checkpoint {saved.get(k)!r} != asked {wanted.get(k)!r}"
             for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
+
+
+def resumable(output_dir: str | os.PathLike, settings: GaSettings,
+              conditions: dict[str, Any] | None = None) -> dict[str, Any] | None:
+    """The checkpoint a run of ``settings`` under ``conditions`` (see run_ga) would continue in
+    ``output_dir``, or None if it starts afresh. Another ``generations`` is no difference: the run
+    goes on to the generations asked (a finished run is extended), unless the checkpoint is past
+    them. CheckpointError naming the file and why it cannot be resumed."""
+    out = Path(output_dir)
+    ckpt = load_checkpoint(out)
+    if ckpt is None:
+        return None
+    path = out / CHECKPOINT
+    saved = ckpt["settings"] if isinstance(ckpt["settings"], dict) else {}
+    diff = (_settings_difference({**saved, "generations": settings.generations}, settings.to_dict())
+            + _settings_difference(ckpt.get("conditions", {}), json.loads(json.dumps(conditions or {}))))
+    if diff:
+        raise CheckpointError(f"{path} was written with other settings: " + "; ".join(diff)
+                              + "; use another output folder, or the same settings")
+    done = ckpt["generation"]
+    if not isinstance(done, int) or done > settings.generations:
+        raise CheckpointError(f"{path} holds generation {done!r}, past the {settings.generations} generations "
+                              f"asked: a run cannot be shortened; ask for {done!r} or more (more extends it)")
+    if not (out / INDIVIDUALS).exists():
+        raise CheckpointError(f"{out / INDIVIDUALS} is missing but {path} exists; cannot resume the log")
+    return ckpt
 
 
 # ------------------------------------------------------------------------------ the run
@@ -438,29 +479,34 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
     learning budget), written into best.yaml with the genes so that the file sets a cpg_node up as
     the episodes had it. ``conditions``: what else defines an episode (e.g. its length); with
     ``fixed`` they go into the checkpoint. If ``output_dir`` holds a checkpoint, the run continues
-    after its generation (settings and conditions must match, since results are cached by genes:
-    ValueError naming the differences), and gives the same generations as an uninterrupted run; a
-    finished run is just re-reported.
+    after its generation (settings and conditions must match, since results are cached by genes;
+    ``generations`` may grow: see ``resumable``, whose CheckpointError names what does not match or
+    is damaged), and gives the same generations as an uninterrupted run; a finished run is just
+    re-reported, or extended to more generations.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(settings, evaluate, out, log, fixed or {}, conditions or {})
-    ckpt = load_checkpoint(out)
+    ckpt = resumable(out, settings, run.conditions)
     if ckpt is None:
         (out / INDIVIDUALS).unlink(missing_ok=True)  # a kill during generation 0 left nothing to resume
         ga = _make_ga(settings, run, settings.generations, None)
     else:
-        diff = (_settings_difference(ckpt["settings"], settings.to_dict())
-                + _settings_difference(ckpt.get("conditions", {}), json.loads(json.dumps(run.conditions))))
-        if diff:
-            raise ValueError(f"{out / CHECKPOINT} was written with other settings: " + "; ".join(diff))
-        run.restore(ckpt)
+        try:
+            run.restore(ckpt)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CheckpointError(f"{out / CHECKPOINT} is damaged ({exc!r}); remove it and {INDIVIDUALS} "
+                                  "to start the run afresh") from None
+        _truncate_individuals(out / INDIVIDUALS, run.recorded)  # rows of the generation in flight, if any
         g = run.recorded
-        _truncate_individuals(out / INDIVIDUALS, g)  # rows of the generation in flight, if any
         if g >= settings.generations:
-            log(f"{out}: the run finished already (generation {g})")
+            log(f"{out}: the run finished already (generation {g}); more --generations extend it")
             return run.result()
-        log(f"{out}: resuming after generation {g}/{settings.generations} ({run.evaluations} episodes so far)")
+        planned = ckpt["settings"].get("generations")
+        if g >= planned:
+            log(f"{out}: extending the finished run from generation {g} to {settings.generations}")
+        else:
+            log(f"{out}: resuming after generation {g}/{settings.generations} ({run.evaluations} episodes so far)")
         ga = _make_ga(settings, run, settings.generations - g, ckpt["population"])
         ga.generations_completed = g
         _rng_state_from_json(ga, ckpt["rng"])
@@ -469,10 +515,15 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
 
 
 def _truncate_individuals(path: Path, last_generation: int) -> None:
-    if not path.exists():
-        raise ValueError(f"{path} is missing but a checkpoint exists; cannot resume the log")
     lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-    keep = lines[:1] + [ln for ln in lines[1:] if int(ln.split(",", 1)[0]) <= last_generation]
+    keep = lines[:1]
+    for n, line in enumerate(lines[1:], 2):
+        try:
+            generation = int(line.split(",", 1)[0])
+        except ValueError:
+            raise CheckpointError(f"{path} line {n} is not a row of the GA's log: {line.strip()[:60]!r}") from None
+        if generation <= last_generation:
+            keep.append(line)
     if len(keep) != len(lines):
         _write_atomic(path, "".join(keep))
 

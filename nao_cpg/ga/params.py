@@ -1,0 +1,76 @@
+"""A GA run's parameters as ga_node declares them and ``nao-cpg ga`` passes them: one table (name,
+default, meaning) and one check, ``ga_run``, that turns values into the run's settings. ga_node calls
+it at start-up and the command line before it starts any worker process (no ROS here)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from nao_cpg.model import LEG_JOINTS
+
+from .driver import EXPERIMENTS, GaSettings
+from .objectives import OBJECTIVES
+
+PARAMETERS: tuple[tuple[str, Any, str], ...] = (
+    ("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 0: genes/gene_ranges"),
+    ("genes", [""], "gene names (CpgParameters fields), with experiment 0"),
+    ("gene_ranges", [0.0], "low, high per gene, flattened, with experiment 0"),
+    ("population", 30, "individuals per generation"),
+    ("generations", 20, "generations"),
+    ("crossover", 0.9, "single-point crossover probability"),
+    ("mutation", 0.2, "mutation probability per gene"),
+    ("elitism", 0.1, "fraction kept unchanged"),
+    ("seed", 0, "seeds the GA"),
+    ("objective", "thesis", f"one of {', '.join(OBJECTIVES)}"),
+    ("mutation_kind", "redraw", "redraw (pygad with a gene space) or nudge"),
+    ("episode_s", 20.0, "sim seconds per episode (fewer if it falls)"),
+    ("joints", list(LEG_JOINTS), "the joints the CPG drives (thesis: the 10 leg joints)"),
+    ("max_learning_s", 150.0, "each episode's learning budget (s of teaching signal)"),
+)
+DEFAULTS: dict[str, Any] = {name: default for name, default, _ in PARAMETERS}
+_SETTINGS = ("population", "generations", "crossover", "mutation", "elitism", "seed", "objective", "mutation_kind")
+
+
+@dataclass(frozen=True)
+class GaRun:
+    """A GA run: the GA's settings and what defines its episodes (the checkpoint keeps both)."""
+
+    settings: GaSettings
+    episode_s: float
+    fixed: dict[str, Any]  # the cpg_node parameters every episode sets besides the genes
+
+    @property
+    def conditions(self) -> dict[str, Any]:
+        """What ``run_ga`` writes into the checkpoint and compares on a resume."""
+        return {**self.fixed, "episode_s": self.episode_s}
+
+
+def ga_run(values: Mapping[str, Any]) -> GaRun:
+    """The run ``values`` (names from PARAMETERS; a missing one takes its default) describe;
+    ValueError naming the first bad parameter and its value."""
+    unknown = set(values) - set(DEFAULTS)
+    if unknown:
+        raise ValueError(f"unknown GA parameters {sorted(unknown)}")
+    v = {**DEFAULTS, **values}
+    experiment = v["experiment"]
+    if experiment in EXPERIMENTS and not isinstance(experiment, bool):
+        base = EXPERIMENTS[experiment]
+        genes, pairs = list(base.genes), list(base.gene_ranges)
+    elif experiment == 0 and not isinstance(experiment, bool):
+        genes, ranges = list(v["genes"]), list(v["gene_ranges"])
+        if len(ranges) != 2 * len(genes):
+            raise ValueError(f"gene_ranges must hold 2 values per gene ({len(genes)} genes), got {len(ranges)}")
+        pairs = [(ranges[2 * k], ranges[2 * k + 1]) for k in range(len(genes))]
+    else:
+        raise ValueError(f"experiment must be 0, 1 or 2, got {experiment!r}")
+    for name in ("episode_s", "max_learning_s"):
+        x = v[name]
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+            raise ValueError(f"{name} must be a number > 0, got {x!r}")
+    joints = v["joints"]
+    if isinstance(joints, str) or not joints or not all(isinstance(j, str) and j for j in joints):
+        raise ValueError(f"joints must name one or more joints, got {joints!r}")
+    settings = GaSettings(genes=tuple(genes), gene_ranges=tuple(pairs), **{k: v[k] for k in _SETTINGS})
+    return GaRun(settings, float(v["episode_s"]),
+                 {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])})
