@@ -44,12 +44,16 @@ def _learn(args) -> int:
     return 0
 
 
+def _ga_options(args: argparse.Namespace) -> dict:
+    """The ga subcommand's arguments as run_ga_stage / prepare_ga take them (besides the output)."""
+    return {k: getattr(args, k) for k in ("experiment", "workers", "population", "generations", "episode_s", "seed",
+                                          "objective", "max_learning_s")}
+
+
 def _ga(args) -> int:
     from nao_cpg.ga import load_checkpoint
     from nao_cpg.stages.ga import run_ga_stage
-    out = run_ga_stage(args.output, experiment=args.experiment, workers=args.workers, population=args.population,
-                       generations=args.generations, episode_s=args.episode_s, seed=args.seed,
-                       objective=args.objective, max_learning_s=args.max_learning_s, domain_id=args.domain_id)
+    out = run_ga_stage(args.output, **_ga_options(args), domain_id=args.domain_id)
     best = load_checkpoint(out)["history"][-1]
     print(f"[ga] done: best cost {best['best_cost']:.4g}; log {out / 'individuals.csv'}, best params {out / 'best.yaml'}, "
           f"plot {out / 'fitness.png'}")
@@ -57,8 +61,9 @@ def _ga(args) -> int:
 
 
 def _walk(args) -> int:
+    from nao_cpg.stages import output_folder
     from nao_cpg.stages.walk import walk_cpg
-    out = Path(args.output)
+    out = output_folder(args.output)
     params = out / "ga" / "best.yaml" if args.tuned else None
     if params is not None and not params.exists():
         print(f"[nao-cpg] walk --tuned: no {params}; run `nao-cpg ga --output {out}` first", file=sys.stderr)
@@ -128,9 +133,14 @@ def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Na
 
 def _demo(args) -> int:
     """The pipeline, stage after stage, into one output folder."""
-    from nao_cpg.sim.picture import write_picture
-    out = Path(args.output)
+    from nao_cpg.stages import output_folder
+    from nao_cpg.stages.ga import prepare_ga
+    out = output_folder(args.output)
     stages = demo_stages(args)
+    for _, stage, stage_args in stages:  # a GA setting the GA stage would refuse, refused before the first stage
+        if stage is _ga:
+            prepare_ga(stage_args.output, **_ga_options(stage_args))
+    from nao_cpg.sim.picture import write_picture
     print(f"[demo] picture: {write_picture(out / 'nao_standing.png')}")
     for k, (what, stage, stage_args) in enumerate(stages, 1):
         print(f"[demo] stage {k}/{len(stages)}: {what} into {out}")
@@ -159,8 +169,25 @@ def _add_output(p: argparse.ArgumentParser, reads: str = "") -> None:
     p.add_argument("--output", default="out", help=f"output folder (default: out){reads}")
 
 
+#: The ROS 2 docs' domain ids that cannot clash with Linux's ephemeral ports (32768-60999); above 232
+#: the DDS ports pass 65535.
+DOMAIN_IDS = (range(0, 102), range(215, 233))
+
+
+def _domain_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if not any(value in r for r in DOMAIN_IDS):
+        raise argparse.ArgumentTypeError(f"{value} is not a usable ROS domain id: use 0-101 or 215-232")
+    return value
+
+
 def _add_domain_id(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: one of its own)")
+    p.add_argument("--domain-id", type=_domain_id, default=None,
+                   help="ROS_DOMAIN_ID, 0-101 or 215-232 (the ROS 2 docs' ranges: other ids clash with Linux's "
+                        "ephemeral ports or pass the highest UDP port; default: a free one of 1-100)")
 
 
 def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> None:
@@ -225,7 +252,7 @@ def parser() -> argparse.ArgumentParser:
     _add_output(g, "; the GA writes <output>/ga")
     g.add_argument("--experiment", type=int, default=1, choices=(1, 2),
                    help="1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]")
-    g.add_argument("--workers", type=int, default=None, help="worker processes (default: one per core)")
+    g.add_argument("--workers", type=int, default=None, help="worker processes, >= 1 (default: one per core)")
     g.add_argument("--population", type=int, default=30)
     g.add_argument("--generations", type=int, default=20)
     g.add_argument("--episode-s", type=float, default=20.0, help="sim seconds per episode (default 20)")
@@ -254,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except StageError as exc:
         print(f"[nao-cpg] {args.command} failed: {exc}", file=sys.stderr)
-        return 1
+        return exc.exit_code
     except KeyboardInterrupt as exc:
         print("[nao-cpg] interrupted; every process it started has been stopped", file=sys.stderr)
         return 128 + (signal.SIGTERM if str(exc) == "SIGTERM" else signal.SIGINT)

@@ -110,3 +110,31 @@ def test_killed_and_started_again_it_resumes_to_the_same_result(killed_worker_ru
     again = [{k: r[k] for k in keys} for r in _rows(out)]
     straight = [{k: r[k] for k in keys} for r in _rows(first)]
     assert again == straight  # same seed: the same individuals and the same distances, bit for bit
+
+
+def _refusal(graph, params: dict, log: str) -> tuple[int, str]:
+    proc = graph.start("ga_node", params={**SETTINGS, "workers": ["/nobody"], **params}, log=log)
+    return _wait(proc, 60.0), graph.log(log)
+
+
+def test_a_bad_setting_is_refused_with_the_message_nao_cpg_ga_gives(graph, tmp_path):
+    """One check of the GA settings: ga_node's words are those `nao-cpg ga` refuses with at once."""
+    from nao_cpg.stages import InputError
+    from nao_cpg.stages.ga import prepare_ga
+    rc, log = _refusal(graph, {"population": -3, "output_dir": str(tmp_path / "ga")}, "ga_node_bad")
+    with pytest.raises(InputError) as cli:
+        prepare_ga(tmp_path / "cli", population=-3)
+    assert rc == 2 and f"[FATAL] bad parameter: {cli.value}" in log, log
+    assert "GaSettings.population: needs an integer >= 2 (got -3)" in log
+
+
+def test_a_truncated_checkpoint_is_one_line_naming_it_and_exit_3(graph, tmp_path):
+    from test_bad_input import finished_run
+    values = {k: v for k, v in SETTINGS.items() if k in ("experiment", "population", "generations", "episode_s",
+                                                          "seed", "max_learning_s")}
+    finished_run(tmp_path, **values)
+    ckpt = tmp_path / "ga" / "checkpoint.json"
+    ckpt.write_text(ckpt.read_text()[:1000])  # a full disk, or a copy cut short
+    rc, log = _refusal(graph, {"output_dir": str(tmp_path / "ga")}, "ga_node_truncated")
+    assert rc == 3, log
+    assert f"[FATAL] cannot resume: {ckpt} is unreadable" in log and "Traceback" not in log, log

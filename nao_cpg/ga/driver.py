@@ -253,8 +253,9 @@ def resumable(output_dir: str | os.PathLike, settings: GaSettings,
                               + "; use another output folder, or the same settings")
     done = ckpt["generation"]
     if not isinstance(done, int) or done > settings.generations:
-        raise CheckpointError(f"{path} holds generation {done!r}, past the {settings.generations} generations "
-                              f"asked: a run cannot be shortened; ask for {done!r} or more (more extends it)")
+        raise CheckpointError(f"{path} holds generation {done!r}, more than the generations asked "
+                              f"({settings.generations}): a run cannot be shortened; ask for {done!r} or more "
+                              "(more extends it)")
     if not (out / INDIVIDUALS).exists():
         raise CheckpointError(f"{out / INDIVIDUALS} is missing but {path} exists; cannot resume the log")
     return ckpt

@@ -39,6 +39,7 @@ class GaRun:
     settings: GaSettings
     episode_s: float
     fixed: dict[str, Any]  # the cpg_node parameters every episode sets besides the genes
+    parameters: dict[str, Any]  # what it was made of, every name of PARAMETERS: ga_node's parameters
 
     @property
     def conditions(self) -> dict[str, Any]:
@@ -73,4 +74,4 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
         raise ValueError(f"joints must name one or more joints, got {joints!r}")
     settings = GaSettings(genes=tuple(genes), gene_ranges=tuple(pairs), **{k: v[k] for k in _SETTINGS})
     return GaRun(settings, float(v["episode_s"]),
-                 {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])})
+                 {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])}, v)

@@ -3,7 +3,9 @@ namespaces over ROS services (nao_cpg.nodes.episode), the GA itself in nao_cpg.g
 
 A batch job: it runs the GA when started, writes ``output_dir`` as it goes (individuals.csv,
 checkpoint.json, best.yaml, fitness.png) and exits 0 when the run is complete, 1 if it cannot go on
-(no worker left), 2 on a bad parameter. Started again on the same ``output_dir`` it resumes.
+(no worker left), 2 on a bad parameter, 3 if ``output_dir`` holds a checkpoint it cannot resume
+(damaged, or of other settings). Started again on the same ``output_dir`` it resumes (and, with more
+``generations``, extends a finished run).
 """
 from __future__ import annotations
 
@@ -17,7 +19,6 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from nao_cpg import ga
-from nao_cpg.model import LEG_JOINTS
 from nao_cpg.nodes.common import ParameterError, declare
 from nao_cpg.nodes.episode import RosWorker, WorkerPool
 
@@ -26,42 +27,20 @@ class GaNode(Node):
     def __init__(self):
         super().__init__("ga_node")
         d = lambda *a: declare(self, *a)  # noqa: E731
-        experiment = d("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 0: genes/gene_ranges")
-        genes = d("genes", [""], "gene names (CpgParameters fields), with experiment 0")
-        ranges = d("gene_ranges", [0.0], "low, high per gene, flattened, with experiment 0")
-        values = {k: d(k, default, text) for k, default, text in (
-            ("population", 30, "individuals per generation"), ("generations", 20, "generations"),
-            ("crossover", 0.9, "single-point crossover probability"), ("mutation", 0.2, "mutation probability per gene"),
-            ("elitism", 0.1, "fraction kept unchanged"), ("seed", 0, "seeds the GA"),
-            ("objective", "thesis", f"one of {', '.join(ga.OBJECTIVES)}"),
-            ("mutation_kind", "redraw", "redraw (pygad with a gene space) or nudge"))}
-        self.episode_s = d("episode_s", 20.0, "sim seconds per episode (fewer if it falls)")
+        values = {name: d(name, default, text) for name, default, text in ga.PARAMETERS}
         self.workers = d("workers", ["w0"], "worker namespaces, each holding a sim_node and a cpg_node")
         self.output_dir = d("output_dir", "ga", "where the log, checkpoint, best params and plot go")
-        joints = d("joints", list(LEG_JOINTS), "the joints the CPG drives (thesis: the 10 leg joints)")
-        max_learning_s = d("max_learning_s", 150.0, "each episode's learning budget (s of teaching signal)")
         self.retries = d("retries", 2, "workers an episode is tried on before the run gives up")
         timeouts = [d(k, v, t) for k, v, t in (("call_timeout_s", 30.0, "wall s for a service answer"),
                                                ("learn_timeout_s", 300.0, "wall s for cpg_node/learn"),
                                                ("stall_s", 30.0, "wall s without odom before a worker is dead"))]
-        if experiment in ga.EXPERIMENTS:
-            base = ga.EXPERIMENTS[experiment]
-            genes, pairs = list(base.genes), list(base.gene_ranges)
-        elif experiment == 0:
-            if len(ranges) != 2 * len(genes):
-                raise ParameterError(f"gene_ranges must hold 2 values per gene ({len(genes)} genes), got {len(ranges)}")
-            pairs = [(ranges[2 * k], ranges[2 * k + 1]) for k in range(len(genes))]
-        else:
-            raise ParameterError(f"experiment must be 0, 1 or 2, got {experiment}")
-        if self.episode_s <= 0:
-            raise ParameterError(f"episode_s must be > 0, got {self.episode_s}")
         if not self.workers or not all(self.workers):
             raise ParameterError(f"workers must name at least one namespace, got {self.workers}")
         try:
-            self.settings = ga.GaSettings(genes=tuple(genes), gene_ranges=tuple(pairs), **values)
+            self.ga_run = ga.ga_run(values)  # the check nao-cpg ga runs before it starts the workers
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        self.fixed = {"joints": list(joints), "max_learning_s": float(max_learning_s)}
+        self.settings, self.episode_s, self.fixed = self.ga_run.settings, self.ga_run.episode_s, self.ga_run.fixed
         cop_margin = self.settings.objective == "cop_margin"
         self.episode_workers = [RosWorker(w, *timeouts, cop_margin=cop_margin) for w in self.workers]
         self.pool = WorkerPool(list(self.episode_workers), self.episode_s, self.fixed,
@@ -72,7 +51,7 @@ class GaNode(Node):
         log.info(f"GA over {self.settings.genes} on workers {self.workers}, {self.settings.population} x "
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
         result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
-                            conditions={"episode_s": self.episode_s})
+                           conditions={"episode_s": self.episode_s})
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
         log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")
@@ -103,6 +82,9 @@ def main(args=None) -> int:
         spinner.start()
         try:
             node.run()
+        except ga.CheckpointError as exc:
+            print(f"[FATAL] cannot resume: {exc}", file=sys.stderr, flush=True)
+            return 3
         except RuntimeError as exc:
             node.get_logger().error(f"the GA stopped: {exc} (the output folder resumes it)")
             return 1

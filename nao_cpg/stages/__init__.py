@@ -4,6 +4,7 @@ library in parallel processes."""
 from __future__ import annotations
 
 import signal
+import tempfile
 import zlib
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
@@ -15,7 +16,37 @@ if TYPE_CHECKING:
 
 
 class StageError(RuntimeError):
-    """A stage could not do its job; the message says why (and where the node logs are)."""
+    """A stage could not do its job; the message says why (and where the node logs are).
+    ``exit_code``: what ``nao-cpg`` exits with (see the README)."""
+
+    exit_code = 1
+
+
+class InputError(StageError):
+    """An argument or the output folder a stage cannot work with, found before anything started."""
+
+    exit_code = 2
+
+
+class ResumeError(StageError):
+    """The output folder holds a GA run this one cannot resume (a damaged checkpoint, or other settings)."""
+
+    exit_code = 3
+
+
+def output_folder(output: str | Path, *sub: str) -> Path:
+    """The folder ``output``/``sub``..., made if need be and proven writable (a file created and
+    removed in it); InputError naming the folder and the reason if not."""
+    folder = Path(output, *sub)
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"cannot write the output folder {folder}: it is a file")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise InputError(f"cannot write the output folder {folder}: {exc.strerror or exc}") from None
+    return folder
 
 
 def per_cell(trials: int) -> str:

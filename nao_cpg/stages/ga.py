@@ -12,8 +12,9 @@ import os
 import time
 from pathlib import Path
 
+from nao_cpg import ga
 from nao_cpg.graph import NodeGraph
-from nao_cpg.stages import StageError
+from nao_cpg.stages import InputError, ResumeError, StageError, output_folder
 
 #: What a worker's sim_node runs with: lockstep (repeatable episodes), as fast as it can.
 WORKER_SIM = {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0}
@@ -34,34 +35,80 @@ def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> 
     return names
 
 
+def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
+               generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
+               max_learning_s: float = 150.0) -> tuple[ga.GaRun, Path, int]:
+    """What the stage checks before it starts a process: (the run, the GA's folder ``<output>/ga``,
+    the worker count). The GA parameters go through ga_node's own check (``ga.ga_run``); a
+    checkpoint in the folder must be one this run resumes. InputError / ResumeError naming the problem."""
+    try:
+        run = ga.ga_run({"experiment": experiment, "population": population, "generations": generations,
+                         "episode_s": float(episode_s), "seed": seed, "objective": objective,
+                         "max_learning_s": float(max_learning_s)})
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    n = (os.cpu_count() or 1) if workers is None else workers
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InputError(f"workers must be an integer >= 1, got {workers!r}")
+    ga_dir = output_folder(output, "ga")
+    try:
+        ga.resumable(ga_dir, run.settings, run.conditions)
+    except ga.CheckpointError as exc:
+        raise ResumeError(str(exc)) from None
+    return run, ga_dir, n
+
+
+def _new_lines(path: Path, offset: int) -> tuple[list[str], int]:
+    """The whole lines written to ``path`` after byte ``offset``, and the offset after them."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(offset)
+            data = f.read()
+    except FileNotFoundError:
+        return [], offset
+    whole = data[:data.rfind(b"\n") + 1]
+    return whole.decode(errors="replace").splitlines(), offset + len(whole)
+
+
+def _ga_node_failed(returncode: int, lines: list[str], log_path: Path) -> StageError:
+    said = [line.split("] ", 2)[-1] for line in lines if line.strip()]
+    why = said[-1] if said else "no output"
+    if returncode < 0:
+        why = f"killed by signal {-returncode}"
+    error = {2: InputError, 3: ResumeError}.get(returncode, StageError)
+    return error(f"ga_node exited with {returncode}: {why} (log {log_path})")
+
+
 def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
                  generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
                  max_learning_s: float = 150.0, teach_bag: str | None = None, domain_id: int | None = None,
                  log=print) -> Path:
-    """Run the GA (see the module doc); returns the GA's output folder."""
+    """Run the GA (see the module doc); returns the GA's output folder. Checks everything it can
+    (``prepare_ga``) before it starts a process."""
     from nao_cpg.stages.learn import default_teach_bag
 
-    out = Path(output)
-    ga_dir = out / "ga"
-    ga_dir.mkdir(parents=True, exist_ok=True)
-    bag = str(teach_bag or default_teach_bag(out))
-    n = workers or os.cpu_count() or 1
+    run, ga_dir, n = prepare_ga(output, experiment, workers, population, generations, episode_s, seed, objective,
+                                max_learning_s)
+    bag = str(teach_bag or default_teach_bag(Path(output)))
     with NodeGraph(domain_id=domain_id, workdir=ga_dir / "graph") as graph:
         log(f"[ga] experiment {experiment}: {population} x {generations}, episodes of {episode_s} s, "
             f"{n} worker(s) on ROS_DOMAIN_ID={graph.domain_id} (localhost only), learning from {bag}")
         names = start_workers(graph, n, bag, ga_dir / "graph")
-        proc = graph.start("ga_node", params={
-            "experiment": experiment, "workers": names, "population": population, "generations": generations,
-            "episode_s": float(episode_s), "seed": seed, "objective": objective,
-            "max_learning_s": float(max_learning_s), "output_dir": str(ga_dir)})
-        shown = 0
-        while proc.poll() is None:
-            time.sleep(0.5)
-            lines = graph.log("ga_node").splitlines()
-            for line in lines[shown:]:
-                if "generation" in line or "best" in line or "dropped" in line or "resum" in line:
+        # the node logs are appended to: this run's lines are those after the current end
+        log_path = graph.workdir / "ga_node.log"
+        offset = log_path.stat().st_size if log_path.exists() else 0
+        proc = graph.start("ga_node", params={**run.parameters, "workers": names, "output_dir": str(ga_dir)})
+        said: list[str] = []
+        while True:
+            running = proc.poll() is None
+            lines, offset = _new_lines(log_path, offset)
+            said += lines
+            for line in lines:
+                if "generation" in line or "best" in line or "dropped" in line or "resum" in line or "extending" in line:
                     log(f"[ga] {line.split('] ', 2)[-1]}")
-            shown = len(lines)
+            if not running:
+                break
+            time.sleep(0.5)
         if proc.returncode != 0:
-            raise StageError(f"ga_node ended with {proc.returncode}:\n{graph.log('ga_node')[-3000:]}")
+            raise _ga_node_failed(proc.returncode, said, log_path)
     return ga_dir

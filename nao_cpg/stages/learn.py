@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from nao_cpg import cpg, model
-from nao_cpg.stages import StageError, process_pool
+from nao_cpg.stages import StageError, output_folder, process_pool
 
 MODEL_FILE = "cpg.yaml"
 #: The thesis' two settings of ch. 5.1 (everything else: our defaults).
@@ -98,8 +98,7 @@ def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.figures.cpg import perturbation_figures
 
-    out = Path(output)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(output)
     figures_dir = out / "figures"
     teach_bag = Path(bag) if bag else default_teach_bag(out)
     try:

@@ -42,7 +42,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, load_study_cpg, process_pool, trial_seed
+from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
 DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "right": -math.pi / 2}
@@ -241,13 +241,12 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
                    log: Callable[[str], Any] = print) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
     ``<output>/figures/push_survival.png``. StageError naming a bad argument or a missing CPG."""
-    from nao_cpg import cpg
-    from nao_cpg.sim import NaoSim
-
     impulses, directions = _check_args(impulses_ns, directions, trials, push_s)
     if not (math.isfinite(settle_s) and settle_s >= 0 and math.isfinite(observe_s) and observe_s > 0):
         raise StageError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
-    out = Path(output)
+    out = output_folder(output)
+    from nao_cpg import cpg  # pybullet prints its banner on import: not before a refusal
+    from nao_cpg.sim import NaoSim
     path, net = load_study_cpg(out, cpg_file)
     period = 1.0 / net.fundamental_hz
     with NaoSim() as probe:
@@ -284,7 +283,6 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     falls = [r.fall_after_s for r in results if r.fall_after_s is not None]
     log(f"[push] {len(results)} walks in {wall:.1f} s wall; falls {min(falls, default=math.nan):.2f}-"
         f"{max(falls, default=math.nan):.2f} s after the push")
-    out.mkdir(parents=True, exist_ok=True)
     study.figure = survival_figure(study, out / "figures" / FIGURE_FILE)
     study.yaml_file = out / YAML_FILE
     study.yaml_file.write_text(yaml.safe_dump(study.to_dict(), sort_keys=False))

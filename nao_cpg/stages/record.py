@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from nao_cpg.graph import NodeGraph
-from nao_cpg.stages import StageError
+from nao_cpg.stages import StageError, output_folder
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
 
 BAG_NAME = "reference_walk"
@@ -145,8 +145,7 @@ def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: floa
     from nao_cpg.client import GraphClient
     from nao_cpg.figures.gait import reference_gait_figures
 
-    out = Path(output)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(output)
     target = out / BAG_NAME
     if target.exists():
         shutil.rmtree(target)

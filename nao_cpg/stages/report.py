@@ -15,7 +15,7 @@ from pathlib import Path
 import yaml
 
 from nao_cpg.ga import load_checkpoint, read_individuals
-from nao_cpg.stages import StageError, per_cell
+from nao_cpg.stages import StageError, output_folder, per_cell
 from nao_cpg.stages.walk import read_params_file
 
 #: The thesis' results (DESIGN.md, "Thesis figures to beat"; thesis ch. 5.2): the best evolved gait
@@ -80,7 +80,7 @@ def _section(out: Path, title: str, text: str, figures=()) -> list[str]:
 
 def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
     """Write ``<output>/report.md`` (see the module doc); returns what it put in the headline."""
-    out = Path(output)
+    out = output_folder(output)
     record = _load_yaml(out / "record.yaml")
     learned = _load_yaml(out / "learn.yaml")
     walks = {name: _load_yaml(out / f"{name}.yaml") for name in ("walk", "walk_tuned")}

@@ -39,7 +39,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import numpy as np
 import yaml
 
-from nao_cpg.stages import StageError, load_study_cpg, process_pool, trial_seed
+from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
 if TYPE_CHECKING:
     from nao_cpg.sim.terrain import Terrain
@@ -248,7 +248,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
     from nao_cpg.cpg.state import to_dict
 
     wall0 = time.monotonic()
-    out = Path(output)
+    out = output_folder(output)
     gaits = tuple(gaits)
     terrains = tuple(terrains)
     if not gaits or any(g not in GAITS for g in gaits) or len(set(gaits)) != len(gaits):
@@ -306,7 +306,6 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
                          timeout_s=float(timeout_s), cpg_file=str(cpg_path) if cpg_path else None,
                          cpg_joints=cpg_joints, cells=cells, wall_s=time.monotonic() - wall0,
                          simulated=len(jobs))
-    out.mkdir(parents=True, exist_ok=True)
     (out / "terrain.yaml").write_text(study.to_yaml())
     log(f"[terrain] {study.wall_s:.0f} s wall; {out / 'terrain.yaml'}\n" + study.table_markdown())
     return study
