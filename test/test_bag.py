@@ -64,6 +64,7 @@ def test_write_read_round_trip(tmp_path, storage, compression):
     for r in recs[:500]:  # opened, appended to in two goes, closed
         w.write(*r)
     assert not (path / "metadata.yaml").exists(), "metadata.yaml appears only when the bag is closed"
+    assert w.failure is None
     for r in recs[500:]:
         w.write(*r)
     assert w.close() == path
@@ -203,9 +204,13 @@ def _folder(p, name, files=None):
     return p / name
 
 
-def _not_closed(p):
+def _killed_before_first_chunk(p):
+    """What a recorder killed before its first chunk leaves: an mcap holding its header record."""
     path = _good_bag(p)
     (path / "metadata.yaml").unlink()
+    f = next(path.glob("*.mcap"))
+    data = f.read_bytes()
+    f.write_bytes(data[:17 + int.from_bytes(data[9:17], "little")])
     return path
 
 
@@ -235,7 +240,7 @@ BAD_BAGS = {
                                   ["not a rosbag2 bag", "notes.bin"]),
     "garbage metadata.yaml": (lambda p: _folder(p, "g", {"metadata.yaml": b"just: [some, yaml"}), ["cannot be read"]),
     "foreign metadata.yaml": (lambda p: _folder(p, "y", {"metadata.yaml": b"hello: world\n"}), ["cannot be read"]),
-    "not closed (no metadata.yaml)": (_not_closed, ["not closed"]),
+    "killed before its first chunk": (_killed_before_first_chunk, ["not closed", "no whole message"]),
     "storage file missing": (_storage_missing, ["cannot be read", "missing"]),
     "truncated mcap": (lambda p: _truncated(p, "mcap", ".mcap", 0.5), ["damaged"]),
     "truncated sqlite3": (lambda p: _truncated(p, "sqlite3", ".db3", 0.3), ["good_sqlite3"]),

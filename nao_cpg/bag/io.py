@@ -11,13 +11,23 @@ sim time it was measured at), ``t_recv`` the bag's timestamp (when the recorder 
 seconds. A topic is named as recorded (``/joint_states``, ``/worker_3/joint_states``) or by its
 relative name (``joint_states``) when exactly one recorded topic ends with it.
 
-Every problem with a bag -- missing, not a bag, not closed, truncated, empty, without the topic asked
-for -- is a ``BagError`` (a ``ValueError``) whose message names the bag and the problem.
+Every problem with a bag -- missing, not a bag, truncated to nothing, empty, without the topic asked
+for -- is a ``BagError`` (a ``ValueError``) whose message names the bag and the problem. A bag that
+was not closed (its recorder killed, its disk full: no metadata.yaml, or an mcap without its summary)
+is read from what its storage files hold -- every whole mcap chunk, every committed sqlite3 row --
+with a ``BagRecoveredWarning`` saying what was recovered (``recovery.reindex`` writes its metadata.yaml).
 """
 from __future__ import annotations
 
 import datetime as _dt
+import errno
+import os
+import resource
 import sqlite3
+import time
+import warnings
+from collections import defaultdict
+from io import BytesIO
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -26,6 +36,8 @@ import numpy as np
 import yaml
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
+from rosbags.rosbag2.storage_sqlite3 import Sqlite3Writer
 from rosbags.typesys import Stores, get_typestore
 
 STORAGES = ("mcap", "sqlite3")
@@ -94,26 +106,186 @@ def new_bag_path(output_dir: str | Path, prefix: str = "rosbag2", now: _dt.datet
 
 
 # ------------------------------------------------------------------------------------------ writing
+class _WholeWrites:
+    """A storage file written without a Python-side buffer: each write() reaches the file whole (the
+    OS's page cache, which outlives a killed process) or raises OSError."""
+
+    def __init__(self, raw):
+        self.raw = raw
+
+    def write(self, data) -> int:
+        view = memoryview(data).cast("B")
+        total = len(view)
+        while view:
+            n = self.raw.write(view)
+            if not n:
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            view = view[n:]
+        return total
+
+    def tell(self) -> int:
+        return self.raw.tell()
+
+    def cut(self, size: int) -> None:
+        """Back to ``size`` bytes: what a failed write left after it is dropped."""
+        self.raw.truncate(size)
+        self.raw.seek(size)
+
+    def close(self) -> None:
+        self.raw.close()
+
+
+class _McapStorage(McapWriter):
+    """rosbags' mcap writer, unbuffered, with a ``flush()`` that closes the pending chunk (rosbags
+    closes one only when it reaches 1 MiB) and remembers the whole file up to there, so that a write
+    that fails can be undone and the file closed with the chunks before it."""
+
+    def __init__(self, path: Path, compression: CompressionMode):
+        super().__init__(path, compression)
+        self.bio.flush()
+        self.bio = _WholeWrites(self.bio.detach())
+        self.closed = False
+        self._mark()
+
+    def _mark(self) -> None:
+        self.good = (self.bio.tell(), len(self.chunks), dict(self.channel_stats), self.message_start_time,
+                     self.message_end_time)
+
+    def close_chunk(self) -> None:
+        super().close_chunk()
+        self._mark()
+
+    @property
+    def pending(self) -> bool:
+        return bool(self.chunk.msgs)
+
+    def flush(self) -> None:
+        if self.chunk.msgs:
+            self.close_chunk()
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, metadata)
+        self.closed = True
+
+    def undo(self) -> None:
+        """Drop what was written after the last whole chunk (and the pending chunk)."""
+        end, n, stats, t0, t1 = self.good
+        try:
+            self.bio.cut(end)
+        except OSError:
+            pass
+        self.chunks = self.chunks[:n]
+        self.channel_stats = {cid: stats.get(cid, 0) for cid in self.channel_stats}
+        self.message_start_time, self.message_end_time = t0, t1
+        self.chunk.bio, self.chunk.msgs = BytesIO(), defaultdict(list)
+        self.chunk.message_start_time, self.chunk.message_end_time = 2**63 - 1, 0
+
+    def finish(self, version: int, metadata: str) -> bool:
+        """After ``undo()``: the summary and footer; False (the file left without them, its chunks
+        still readable by nao_cpg.bag) when they cannot be written either."""
+        try:
+            self.close(version, metadata)
+            return True
+        except OSError:
+            self.undo()
+            self.bio.close()
+            self.closed = True
+            return False
+
+
+class _Sqlite3Storage(Sqlite3Writer):
+    """rosbags' sqlite3 writer with a ``flush()`` that commits (rosbags commits once, at close)."""
+
+    def __init__(self, path: Path, compression: CompressionMode):
+        super().__init__(path, compression)
+        self.closed = False
+
+    @property
+    def pending(self) -> bool:
+        return self.conn.in_transaction
+
+    def flush(self) -> None:
+        self.conn.commit()
+
+    def close(self, version: int, metadata: str) -> None:
+        super().close(version, metadata)
+        self.closed = True
+
+    def undo(self) -> None:
+        try:
+            self.conn.rollback()
+        except sqlite3.Error:
+            pass
+
+    def finish(self, version: int, metadata: str) -> bool:
+        try:
+            self.conn.execute("INSERT INTO metadata(metadata_version, metadata) VALUES(?, ?)", (version, metadata))
+            self.conn.commit()
+            return True
+        except sqlite3.Error:
+            self.undo()
+            return False
+        finally:
+            self.conn.close()
+            self.closed = True
+
+
+class _Writer(Writer):
+    STORAGE_PLUGINS = {StoragePlugin.SQLITE3: _Sqlite3Storage, StoragePlugin.MCAP: _McapStorage}
+
+
+def _reason(exc: BaseException, path: Path | None = None) -> str:
+    """What went wrong, in words; for sqlite (whose "disk I/O error" hides the errno) also what the
+    file system says: a file size limit reached, a full disk."""
+    if isinstance(exc, OSError):
+        return exc.strerror or str(exc)
+    text = str(exc)
+    if isinstance(exc, sqlite3.Error) and path is not None and path.is_dir():
+        name = getattr(exc, "sqlite_errorname", "")
+        text += f" ({name})" if name else ""
+        soft = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        if soft != resource.RLIM_INFINITY and any(f.stat().st_size >= soft - 65536 for f in path.iterdir()):
+            text += f": the file size limit (ulimit -f) of {soft} bytes is reached"
+        else:
+            st = os.statvfs(path)
+            if st.f_bavail * st.f_frsize < 1 << 20:
+                text += f": the disk has {st.f_bavail * st.f_frsize} bytes free"
+    return text
+
+
 class BagWriter:
     """A rosbag2 bag being written: ``open()``, ``write()`` records, ``close()`` (or use ``with``).
 
     ``path`` is the bag folder to create (it must not exist; its parents are created); ``storage`` is
     ``mcap`` (default) or ``sqlite3``; ``compression`` ``none`` (default) or ``zstd`` (rosbag2's file
     mode: the storage file is compressed when the bag is closed, as ``ros2 bag record
-    --compression-mode file --compression-format zstd`` does; readers decompress it). A topic's connection is added on its first record. ``counts``
-    holds the messages written per topic. Until ``close()`` the folder holds no metadata.yaml (as with
-    ``ros2 bag record``): a bag whose writer was killed is reported as not closed."""
+    --compression-mode file --compression-format zstd`` does; readers decompress it). A topic's
+    connection is added on its first record. ``counts`` holds the messages written per topic.
 
-    def __init__(self, path: str | Path, storage: str = "mcap", compression: str = "none"):
+    What a killed writer loses: messages reach the storage file at the latest ``flush_s`` (wall
+    seconds) after the first one not yet in it -- on the next ``write()`` or ``flush(flush_s)`` (call
+    it from a timer when messages may stop coming): an mcap chunk is closed and written, a sqlite3
+    transaction committed. metadata.yaml is written at ``close()`` (as ``ros2 bag record`` does); a
+    killed writer's bag is read from its storage files (``nao_cpg.bag`` warns) and
+    ``recovery.reindex`` (``nao-cpg bag reindex``) writes its metadata.yaml.
+
+    A write or close that fails (a full disk: ENOSPC, a file size limit: EFBIG) closes the bag with
+    what was in its file before -- the last whole chunk, the last commit -- and writes its
+    metadata.yaml if there is room; ``failure`` says why, ``counts`` what the bag holds, and the
+    BagError raised says both. The writer is closed from then on."""
+
+    def __init__(self, path: str | Path, storage: str = "mcap", compression: str = "none", flush_s: float = 0.5):
         if storage not in STORAGES:
             raise BagError(f"storage must be one of {', '.join(STORAGES)}, got {storage!r}")
         if compression not in COMPRESSIONS:
             raise BagError(f"compression must be one of {', '.join(COMPRESSIONS)}, got {compression!r}")
         self.path = Path(path)
-        self.storage, self.compression = storage, compression
+        self.storage, self.compression, self.flush_s = storage, compression, float(flush_s)
         self.counts: dict[str, int] = {}
-        self._writer: Writer | None = None
+        self.failure: str | None = None
+        self._writer: _Writer | None = None
         self._connections: dict[tuple[str, str], object] = {}
+        self._unflushed_since: float | None = None
 
     @property
     def is_open(self) -> bool:
@@ -125,13 +297,12 @@ class BagWriter:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
-            writer = Writer(self.path, version=9, storage_plugin=plugin)
+            writer = _Writer(self.path, version=9, storage_plugin=plugin)
             if self.compression == "zstd":
                 writer.set_compression(CompressionMode.FILE, CompressionFormat.ZSTD)
             writer.open()
         except (OSError, sqlite3.Error) as exc:
-            raise BagError(f"cannot write bag {self.path}: {exc.strerror or exc}"
-                           if isinstance(exc, OSError) else f"cannot write bag {self.path}: {exc}") from None
+            raise BagError(f"cannot write bag {self.path}: {_reason(exc)}") from None
         except Exception as exc:  # rosbags' WriterError
             raise BagError(f"cannot write bag {self.path}: {exc}") from None
         self._writer = writer
@@ -140,17 +311,41 @@ class BagWriter:
     def write(self, topic: str, msgtype: str, timestamp_ns: int, data) -> None:
         """Append one message: its topic (as it should appear in the bag), type, time and CDR bytes."""
         if self._writer is None:
-            raise BagError(f"bag {self.path} is not open for writing")
-        conn = self._connections.get((topic, msgtype))
-        if conn is None:
-            try:
-                conn = self._writer.add_connection(topic, msgtype, typestore=typestore())
-            except KeyError:
-                raise BagError(f"bag {self.path}: unknown message type {msgtype!r} for topic {topic}") from None
-            self._connections[(topic, msgtype)] = conn
-            self.counts.setdefault(topic, 0)
-        self._writer.write(conn, int(timestamp_ns), data)
-        self.counts[topic] += 1
+            raise BagError(f"bag {self.path} is not open for writing"
+                           + (f" (it was closed when writing failed: {self.failure})" if self.failure else ""))
+        try:
+            conn = self._connections.get((topic, msgtype))
+            if conn is None:
+                try:
+                    conn = self._writer.add_connection(topic, msgtype, typestore=typestore())
+                except KeyError:
+                    raise BagError(f"bag {self.path}: unknown message type {msgtype!r} for topic {topic}") from None
+                self._connections[(topic, msgtype)] = conn
+                self.counts.setdefault(topic, 0)
+            self._writer.write(conn, int(timestamp_ns), data)
+            self.counts[topic] += 1
+            now = time.monotonic()
+            if self._unflushed_since is None:
+                self._unflushed_since = now
+            elif now - self._unflushed_since >= self.flush_s:
+                self._writer.storage.flush()
+                self._unflushed_since = None
+        except (OSError, sqlite3.Error) as exc:
+            self._fail(exc, "writing")
+
+    def flush(self, max_age_s: float = 0.0) -> bool:
+        """Put the messages not yet in the storage file into it, if the first of them is at least
+        ``max_age_s`` wall seconds old; True if it did. A failure is handled as in ``write()``."""
+        if self._writer is None or self._unflushed_since is None:
+            return False
+        if time.monotonic() - self._unflushed_since < max_age_s:
+            return False
+        try:
+            self._writer.storage.flush()
+        except (OSError, sqlite3.Error) as exc:
+            self._fail(exc, "writing")
+        self._unflushed_since = None
+        return True
 
     @property
     def message_count(self) -> int:
@@ -158,13 +353,49 @@ class BagWriter:
 
     def close(self) -> Path:
         """Finish the storage file and write metadata.yaml; the bag is readable from then on."""
-        writer, self._writer = self._writer, None
+        writer = self._writer
         if writer is not None:
             try:
                 writer.close()
             except (OSError, sqlite3.Error) as exc:
-                raise BagError(f"cannot close bag {self.path}: {exc}") from None
+                self._fail(exc, "closing")
+            self._writer = None
         return self.path
+
+    def _fail(self, exc: BaseException, doing: str) -> None:
+        """Close the bag with what its file held before ``exc``, then raise the BagError that says so."""
+        from .recovery import Scan, metadata, write_metadata
+        writer, self._writer = self._writer, None
+        storage = writer.storage if writer.storage is not None else None
+        self.failure = f"{doing} {self.path} failed: {_reason(exc, self.path)}"
+        for tmp in self.path.glob("*.tmp"):  # a compression or metadata.yaml cut short by the failure
+            tmp.unlink(missing_ok=True)
+        notes = []
+        open_storage = storage is not None and not storage.closed
+        try:
+            if open_storage:
+                storage.undo()
+            with Scan(self.path) as scan:
+                meta = metadata(scan)
+                self.counts = {t.name: t.count for t in scan.topics.values()}
+            # metadata.yaml first: on a full disk it matters more than the mcap summary (without it no
+            # other reader knows the folder for a bag; the chunks read without a summary)
+            try:
+                write_metadata(self.path, meta)
+            except BagError as err:
+                notes.append(f"{err}; `nao-cpg bag reindex {self.path}` writes it once there is room")
+            if open_storage:
+                info = yaml.safe_dump(meta["rosbag2_bagfile_information"], default_flow_style=False).strip()
+                if not storage.finish(9, info):
+                    notes.append("its storage file could not be finished (nao_cpg.bag reads what it holds)")
+        except BagError as err:
+            notes.append(str(err))
+        finally:
+            if open_storage and not storage.closed:
+                storage.abort()
+        writer.storage = None
+        kept = f"the bag keeps the {self.message_count} messages written before"
+        raise BagError("; ".join([self.failure, kept] + notes))
 
     def __enter__(self) -> "BagWriter":
         return self.open() if not self.is_open else self
@@ -276,35 +507,68 @@ class BagInfo:
         raise BagError(f"bag {self.path}: topic {topic} is ambiguous ({', '.join(t.name for t in found)})")
 
 
-def _check_folder(path: Path) -> None:
+class BagRecoveredWarning(UserWarning):
+    """A bag read from what its storage files hold, not from a closed bag's index (its recorder was
+    killed, or its disk was full): the warning says what was recovered and what was left out."""
+
+
+def _check_folder(path: Path) -> str | None:
+    """Raise BagError for a path that is no bag; else why the bag must be read from its storage
+    files (not closed), or None for a closed bag."""
+    from .recovery import MCAP_MAGIC, hot_journal, storage_files
     if not path.exists():
         raise BagError(f"no bag at {path}: the path does not exist")
     if not path.is_dir():
         raise BagError(f"{path} is a file, not a rosbag2 bag folder (a folder with metadata.yaml)")
+    stored = storage_files(path)
     if not (path / "metadata.yaml").exists():
+        if stored:
+            return "was not closed (no metadata.yaml: its recorder was killed, or its disk was full)"
         files = sorted(p.name for p in path.iterdir())
-        if any(f.endswith((".mcap", ".db3")) for f in files):
-            raise BagError(f"bag {path} was not closed (no metadata.yaml next to {', '.join(files)}): "
-                           f"its recorder was killed before it could finish the bag")
         raise BagError(f"{path} is not a rosbag2 bag: no metadata.yaml "
                        f"(it holds {', '.join(files[:5]) or 'nothing'}{' ...' if len(files) > 5 else ''})")
+    for f in stored:
+        if f.suffix == ".mcap" and f.stat().st_size >= 8:
+            with f.open("rb") as fh:
+                fh.seek(-8, 2)
+                if fh.read(8) != MCAP_MAGIC:
+                    return f"was not closed ({f.name} has no mcap summary and footer)"
+        if f.suffix == ".db3" and hot_journal(f):
+            return f"was not closed ({f.name} has an unfinished transaction)"
+    return None
 
 
 class _OpenBag:
-    """rosbags' Reader, with every failure turned into a BagError that names the bag."""
+    """rosbags' Reader for a closed bag; for one that was not closed, what its storage files hold
+    (``recovery.Scan``, with a BagRecoveredWarning). Every failure is a BagError that names the bag."""
 
     def __init__(self, path: str | Path):
+        from .recovery import Scan
         self.path = Path(path)
-        _check_folder(self.path)
+        self.reader = self.scan = None
+        not_closed = _check_folder(self.path)
+        if not_closed:
+            self.scan = Scan(self.path)
+            if not self.scan.message_count:
+                self.scan.close()
+                raise BagError(f"bag {self.path} {not_closed} and holds no whole message to recover "
+                               f"(damaged, or killed before its first chunk or commit): {self.scan.summary()}")
+            hint = "" if (self.path / "metadata.yaml").exists() else \
+                f"; `nao-cpg bag reindex {self.path}` writes its metadata.yaml"
+            warnings.warn(f"bag {self.path} {not_closed}: recovered {self.scan.summary()}{hint}",
+                          BagRecoveredWarning, stacklevel=3)
+            return
         try:
             self.reader = Reader(self.path)
             self.reader.open()
-        except BagError:
-            raise
         except Exception as exc:
             raise BagError(f"bag {self.path} cannot be read (damaged or not a rosbag2 bag): {exc}") from None
 
     def info(self) -> BagInfo:
+        if self.scan is not None:
+            s = self.scan
+            topics = {t.name: TopicInfo(t.name, t.msgtype, t.count) for t in s.topics.values()}
+            return BagInfo(self.path, s.storage, s.start_ns, (s.end_ns - s.start_ns) * 1e-9, s.message_count, topics)
         r = self.reader
         topics = {c.topic: TopicInfo(c.topic, c.msgtype, c.msgcount) for c in r.connections}
         try:
@@ -317,16 +581,24 @@ class _OpenBag:
                        count, topics)
 
     def raw(self, topic: str) -> Iterator[tuple[int, bytes]]:
-        conns = [c for c in self.reader.connections if c.topic == topic]
         try:
+            if self.scan is not None:
+                yield from self.scan.messages(topic)
+                return
+            conns = [c for c in self.reader.connections if c.topic == topic]
             for _, stamp_ns, data in self.reader.messages(conns):
                 yield stamp_ns, data
+        except BagError:
+            raise
         except Exception as exc:
             raise BagError(f"bag {self.path} is damaged (truncated?) reading {topic}: {exc}") from None
 
     def close(self) -> None:
         try:
-            self.reader.close()
+            if self.scan is not None:
+                self.scan.close()
+            if self.reader is not None:
+                self.reader.close()
         except Exception:
             pass
 
