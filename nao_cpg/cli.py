@@ -10,6 +10,7 @@
     nao-cpg report    report.md from what the stages measured, next to the thesis, with a GIF of the walk
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
+    nao-cpg bag       bag tools: `bag reindex BAG` rebuilds metadata.yaml from the storage files
 """
 from __future__ import annotations
 
@@ -161,6 +162,18 @@ def _urdf(args) -> int:
     return urdf.main(["--check"] if args.check else [])
 
 
+def _bag_reindex(args) -> int:
+    from nao_cpg.bag import BagError, reindex
+    try:
+        r = reindex(args.bag)
+    except BagError as exc:
+        print(f"[nao-cpg] bag reindex: {exc}", file=sys.stderr)
+        return 2
+    state = "closed" if r.complete else "not closed: what its files hold"
+    print(f"[bag] {r.metadata_path}: {r.storage}, {r.message_count} messages ({state}; {r.summary})")
+    return 0
+
+
 def _interrupted(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
@@ -268,6 +281,12 @@ def parser() -> argparse.ArgumentParser:
     ur = sub.add_parser("urdf", help="regenerate urdf/nao.urdf from the facts")
     ur.add_argument("--check", action="store_true", help="exit 1 if the committed file is stale")
     ur.set_defaults(func=_urdf)
+    bg = sub.add_parser("bag", help="bag tools (reindex)")
+    bag_sub = bg.add_subparsers(dest="bag_command", required=True)
+    ri = bag_sub.add_parser("reindex", help="rebuild BAG/metadata.yaml from its .mcap/.db3 files "
+                                            "(a bag whose recorder was killed), as `ros2 bag reindex` does")
+    ri.add_argument("bag", help="the bag folder")
+    ri.set_defaults(func=_bag_reindex)
     return ap
 
 

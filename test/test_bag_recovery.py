@@ -20,7 +20,6 @@ import yaml
 from rosbags.rosbag2 import Reader
 
 from nao_cpg import bag, cli
-from nao_cpg.bag import recovery
 
 from test_bag import synthetic_records
 
