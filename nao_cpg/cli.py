@@ -152,6 +152,8 @@ def _demo(args) -> int:
 
 
 def _picture(args) -> int:
+    from nao_cpg.stages import output_folder
+    output_folder(Path(args.output).parent)  # --output is the PNG file
     from nao_cpg.sim.picture import write_picture
     print(write_picture(Path(args.output), posture=args.posture))
     return 0

@@ -59,10 +59,14 @@ def test_an_output_that_is_a_file_is_one_line_and_exit_2(command, tmp_path):
     assert file.read_text() == "not a folder\n"
 
 
+def test_a_picture_into_an_unwritable_folder_is_one_line_and_exit_2():
+    refused(nao_cpg("picture", "--output", "/proc/x/robot.png"), 2, "cannot write the output folder /proc/x")
+
+
 def test_every_subcommand_that_writes_an_output_is_in_the_corpus():
     with_output = {name for name, p in subcommands().items()
                    if any("--output" in a.option_strings for a in p._actions)}
-    assert with_output - {"picture"} <= set(OUTPUT_COMMANDS)  # picture's --output is a PNG file
+    assert with_output - {"picture"} <= set(OUTPUT_COMMANDS)  # picture's --output is a PNG file: above
 
 
 # ------------------------------------------------------------------ --domain-id

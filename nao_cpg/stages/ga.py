@@ -9,6 +9,7 @@ again on the same output it resumes the run.
 from __future__ import annotations
 
 import os
+import re
 import time
 from pathlib import Path
 
@@ -70,8 +71,13 @@ def _new_lines(path: Path, offset: int) -> tuple[list[str], int]:
     return whole.decode(errors="replace").splitlines(), offset + len(whole)
 
 
+def _text(line: str) -> str:
+    """A node log line without its ``[LEVEL] [time] [node]:`` prefix."""
+    return re.sub(r"^(\[[^\]]*\]:?\s*)+", "", line)
+
+
 def _ga_node_failed(returncode: int, lines: list[str], log_path: Path) -> StageError:
-    said = [line.split("] ", 2)[-1] for line in lines if line.strip()]
+    said = [_text(line) for line in lines if line.strip()]
     why = said[-1] if said else "no output"
     if returncode < 0:
         why = f"killed by signal {-returncode}"
@@ -105,7 +111,7 @@ def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = 
             said += lines
             for line in lines:
                 if "generation" in line or "best" in line or "dropped" in line or "resum" in line or "extending" in line:
-                    log(f"[ga] {line.split('] ', 2)[-1]}")
+                    log(f"[ga] {_text(line)}")
             if not running:
                 break
             time.sleep(0.5)
