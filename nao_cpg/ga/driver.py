@@ -252,7 +252,9 @@ def resumable(output_dir: str | os.PathLike, settings: GaSettings,
         raise CheckpointError(f"{path} was written with other settings: " + "; ".join(diff)
                               + "; use another output folder, or the same settings")
     done = ckpt["generation"]
-    if not isinstance(done, int) or done > settings.generations:
+    if isinstance(done, bool) or not isinstance(done, int) or done < 0:
+        raise CheckpointError(f"{path}: not a whole checkpoint (generation {done!r})")
+    if done > settings.generations:
         raise CheckpointError(f"{path} holds generation {done!r}, more than the generations asked "
                               f"({settings.generations}): a run cannot be shortened; ask for {done!r} or more "
                               "(more extends it)")
@@ -503,8 +505,7 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
         if g >= settings.generations:
             log(f"{out}: the run finished already (generation {g}); more --generations extend it")
             return run.result()
-        planned = ckpt["settings"].get("generations")
-        if g >= planned:
+        if g >= ckpt["settings"].get("generations", settings.generations):
             log(f"{out}: extending the finished run from generation {g} to {settings.generations}")
         else:
             log(f"{out}: resuming after generation {g}/{settings.generations} ({run.evaluations} episodes so far)")
