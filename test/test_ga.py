@@ -175,7 +175,8 @@ def test_a_finished_run_extended_with_more_generations_equals_the_longer_straigh
     assert json.loads((tmp_path / "extended" / "checkpoint.json").read_text())["settings"]["generations"] == 5
     assert extended.best_genes == run_ga(long_, Counting(), tmp_path / "straight", log=quiet).best_genes
     # and it cannot be shortened: the reason says how many generations it holds
-    with pytest.raises(ga.CheckpointError, match=r"checkpoint.json holds generation 5, more than the generations asked \(3\)"):
+    with pytest.raises(ga.CheckpointError,
+                       match=r"checkpoint.json holds generation 5, more than the generations asked \(3\)"):
         run_ga(dataclasses.replace(long_, generations=3), synthetic, tmp_path / "extended", log=quiet)
 
 

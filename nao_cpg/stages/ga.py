@@ -110,7 +110,7 @@ def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = 
             lines, offset = _new_lines(log_path, offset)
             said += lines
             for line in lines:
-                if "generation" in line or "best" in line or "dropped" in line or "resum" in line or "extending" in line:
+                if any(w in line for w in ("generation", "best", "dropped", "resum", "extending")):
                     log(f"[ga] {_text(line)}")
             if not running:
                 break
