@@ -4,6 +4,12 @@ Each topic is subscribed with ``raw=True`` (its type from ``nao_cpg.bag.MSGTYPES
 go to the bag unchanged, stamped with the time they were received (the node's clock: wall time, or
 sim time with ``use_sim_time``). ``~/start`` opens a new bag folder under ``output_dir``; ``~/stop``
 closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is.
+
+A killed recorder (SIGKILL) loses at most the last second of messages: the bag's file is flushed
+(an mcap chunk written, a sqlite3 transaction committed) every ``FLUSH_S`` of wall time, by the
+message that finds it due or by a timer when messages stop. A write that fails (disk full, file size
+limit) ends the recording: the bag is closed with what it holds, the node logs the reason and answers
+it on ``~/status`` and ``~/stop``, and lives on (``~/start`` again, e.g. with another output_dir).
 """
 from __future__ import annotations
 
@@ -12,6 +18,7 @@ from functools import partial
 
 import rclpy
 
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -21,6 +28,7 @@ from nao_cpg import bag
 from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
 from nao_cpg.nodes.messages import message_class
 
+FLUSH_S = 0.5  # wall s: the most a message waits before it is in the bag's file
 
 class RecorderNode(Node):
     def __init__(self):
@@ -42,6 +50,7 @@ class RecorderNode(Node):
             raise ParameterError("topics: give at least one topic to record")
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.writer: bag.BagWriter | None = None
+        self.failure: str | None = None  # why the last recording ended by itself (a failed write)
         self.topics = []
         self.matched: dict[str, int] = {}  # topic -> publishers matched with
         for spec in topics:
@@ -58,6 +67,8 @@ class RecorderNode(Node):
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/status", self._on_status)
+        # wall time: with use_sim_time a paused sim would hold the flush back
+        self.create_timer(FLUSH_S / 2, self._flush_due, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recorder for {', '.join(self.topics)} ({self.storage}), bags under {output_dir}")
         if autostart:
             ok, message = self.start()
@@ -71,41 +82,66 @@ class RecorderNode(Node):
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.writer is not None:
-            self.writer.write(topic, msgtype, self.get_clock().now().nanoseconds, data)
+            try:
+                self.writer.write(topic, msgtype, self.get_clock().now().nanoseconds, data)
+            except bag.BagError as exc:
+                self._failed(exc)
+
+    def _flush_due(self) -> None:
+        if self.writer is not None:
+            try:
+                self.writer.flush(self.writer.flush_s)
+            except bag.BagError as exc:
+                self._failed(exc)
+
+    def _failed(self, exc: bag.BagError, writer: bag.BagWriter | None = None) -> None:
+        """The writer closed the bag with what it holds: recording has stopped, for the reason given."""
+        writer, self.writer = writer or self.writer, None
+        self.failure = f"recording stopped: {exc}"
+        self._log("error", f"{self.failure} ({writer.message_count} messages in {writer.path})")
+
+    def _log(self, level: str, message: str) -> None:
+        if not rclpy.ok():  # the end of the process: rosout (and the node's handle) are gone
+            print(f"[{level.upper()}] [{self.label}]: {message}", flush=True)
+        elif level == "error":  # (rclpy wants one severity per line that logs)
+            self.get_logger().error(message)
+        else:
+            self.get_logger().info(message)
 
     def start(self) -> tuple[bool, str]:
         if self.writer is not None:
             return False, f"already recording to {self.writer.path}"
         try:
             output_dir = self.get_parameter("output_dir").value
-            writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage, self.compression).open()
+            writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage, self.compression, FLUSH_S).open()
         except bag.BagError as exc:
             self.get_logger().error(str(exc))
             return False, str(exc)
-        self.writer = writer
+        self.writer, self.failure = writer, None
         self.get_logger().info(f"recording to {writer.path}")
         return True, f"recording to {writer.path}"
 
     def stop(self) -> tuple[bool, str]:
         writer, self.writer = self.writer, None
         if writer is None:
-            return False, "not recording"
+            return False, f"not recording ({self.failure})" if self.failure else "not recording"
         try:
             path = writer.close()
         except bag.BagError as exc:
-            return False, str(exc)
+            self._failed(exc, writer)
+            return False, self.failure
         counts = ", ".join(f"{t} {n}" for t, n in writer.counts.items()) or "nothing"
         message = f"bag {path}: {writer.message_count} messages ({counts})"
-        if rclpy.ok():
-            self.get_logger().info(message)
-        else:  # the end of the process: rosout (and the node's handle) are gone
-            print(f"[INFO] [{self.label}]: {message}", flush=True)
+        self._log("info", message)
         return True, message
 
     def status(self) -> str:
         """Per topic: the publishers this recorder is matched with, and the messages in the open bag."""
         counts = self.writer.counts if self.writer is not None else {}
-        state = f"recording to {self.writer.path}" if self.writer is not None else "not recording"
+        if self.writer is not None:
+            state = f"recording to {self.writer.path}"
+        else:
+            state = f"not recording ({self.failure})" if self.failure else "not recording"
         return state + "; " + ", ".join(f"{t}: {self.matched.get(t, 0)} publisher(s), {counts.get(t, 0)} messages"
                                         for t in self.topics)
 
