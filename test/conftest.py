@@ -1,10 +1,13 @@
 """Shared test set-up: one DDS domain per pytest run, a test-side ROS node, and node graphs that end.
 
 At import time (before anything can call ``rclpy.init``) the run claims a ROS_DOMAIN_ID of its own
-and sets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and a temporary ``ROS_LOG_DIR`` in os.environ,
-so neither the test process nor the node processes it starts hear (or disturb) any other ROS 2 graph
-on the machine — including other pytest runs (each pytest-xdist worker is its own process and claims
-its own id). rclpy is imported only by the fixtures that need it: the pure-module tests run without it.
+and sets, in os.environ, a temporary ``ROS_LOG_DIR`` and the DDS settings of nao_cpg.graph.ros_env
+(Fast DDS on loopback and shared memory only, ``config/fastdds_localhost.xml``), so neither the test
+process nor the node processes it starts hear (or disturb) any other ROS 2 graph on the machine —
+including other pytest runs (each pytest-xdist worker is its own process and claims its own id) —
+and no other host reaches them (``NAO_CPG_ALLOW_NETWORK`` is removed; test_network.py opts in for
+its one graph that must be reachable). rclpy is imported only by the fixtures that need it: the
+pure-module tests run without it.
 
 Fixtures
     ros_node      (session)  the test-side nao_cpg.client.GraphClient (own rclpy context, shut down at the end)
@@ -34,25 +37,27 @@ from pathlib import Path
 
 import pytest
 
-from nao_cpg.graph import NodeGraph, free_domain_id
+from nao_cpg.graph import ALLOW_NETWORK_ENV, DDS_ENV_KEYS, NodeGraph, free_domain_id, ros_env
 
 
 # ------------------------------------------------------------------ the run's own DDS domain
 DOMAIN_ID = free_domain_id()  # claimed (flock) for the life of this process: no other run shares it
 ROS_LOG_DIR = tempfile.mkdtemp(prefix="nao_cpg_test_ros_log_")
 atexit.register(shutil.rmtree, ROS_LOG_DIR, True)
-os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.pop("ROS_LOCALHOST_ONLY", None)  # ignored by kilted; don't let it suggest otherwise
-os.environ["ROS_LOG_DIR"] = ROS_LOG_DIR
-os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+# The test process joins the graphs as one of their processes: the same DDS settings as NodeGraph
+# gives them (loopback-only Fast DDS profile, discovery on 127.0.0.1), not only the same domain.
+_ROS_ENV = ros_env(DOMAIN_ID, ROS_LOG_DIR, allow_network=False)
+for _key in (*DDS_ENV_KEYS, ALLOW_NETWORK_ENV):
+    os.environ.pop(_key, None)
+os.environ.update({k: v for k, v in _ROS_ENV.items() if k in DDS_ENV_KEYS or k == "ROS_LOG_DIR"})
 if sys.prefix not in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
     os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(
         p for p in (os.environ.get("AMENT_PREFIX_PATH", ""), sys.prefix) if p)
 
 
 def pytest_report_header(config):
-    return f"ROS_DOMAIN_ID={DOMAIN_ID} (claimed for this run), ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST"
+    return (f"ROS_DOMAIN_ID={DOMAIN_ID} (claimed for this run), loopback-only DDS "
+            f"(FASTDDS_DEFAULT_PROFILES_FILE={_ROS_ENV['FASTDDS_DEFAULT_PROFILES_FILE']})")
 
 
 # ------------------------------------------------------------------ node graphs that always end
