@@ -71,17 +71,22 @@ class GraphClient:
     """An rclpy context + node + single-threaded executor; ``close()`` ends all three."""
 
     def __init__(self, name: str = "nao_cpg_client", env: dict | None = None):
-        """``env``: a graph's environment (``NodeGraph.env``) whose ROS_DOMAIN_ID and discovery range
-        this process takes on (in os.environ: rclpy reads them at init), so it joins that graph."""
+        """``env``: a graph's environment (``NodeGraph.env``) whose DDS settings (domain id, discovery,
+        the loopback-only Fast DDS profile: ``graph.DDS_ENV_KEYS``) this process takes on (in
+        os.environ: rclpy and Fast DDS read them at init), so it joins that graph as one of it."""
         import os
 
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
-        for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
-            if env is not None and key in env:
+        from nao_cpg.graph import DDS_ENV_KEYS
+
+        for key in DDS_ENV_KEYS if env is not None else ():
+            if key in env:
                 os.environ[key] = env[key]
+            else:
+                os.environ.pop(key, None)
         self.context = rclpy.Context()
         rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(name, context=self.context)
