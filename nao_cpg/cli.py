@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -203,6 +204,9 @@ def _add_domain_id(p: argparse.ArgumentParser) -> None:
     p.add_argument("--domain-id", type=_domain_id, default=None,
                    help="ROS_DOMAIN_ID, 0-101 or 215-232 (the ROS 2 docs' ranges: other ids clash with Linux's "
                         "ephemeral ports or pass the highest UDP port; default: a free one of 1-100)")
+    p.add_argument("--allow-network", action="store_true",
+                   help="let other hosts reach the nodes (DDS on every interface, your own DDS settings; "
+                        "= NAO_CPG_ALLOW_NETWORK=1). Default: loopback and shared memory only")
 
 
 def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> None:
@@ -295,6 +299,11 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from nao_cpg.stages import StageError
+    if getattr(args, "allow_network", False):
+        from nao_cpg.graph import ALLOW_NETWORK_ENV
+        os.environ[ALLOW_NETWORK_ENV] = "1"  # read by every NodeGraph the stage starts
+        print("[nao-cpg] --allow-network: the nodes listen on every interface; any host that can reach this "
+              "machine can discover and command them", file=sys.stderr)
     # `kill` ends the graph like Ctrl-C does (the nodes run in sessions of their own: nothing else
     # would end them). An ignored SIGINT (started in the background by a shell) stays ignored.
     signal.signal(signal.SIGTERM, _interrupted)
