@@ -6,10 +6,11 @@
     gui: false                # pybullet GUI window (needs a display)
     physics_hz: 200           # physics steps per second, an integer multiple of control_hz
     control_hz: 100           # joint_states & sensors published, commands applied, per control tick
-    real_time_factor: 1.0     # 1 = real time, 0 = as fast as possible
+    real_time_factor: 1.0     # 1 = real time, 0 = as fast as possible (else 0.01-100)
     lockstep: false           # wait (bounded) for the controller's command each tick: deterministic
-    lockstep_timeout_s: 1.0   # longest wait for a command (wall seconds)
+    lockstep_timeout_s: 1.0   # longest wait for a command (wall seconds, up to 60)
     pause_at_s: 0.0           # pause once the state of this sim time (s) is published (0 = never)
+    pause_on_fall: false      # pause once the state in which fallen turns true is published
     fraction_max_speed: 0.3   # setAngles speed fraction of one-point trajectories (thesis: 0.3)
     initial_posture: StandInit  # StandInit, StandZero or Crouch
     terrain: flat             # flat, incline, step, rough

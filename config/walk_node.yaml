@@ -4,6 +4,7 @@
   ros__parameters:
     control_hz: 100             # the sim's control rate: one command per joint_states
     odometry_feedback: true     # re-plan moveTo footsteps from measured odom (false: open loop, repeatable)
+    lookahead_s: 0.3            # each command plans this far ahead: a late command does not stall the robot
     max_step_x: 0.04            # NAOqi MaxStepX (m)
     max_step_y: 0.14            # NAOqi MaxStepY: largest lateral foot position (m)
     max_step_theta: 0.349       # NAOqi MaxStepTheta (rad)

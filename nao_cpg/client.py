@@ -120,8 +120,8 @@ class GraphClient:
         before we subscribed (a transient-local topic, like ``fallen`` or ``cpg_node/running``)."""
         listener = Listener(maxlen)
         if latched:
-            from rclpy.qos import DurabilityPolicy, QoSProfile
-            self.subscribe(msg_type, topic, listener, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+            from nao_cpg.nodes.common import LATCHED
+            self.subscribe(msg_type, topic, listener, LATCHED)
         else:
             self.subscribe(msg_type, topic, listener, depth)
         return listener

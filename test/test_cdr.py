@@ -7,7 +7,7 @@ from geometry_msgs.msg import PointStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Bool, Float32, Float32MultiArray  # noqa: E402
+from std_msgs.msg import Float32, Float32MultiArray  # noqa: E402
 
 from nao_cpg import model  # noqa: E402
 from nao_cpg.nodes import cdr  # noqa: E402
@@ -69,24 +69,25 @@ def test_point_stamped(frame):
 
 
 @pytest.mark.parametrize("value", [True, False])
-def test_bool_and_clock(value):
-    assert deserialize(cdr.boolean(value), Bool).data is value
+def test_float32_and_clock(value):
     assert deserialize(cdr.float32(0.0625 if value else -1.5), Float32).data == (0.0625 if value else -1.5)
     clk = deserialize(cdr.clock(T), Clock)
     assert (clk.clock.sec, clk.clock.nanosec) == (12, 345678901)
 
 
-def test_joint_trajectory_with_and_without_a_point():
+def test_joint_trajectory_with_points_and_without():
     from trajectory_msgs.msg import JointTrajectory
     names = model.joint_names()[:10]
     q = np.linspace(-1, 1, len(names))
-    msg = deserialize(cdr.joint_trajectory(12, 345678901, names, q, 10_000_000), JointTrajectory)
+    times = [0.01, 0.02, 0.3]
+    msg = deserialize(cdr.joint_trajectory(12, 345678901, names, times, [q, 2 * q, 3 * q]), JointTrajectory)
     _stamp_ok(msg.header)
-    assert list(msg.joint_names) == list(names) and len(msg.points) == 1
-    point = msg.points[0]
-    assert np.array_equal(point.positions, q) and not (point.velocities or point.accelerations or point.effort)
-    assert (point.time_from_start.sec, point.time_from_start.nanosec) == (0, 10_000_000)
-    empty = deserialize(cdr.joint_trajectory(12, 345678901, [], [], 10_000_000), JointTrajectory)
+    assert list(msg.joint_names) == list(names) and len(msg.points) == 3
+    for k, point in enumerate(msg.points):
+        assert np.array_equal(point.positions, (k + 1) * q)
+        assert not (point.velocities or point.accelerations or point.effort)
+        assert point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec == round(times[k] * 1e9)
+    empty = deserialize(cdr.joint_trajectory(12, 345678901, [], [], []), JointTrajectory)
     assert not empty.joint_names and not empty.points
 
 
@@ -103,7 +104,5 @@ def test_readers_give_back_what_rclpy_serialised():
     t, pose = cdr.read_odometry(serialize(odom))
     assert t == pytest.approx(T, abs=1e-9) and pose == (1.5, -0.25, 0.0, 0.0, 0.0, 0.0, 1.0)
     assert cdr.read_float32(serialize(Float32(data=-0.125))) == -0.125
-    assert cdr.read_boolean(serialize(Bool(data=True))) is True
-    assert cdr.read_boolean(serialize(Bool(data=False))) is False
     with pytest.raises(ValueError, match="little-endian"):
         cdr.read_joint_state(b"\x00\x00\x00\x00" + serialize(js)[4:])

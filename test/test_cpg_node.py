@@ -126,7 +126,7 @@ def _short_walk():
 def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ros):
     graph, model = cpg_graph
     odom = ros.listen(Odometry, "odom")
-    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     output = ros.listen(JointState, "cpg_node/output", maxlen=10)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     response = ros.call(Trigger, "cpg_node/learn", timeout=120.0)

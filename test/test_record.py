@@ -109,7 +109,7 @@ def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, sour
     graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
     odom = ros.listen(Odometry, "odom")
     playing = ros.listen(Bool, "replay_node/playing", maxlen=10, latched=True)
-    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("replay_node"))
     for service in ("pause_physics", "reset_simulation", "replay_node/start"):  # from the reset on: repeatable

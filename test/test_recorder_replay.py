@@ -430,7 +430,7 @@ def replay(procs, module_graph, ros):
     def start(path, source):
         state["proc"] = module_graph.start("replay_node", namespace=NS, log="replay_node",
                                            params={"bag": path, "source": source})
-        return ros.listen(JointTrajectory, name("joint_trajectory")), ros.listen(Bool, name("replay_node/playing"))
+        return ros.listen(JointTrajectory, name("joint_trajectory")), ros.listen(Bool, name("replay_node/playing"), latched=True)
     yield start
     if "proc" in state:
         assert state["proc"].poll() is None, module_graph.log("replay_node")[-3000:]
@@ -439,7 +439,7 @@ def replay(procs, module_graph, ros):
 
 def test_replay_reproduces_a_free_running_recording(sim, ros, call, replay):
     """setAngles from a script (unstamped) into a real-time sim; replayed from both sources."""
-    fallen = ros.listen(Bool, name("fallen"))
+    fallen = ros.listen(Bool, name("fallen"), latched=True)
     path = record(ros, call, sim, POSTURES, RECORD_S)
     rec = bag.joint_states(path)
     moved = _moving_joints(rec)
@@ -482,7 +482,7 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
     the machine's load, the replay of the commands gives the recorded run back."""
     ctl = PostureController(ros)
     assert ros.wait_for_subscriber(ctl.pub)
-    fallen = ros.listen(Bool, name("fallen"))
+    fallen = ros.listen(Bool, name("fallen"), latched=True)
     # every tick is answered (the controller while recording, replay_node while playing or idle), so
     # the timeout only bounds a lost answer; a short one would step on without a late command
     lockstep = (("lockstep_timeout_s", 2.0), ("real_time_factor", 0.0), ("lockstep", True))

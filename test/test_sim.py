@@ -415,6 +415,33 @@ def test_follow_trajectory_speed_is_capped_at_max_velocity(fixed_sim):
     assert q[-1] == pytest.approx(target, abs=0.01)  # but gets there at max speed
 
 
+def test_follow_trajectory_takes_a_first_point_at_zero_as_its_start(fixed_sim):
+    """ROS convention: a first point at time_from_start 0 is where the trajectory starts."""
+    sim = fixed_sim
+    sim.reset()
+    here = q_of(sim, "LShoulderPitch")[0]
+    sim.follow_trajectory(["LShoulderPitch"], [0.0, 0.5, 1.0], [[here], [0.8], [0.2]])
+    t, q = run_recording(sim, 1.2, "LShoulderPitch")
+    assert q[np.argmin(np.abs(t - 0.5)), 0] == pytest.approx(0.8, abs=0.02)
+    assert q[-1, 0] == pytest.approx(0.2, abs=0.01)
+
+
+def test_a_late_trajectory_skips_what_it_missed(fixed_sim):
+    """A trajectory of which 0.3 s has passed goes on with the point due at 0.5 s, at 0.2 s from now."""
+    sim = fixed_sim
+    sim.reset()
+    names = ["LShoulderPitch"]
+    q0 = q_of(sim, *names)[0]
+    sim.follow_trajectory(names, [0.2, 0.5, 0.9], [[q0 + 0.2], [q0 - 0.2], [q0 - 0.4]], elapsed_s=0.3)
+    t, q = run_recording(sim, 1.0, *names)
+    assert q[:, 0].max() < q0 + 0.02  # never went to the missed point q0 + 0.2
+    assert q[np.argmin(np.abs(t - 0.2)), 0] == pytest.approx(q0 - 0.2, abs=0.02)
+    assert q[np.argmin(np.abs(t - 0.6)), 0] == pytest.approx(q0 - 0.4, abs=0.02)
+    sim.follow_trajectory(names, [0.1, 0.2], [[q0], [q0 + 0.3]], elapsed_s=0.5)  # all of it missed
+    sim.run(1.0)
+    assert q_of(sim, *names)[0] == pytest.approx(q0 + 0.3, abs=0.01)  # its last point, as fast as it goes
+
+
 def test_set_angles_after_follow_trajectory_takes_over(fixed_sim):
     sim = fixed_sim
     sim.reset()
@@ -443,7 +470,9 @@ BAD_COMMANDS = {
                          r"strictly increasing"),
     "traj decreasing times": ("follow_trajectory", (["LShoulderPitch"], [0.6, 0.4], [[1.5], [1.0]]),
                               r"strictly increasing"),
-    "traj time zero": ("follow_trajectory", (["LShoulderPitch"], [0.0, 0.4], [[1.5], [1.0]]), r"> 0"),
+    "traj negative time": ("follow_trajectory", (["LShoulderPitch"], [-0.1, 0.4], [[1.5], [1.0]]), r">= 0"),
+    "traj many unknown names": ("set_angles", ([f"Joint{k}" for k in range(10_000)], [0.0] * 10_000),
+                                r"'Joint0', 'Joint1', 'Joint2' and 9997 more$"),
     "traj nan": ("follow_trajectory", (["LShoulderPitch"], [0.5, 1.0], [[1.5], [math.nan]]), r"NaN or inf"),
     "traj inf time": ("follow_trajectory", (["LShoulderPitch"], [0.5, math.inf], [[1.5], [1.0]]),
                       r"NaN or inf"),

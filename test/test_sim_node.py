@@ -9,6 +9,7 @@ run's domain share a topic. Every wait is bounded by a wall-clock timeout.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import time
 
@@ -34,6 +35,7 @@ NAMES = model.joint_names()
 STAND = model.posture("StandInit")
 JOINT = {j.name: j for j in model.joints()}
 FSR_NAMES = ["LFsrFL", "LFsrFR", "LFsrRL", "LFsrRR", "RFsrFL", "RFsrFR", "RFsrRL", "RFsrRR"]
+STATE_TOPICS = ("fallen",)  # latched, sent on change
 TICK = 0.01  # control_hz 100 (config/sim_node.yaml)
 START_TIMEOUT = 60.0  # wall s for a sim_node to come up (2 shared cores: be generous, it takes ~1 s)
 
@@ -50,9 +52,10 @@ def trajectory(names, points, stamp=None) -> JointTrajectory:
     msg.joint_names = list(names)
     if stamp is not None:
         msg.header.stamp = stamp
-    for t, pos in points:
+    for t, pos, *velocities in points:
         ns = int(round(t * 1e9))
         msg.points.append(JointTrajectoryPoint(positions=[float(x) for x in pos],
+                                               velocities=[float(v) for v in (velocities or [[]])[0]],
                                                time_from_start=Duration(sec=ns // 10**9, nanosec=ns % 10**9)))
     return msg
 
@@ -72,7 +75,8 @@ class Sim:
         return f"{self.ns}/{rel}" if self.ns else rel
 
     def listen(self, msg_type, rel: str):
-        return self.ros.listen(msg_type, self.name(rel))
+        """State topics (``fallen``) come latched, on change; the others once per tick."""
+        return self.ros.listen(msg_type, self.name(rel), latched=rel in STATE_TOPICS)
 
     def publisher(self):
         return self.ros.publisher(JointTrajectory, self.name("joint_trajectory"))
@@ -175,6 +179,7 @@ def set_param(ros, node: str, name: str, value: float):
 
 
 # =========================================== tests that start sim_node processes of their own
+URDF_TEXT, PARAMS_TEXT = "<urdf file text>", "<params file text>"  # written to a file, passed as urdf / --params-file
 BAD_PARAMETERS = {
     # case: (parameters, words the message must contain)
     "urdf missing": ({"urdf": "/nonexistent/nao.urdf"}, ["urdf", "/nonexistent/nao.urdf"]),
@@ -186,7 +191,29 @@ BAD_PARAMETERS = {
     "real_time_factor negative": ({"real_time_factor": -1.0}, ["real_time_factor"]),
     "lockstep_timeout_s 0": ({"lockstep_timeout_s": 0.0}, ["lockstep_timeout_s"]),
     "control_hz of the wrong type": ({"control_hz": "fast"}, ["control_hz"]),
+    "real_time_factor NaN": ({"real_time_factor": math.nan}, ["real_time_factor", "nan"]),
+    "real_time_factor inf": ({"real_time_factor": math.inf}, ["real_time_factor", "inf"]),
+    "real_time_factor 1e-9": ({"real_time_factor": 1e-9}, ["real_time_factor", "1e-09"]),
+    "lockstep_timeout_s NaN": ({"lockstep_timeout_s": math.nan}, ["lockstep_timeout_s", "nan"]),
+    "pause_at_s NaN": ({"pause_at_s": math.nan}, ["pause_at_s", "nan"]),
+    "solver_iterations -5": ({"solver_iterations": -5}, ["solver_iterations", "-5"]),
+    "urdf not a URDF": ({URDF_TEXT: "hello, not a robot"}, ["urdf", "cannot load"]),
+    "params file malformed": ({PARAMS_TEXT: "/**:\n  ros__parameters:\n    physics_hz: [\n"}, ["params file"]),
 }
+if not os.environ.get("DISPLAY"):
+    BAD_PARAMETERS["gui without a display"] = ({"gui": True}, ["gui", "display"])
+
+
+def _start_bad(graph, k: int, params: dict):
+    params_file = None
+    if URDF_TEXT in params:
+        path = graph.workdir / f"bad_{k}.urdf"
+        path.write_text(params.pop(URDF_TEXT))
+        params["urdf"] = str(path)
+    if PARAMS_TEXT in params:
+        params_file = graph.workdir / f"bad_{k}_params.yaml"
+        params_file.write_text(params.pop(PARAMS_TEXT))
+    return graph.start("sim_node", params=params, namespace=f"/bad_{k}", log=f"bad_{k}", params_file=params_file)
 
 
 @pytest.fixture(scope="module")
@@ -196,7 +223,7 @@ def bad_parameter_runs(module_graph):
     runs = {}
     cases = list(BAD_PARAMETERS.items())
     for first in range(0, len(cases), 3):
-        batch = {case: (k, module_graph.start("sim_node", params=params, namespace=f"/bad_{k}", log=f"bad_{k}"))
+        batch = {case: (k, _start_bad(module_graph, k, dict(params)))
                  for k, (case, (params, _)) in enumerate(cases[first:first + 3], start=first)}
         deadline = time.monotonic() + START_TIMEOUT
         for case, (k, proc) in batch.items():
@@ -215,8 +242,8 @@ def test_bad_parameter_stops_node_with_message(bad_parameter_runs, case):
     assert rc is not None, f"sim_node kept running with a bad parameter ({case}):\n{log[-2000:]}"
     assert rc != 0, f"exit code 0 with a bad parameter ({case})"
     assert rc == 2, f"run_node documents exit code 2 for a bad parameter, got {rc}:\n{log[-2000:]}"
-    fatal = [line for line in log.splitlines() if "bad parameter" in line]
-    assert fatal, f"no '[FATAL] bad parameter' message:\n{log[-2000:]}"
+    fatal = [line for line in log.splitlines() if line.startswith("[FATAL] bad ")]
+    assert len(fatal) == 1, f"not one '[FATAL] bad parameter/arguments' line:\n{log[-2000:]}"
     for word in BAD_PARAMETERS[case][1]:
         assert word in fatal[-1], f"message does not name {word!r}: {fatal[-1]}"
     assert "Traceback" not in log, f"a bad parameter gives a message, not a traceback:\n{log[-2000:]}"
@@ -561,7 +588,7 @@ def test_fraction_max_speed_parameter_at_run_time(sim, ros):
     set_param(ros, "/sim_node", "fraction_max_speed", 0.6)
     try:
         t_cmd = sim.now
-        pub.publish(set_angles(["LShoulderPitch"], [0.0]))
+        sim.command(pub, set_angles(["LShoulderPitch"], [0.0]), "LShoulderPitch")
         sim.run_for(0.6)
         t, x = sim.series("LShoulderPitch", since=t_cmd)
         speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
@@ -638,6 +665,8 @@ BAD_INPUT = {
     "NaN in a later point": (["LShoulderPitch"], [(0.3, [0.5]), (0.6, [math.nan])], ["NaN"]),
     "too few positions": (["LShoulderPitch", "RShoulderPitch"], [(0.0, [0.0])], ["1 positions", "2 joint_names"]),
     "too many positions": (["LShoulderPitch"], [(0.5, [0.0]), (1.0, [0.0, 0.3])], ["2 positions", "1 joint_names"]),
+    "velocities not one per joint": (["LShoulderPitch", "RShoulderPitch"], [(0.5, [0.0, 0.1], [0.2])],
+                                     ["1 velocities", "2 joint_names"]),
 }
 
 
@@ -728,3 +757,94 @@ def test_pause_and_unpause_physics(sim, ros):
     sim.trigger("unpause_physics")
     assert ros.spin_until(lambda: sim.now > t_paused + 0.2, 10.0), "sim time did not resume"
     assert t_of(clock.last) > t_paused
+
+
+def test_a_first_point_at_time_zero_is_the_start(sim, ros):
+    """The ROS convention: a first point at time_from_start 0 is "from here"; accepted, followed."""
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    warnings_before = sim.log().count("joint_trajectory rejected")
+    here = sim.positions()["LShoulderPitch"]
+    sim.command(pub, trajectory(["LShoulderPitch"], [(0.0, [here]), (0.5, [here - 0.6])]), "LShoulderPitch")
+    sim.run_for(0.8)
+    assert sim.positions()["LShoulderPitch"] == pytest.approx(here - 0.6, abs=0.02)
+    assert sim.log().count("joint_trajectory rejected") == warnings_before
+
+
+def test_rejected_messages_are_logged_short_and_throttled(sim, ros):
+    """100 messages naming 10,000 unknown joints in about a second: a line or two, each short."""
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    before = sim.log().count("joint_trajectory rejected")
+    names = [f"NoSuchJoint{k}" for k in range(10_000)]
+    bad = set_angles(names, [0.0] * len(names))
+    for _ in range(100):
+        pub.publish(bad)
+        ros.spin_for(0.01)
+    assert ros.spin_until(lambda: sim.log().count("joint_trajectory rejected") > before, 10.0)
+    sim.run_for(0.5)  # the sim lives on
+    lines = [ln for ln in sim.log().splitlines() if "joint_trajectory rejected" in ln][before:]
+    assert 1 <= len(lines) <= 2, f"{len(lines)} warnings for 100 bad messages (throttled to one per 5 s)"
+    assert all(len(ln) < 400 for ln in lines), max(lines, key=len)
+    assert "NoSuchJoint0" in lines[0] and "9997 more" in lines[0], lines[0]
+
+
+def _set(ros, name: str, value, node: str = "/sim_node"):
+    kind = {bool: (ParameterType.PARAMETER_BOOL, "bool_value"),
+            float: (ParameterType.PARAMETER_DOUBLE, "double_value")}[type(value)]
+    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
+        type=kind[0], **{kind[1]: value}))])
+    return ros.call(SetParameters, f"{node}/set_parameters", req).results[0]
+
+
+def test_absurd_rates_are_refused_and_a_new_rate_counts_from_the_next_tick(sim, ros):
+    try:
+        for bad in (math.nan, math.inf, 1e-9, -1.0, 1000.0):
+            result = _set(ros, "real_time_factor", bad)
+            assert not result.successful and "real_time_factor" in result.reason, (bad, result.reason)
+        for name in ("lockstep_timeout_s", "pause_at_s", "fraction_max_speed"):
+            result = _set(ros, name, math.nan)
+            assert not result.successful and name in result.reason, (name, result.reason)
+        assert _set(ros, "real_time_factor", 0.01).successful  # a tick per second of wall time
+        sim.drain(quiet=0.05)
+        wall0, t0 = time.monotonic(), sim.now
+        sim.trigger("pause_physics", timeout=3.0)  # answered at once, whatever the rate
+        sim.trigger("unpause_physics", timeout=3.0)
+        assert time.monotonic() - wall0 < 3.0
+        assert _set(ros, "real_time_factor", 1.0).successful
+        ros.spin_for(1.0)  # the slow tick in progress ends, the next ones run in real time
+        wall1, t1 = time.monotonic(), sim.now
+        ros.spin_for(2.0)
+        rate = (sim.now - t1) / (time.monotonic() - wall1)
+        assert 0.6 < rate < 1.4, f"sim s per wall s after setting real_time_factor 1.0 back: {rate:.2f}"
+        assert t1 > t0
+    finally:
+        _set(ros, "real_time_factor", 0.0)
+
+
+def test_fallen_is_latched_sent_on_change_and_pause_on_fall_stops_at_the_fall(sim, ros):
+    fallen = sim.listen(Bool, "fallen")
+    assert ros.spin_until(lambda: fallen.last is not None, 10.0), "a late subscriber did not get fallen at once"
+    sim.run_for(0.5)
+    assert [mm.data for mm in fallen.msgs] == [False], "fallen is sent on change, not every tick"
+    pub = sim.publisher()
+    assert ros.wait_for_subscriber(pub)
+    assert _set(ros, "pause_on_fall", True).successful
+    try:
+        pub.publish(trajectory(["LHipPitch", "RHipPitch", "LShoulderPitch", "RShoulderPitch", "LKneePitch",
+                                "RKneePitch"], [(0.25, [-1.4, -1.4, -1.0, -1.0, 0.0, 0.0])]))
+        assert ros.spin_until(lambda: fallen.last.data, 20.0), "the robot did not fall"
+        sim.drain()
+        answer = sim.trigger("pause_physics").message
+        assert f"after the state of t={sim.now:.9f} s (fallen: true)" in answer, (answer, sim.now)
+        count = sim.js.count
+        ros.spin_for(0.5)
+        assert sim.js.count == count, "the sim went on after the fall"
+        late = ros.listen(Bool, "fallen", latched=True)
+        assert ros.spin_until(lambda: late.last is not None and late.last.data, 5.0)
+        sim.trigger("reset_simulation")  # paused: fallen goes false at once, not at the next tick
+        assert ros.spin_until(lambda: not fallen.last.data, 5.0)
+        assert [mm.data for mm in fallen.msgs] == [False, True, False]
+    finally:
+        _set(ros, "pause_on_fall", False)
+        sim.trigger("unpause_physics")

@@ -17,7 +17,7 @@ def walk_graph(graph, ros):
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
     graph.start("walk_node")
     odom = ros.listen(Odometry, "odom")
-    walking = ros.listen(Bool, "walk_node/walking")
+    walking = ros.listen(Bool, "walk_node/walking", latched=True)
     assert ros.spin_until(lambda: walking.last is not None and odom.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("walk_node"))
     return odom, walking

@@ -126,9 +126,10 @@ def point_stamped(t: float, xyz, frame: str) -> bytes:
     return w.bytes()
 
 
-def joint_trajectory(sec: int, nanosec: int, names, positions, time_from_start_ns: int) -> bytes:
-    """trajectory_msgs/JointTrajectory stamped (sec, nanosec), empty frame_id, with one point (only
-    ``positions``) reached at ``time_from_start_ns``; no names and no point when ``names`` is empty."""
+def joint_trajectory(sec: int, nanosec: int, names, times_s=(), positions=()) -> bytes:
+    """trajectory_msgs/JointTrajectory stamped (sec, nanosec), empty frame_id, with one point per
+    ``times_s`` (its time_from_start, s) and row of ``positions`` (only positions); no names and no
+    point when ``names`` is empty."""
     w = CdrWriter()
     w.buf += struct.pack("<iI", sec, nanosec)
     w.string("")
@@ -138,11 +139,12 @@ def joint_trajectory(sec: int, nanosec: int, names, positions, time_from_start_n
     if not len(names):
         w.u32(0)
         return w.bytes()
-    w.u32(1)
-    w.f64_seq(positions)
-    for _ in range(3):  # velocities, accelerations, effort
-        w.u32(0)
-    w.buf += struct.pack("<iI", *divmod(int(time_from_start_ns), 1_000_000_000))
+    w.u32(len(times_s))
+    for t, q in zip(times_s, positions):
+        w.f64_seq(q)
+        for _ in range(3):  # velocities, accelerations, effort
+            w.u32(0)
+        w.buf += struct.pack("<iI", *divmod(int(round(t * 1e9)), 1_000_000_000))
     return w.bytes()
 
 
@@ -212,17 +214,9 @@ def read_float32(data: bytes) -> float:
     return CdrReader(data).unpack("<f", 4, 4)[0]
 
 
-def read_boolean(data: bytes) -> bool:
-    return bool(CdrReader(data).unpack("<B", 1, 1)[0])
-
-
 def float32(value: float) -> bytes:
     """std_msgs/Float32."""
     return _HEADER + struct.pack("<f", value)
-
-
-def boolean(value: bool) -> bytes:
-    return _HEADER + (b"\x01" if value else b"\x00") + b"\x00\x00\x00"
 
 
 def clock(t: float) -> bytes:

@@ -1,38 +1,136 @@
 """What every nao_cpg node shares: parameter declaration and a main() that owns the process."""
 from __future__ import annotations
 
+import math
 import sys
-from typing import Callable
+import time
+from typing import Any, Callable
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool
+
+#: state topics (fallen, walking, running, playing): sent on change, the last one kept for late subscribers
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+#: what a controller subscribes the sim's state with: only the newest is kept, stale ones are dropped
+NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+#: a parameter check: the value -> None if acceptable, else what it must be ("must be > 0")
+Check = Callable[[Any], "str | None"]
 
 
 class ParameterError(ValueError):
     """A parameter value the node cannot start with; the message names the parameter."""
 
 
-def declare(node: Node, name: str, default, description: str, read_only: bool = True):
-    """Declare ``name`` and return its value (typed like ``default``).
+def number(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False, zero: bool = False) -> Check:
+    """A check for a finite number in [lo, hi] (``lo_open``: (lo, hi]); ``zero``: 0 is also accepted
+    (a switch-off value such as real_time_factor 0)."""
+    bounds = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    what = f"must be 0 or a finite number in {bounds}" if zero else f"must be a finite number in {bounds}"
+
+    def check(value) -> str | None:
+        if zero and value == 0:
+            return None
+        ok = math.isfinite(value) and (lo < value if lo_open else lo <= value) and value <= hi
+        return None if ok else what
+    return check
+
+
+def declare(node: Node, name: str, default, description: str, read_only: bool = True,
+            check: Check | None = None):
+    """Declare ``name`` and return its value (typed like ``default``); ``check`` refuses a bad value
+    (a ParameterError that names the parameter and says what it must be).
 
     A floating-point parameter also takes an integer value (``-p real_time_factor:=0`` and
     ``real_time_factor: 1`` in a YAML file are integers to ROS); any other type mismatch is a
     ParameterError that names the parameter."""
     desc = ParameterDescriptor(description=description, read_only=read_only)
     try:
-        return node.declare_parameter(name, default, desc).value
+        value = node.declare_parameter(name, default, desc).value
     except InvalidParameterTypeException:
-        pass
-    # read the override with loose typing, then declare the parameter properly typed
-    loose = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
-    node.undeclare_parameter(name)
-    if isinstance(default, float) and isinstance(loose, int) and not isinstance(loose, bool):
-        return node.declare_parameter(name, float(loose), desc, ignore_override=True).value
-    raise ParameterError(f"parameter {name} must be of type {type(default).__name__}, "
-                         f"got {loose!r} ({type(loose).__name__})")
+        # read the override with loose typing, then declare the parameter properly typed
+        loose = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+        node.undeclare_parameter(name)
+        if not (isinstance(default, float) and isinstance(loose, int) and not isinstance(loose, bool)):
+            raise ParameterError(f"parameter {name} must be of type {type(default).__name__}, "
+                                 f"got {loose!r} ({type(loose).__name__})") from None
+        value = node.declare_parameter(name, float(loose), desc, ignore_override=True).value
+    reason = check(value) if check is not None else None
+    if reason:
+        raise ParameterError(f"parameter {name} {reason}, got {value!r}")
+    return value
+
+
+class ParameterTable:
+    """One table of checks for a node's parameters, used at start-up (``declare``: ParameterError,
+    exit 2) and at run time (``refuse``, for an on-set-parameters callback: the set fails with the
+    reason, nothing is applied)."""
+
+    def __init__(self, node: Node):
+        self.node = node
+        self.checks: dict[str, Check] = {}
+
+    def declare(self, name: str, default, description: str, read_only: bool = True, check: Check | None = None):
+        if check is not None:
+            self.checks[name] = check
+        return declare(self.node, name, default, description, read_only, check)
+
+    def refuse(self, params) -> SetParametersResult:
+        for prm in params:
+            check = self.checks.get(prm.name)
+            reason = check(prm.value) if check is not None else None
+            if reason:
+                return SetParametersResult(successful=False, reason=f"{prm.name} {reason}, got {prm.value!r}")
+        return SetParametersResult(successful=True)
+
+
+class StatePublisher:
+    """A latched Bool state topic, sent when the state changes (and once at start)."""
+
+    def __init__(self, node: Node, topic: str, initial: bool = False):
+        self.pub = node.create_publisher(Bool, topic, LATCHED)
+        self.value = bool(initial)
+        self.pub.publish(Bool(data=self.value))
+
+    def set(self, value: bool) -> bool:
+        """Publish ``value`` if it differs from the last one sent; True if it changed."""
+        value = bool(value)
+        if value == self.value:
+            return False
+        self.value = value
+        self.pub.publish(Bool(data=value))
+        return True
+
+
+class LogThrottle:
+    """Which warnings about bad input to log: a reason again only after ``period_s``, and at most
+    ``burst`` lines per ``period_s`` in all, so a flood of bad messages writes a few short lines,
+    while a different mistake is still reported at once."""
+
+    def __init__(self, period_s: float = 5.0, burst: int = 10):
+        self.period_s, self.burst = period_s, burst
+        self.last: dict[str, float] = {}  # reason -> when it was last logged
+        self.window: list[float] = []  # when the lines of the current period were logged
+        self.skipped = 0
+
+    def allow(self, reason: str, now: float | None = None) -> int | None:
+        """None: don't log; else log, and the number returned were left out since the last line."""
+        now = time.monotonic() if now is None else now
+        self.window = [t for t in self.window if now - t < self.period_s]
+        if now - self.last.get(reason, -math.inf) < self.period_s or len(self.window) >= self.burst:
+            self.skipped += 1
+            return None
+        if len(self.last) > 1000:
+            self.last.clear()
+        self.last[reason] = now
+        self.window.append(now)
+        skipped, self.skipped = self.skipped, 0
+        return skipped
 
 
 def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = None,
@@ -41,7 +139,11 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = 
 
     A ParameterError (or any ValueError/FileNotFoundError/KeyError while constructing) stops the
     process with exit code 2 and a message that names the problem. Ctrl-C and SIGTERM end it with 0."""
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # RCLError: a malformed --params-file or bad --ros-args
+        print(f"[FATAL] bad arguments: {_first_line(exc)}", file=sys.stderr, flush=True)
+        return 2
     node = None
     try:
         try:
@@ -68,6 +170,11 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = 
         if rclpy.ok():
             rclpy.shutdown()
     return 0
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def make_executor():

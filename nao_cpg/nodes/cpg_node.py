@@ -5,9 +5,11 @@ learns it with the current parameters (eqs. 3.21-3.25) and writes ``model_file``
 walks: every ``joint_states`` from the sim is answered with the next angles of ``CpgPlayer`` (from
 the measured posture into the gait, then the network's reproduction, eqs. 3.26-3.28) as a one-point
 JointTrajectory reached in one tick and stamped like the state (lockstep-friendly); ``~/output``
-carries Q of the network. Idle, it answers with an empty JointTrajectory (commands nothing).
-``~/stop`` holds the posture; ``~/reset`` returns the network to its learned state. Parameters
-changed with ``set_parameters`` take effect at the next learn or start.
+carries Q of the network. Only the newest state is kept: behind the sim, the node skips the states
+it missed and the network advances by the sim time they spanned. Idle, it answers with an empty
+JointTrajectory (commands nothing). ``~/stop`` holds the posture; ``~/reset`` returns the network to
+its learned state. When ``fallen`` turns true the walk stops; ``~/start`` is refused until a reset
+stands the robot up. Parameters changed with ``set_parameters`` take effect at the next learn or start.
 """
 from __future__ import annotations
 
@@ -17,7 +19,6 @@ import time
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -28,7 +29,9 @@ from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes import cdr
-from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
+from nao_cpg.nodes.ahead import Ahead
+from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare, number, run_node,
+                                  spin_until_shutdown)
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
@@ -61,11 +64,14 @@ class CpgNode(Node):
         declare(self, "max_learning_s", 200.0, "learning time limit (s of teaching signal)", False)
         declare(self, "move_s", 1.0, "start: seconds from the measured posture to the learned means", False)
         declare(self, "ramp_cycles", 2.0, "start: gait cycles over which the swing fades in", False)
+        self.params = ParameterTable(self)
+        self.params.declare("lookahead_s", 0.3, "start: each command plans this far ahead (s), so a late "
+                            "command does not stall the robot", False, number(0.0, 2.0))
+        self.add_on_set_parameters_callback(self.params.refuse)
         autostart = declare(self, "autostart", False, "load model_file and walk at once")
         if rate <= 0:
             raise ParameterError(f"rate_hz must be > 0, got {rate}")
         self.dt = 1.0 / rate
-        self.tick_ns = int(round(1e9 / rate))
         try:
             self.cpg_parameters()
         except ValueError as exc:
@@ -79,13 +85,15 @@ class CpgNode(Node):
         self.measured: dict[str, float] = {}
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
         self.pub_output = self.create_publisher(JointState, "~/output", 10)
-        self.pub_running = self.create_publisher(Bool, "~/running",
-                                                 QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.create_subscription(JointState, "joint_states", self._on_state, 10, raw=True)
+        self.running = StatePublisher(self, "~/running")
+        self.fallen = False
+        self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
+        self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
         self.create_service(Trigger, "~/stop", self._service(self.stop))
         self.create_service(Trigger, "~/reset", self._service(self.reset))
+        self.start_pending = False
         self.set_running(None)
         if autostart:
             try:
@@ -93,8 +101,6 @@ class CpgNode(Node):
             except ValueError as exc:
                 raise ParameterError(f"autostart: {exc}") from None
             self.start_pending = True
-        else:
-            self.start_pending = False
 
     # ------------------------------------------------------------------ parameters and services
     def cpg_parameters(self) -> cpg.CpgParameters:
@@ -115,7 +121,15 @@ class CpgNode(Node):
 
     def set_running(self, player: CpgPlayer | None) -> None:
         self.player = player
-        self.pub_running.publish(Bool(data=player is not None))
+        self.running.set(player is not None)
+
+    def _on_fallen(self, msg: Bool) -> None:
+        was, self.fallen = self.fallen, msg.data
+        if self.fallen and not was and (self.player is not None or self.start_pending):
+            self.get_logger().warning("the robot has fallen: the CPG stopped (~/start again after reset_simulation)")
+        if self.fallen:
+            self.start_pending = False
+            self.set_running(None)
 
     def learn(self) -> tuple[bool, str]:
         p = {n: self.get_parameter(n).value for n in ("teach_bag", "teach_source", "joints", "model_file",
@@ -163,7 +177,9 @@ class CpgNode(Node):
 
     def start(self) -> tuple[bool, str]:
         """Checked now, begun at the next joint_states from the posture it measures (so a start sent
-        while the sim is paused after a reset begins at the reset posture: repeatable)."""
+        while the sim is paused after a reset begins at the reset posture: repeatable). Whether the
+        robot lies fallen is decided then too: the sim's word that a reset stood it up may still be
+        on its way when a start sent right after the reset comes in."""
         try:
             net = self.load()
         except (ValueError, OSError) as exc:
@@ -173,9 +189,12 @@ class CpgNode(Node):
             return False, f"start failed: the joint_states have no {missing}"
         self.set_running(None)
         self.start_pending = True
-        return True, f"walking with the CPG of {len(net.joints)} joints from the next joint_states"
+        fallen = " if the robot stands (it had fallen: reset_simulation first)" if self.fallen else ""
+        return True, f"walking with the CPG of {len(net.joints)} joints from the next joint_states{fallen}"
 
-    def begin(self) -> tuple[bool, str]:
+    def begin(self, t: float) -> tuple[bool, str]:
+        if self.fallen:
+            return False, "start failed: the robot has fallen; reset_simulation first"
         net = self.learned
         missing = [j for j in net.joints if j not in self.measured]
         if missing:
@@ -184,8 +203,11 @@ class CpgNode(Node):
             player = CpgPlayer(net.copy(), [self.measured[j] for j in net.joints], self.dt,
                                move_s=self.get_parameter("move_s").value,
                                ramp_cycles=self.get_parameter("ramp_cycles").value)
+            self.ahead = Ahead(player.step, self.dt, self.get_parameter("lookahead_s").value,
+                               lambda: player.cpg.output().copy())
         except ValueError as exc:
             return False, f"start failed: {exc}"
+        self.ahead.reset(t)
         self.set_running(player)
         return True, f"walking with the CPG of {len(net.joints)} joints"
 
@@ -210,23 +232,24 @@ class CpgNode(Node):
                                     throttle_duration_sec=5.0)
             return
         self.measured = dict(zip(names, position.tolist()))
+        t = sec + nanosec * 1e-9
         if self.start_pending:
             self.start_pending = False
-            self.report(*self.begin())
-        names, q = (), ()
+            self.report(*self.begin(t))
+        names, times, q = (), (), ()
         if self.player is not None:
             try:
-                q = self.player.step()
+                times, q, output = self.ahead.answer(t)
             except cpg.CpgDiverged as exc:
                 self.get_logger().error(f"the CPG diverged ({exc}): stopped, holding the posture")
                 self.set_running(None)
             else:
                 names = self.player.cpg.joints
                 if self.pub_output.get_subscription_count():
-                    out = JointState(name=list(names), position=self.player.cpg.output().tolist())
+                    out = JointState(name=list(names), position=output.tolist())
                     out.header.stamp.sec, out.header.stamp.nanosec = sec, nanosec
                     self.pub_output.publish(out)
-        self.pub_cmd.publish(cdr.joint_trajectory(sec, nanosec, names, q, self.tick_ns))
+        self.pub_cmd.publish(cdr.joint_trajectory(sec, nanosec, names, times, q))
 
 
 def main(args=None) -> int:

@@ -8,8 +8,10 @@ honest):
     W/cpg_node/set_parameters                      the genes (+ joints, learning budget)
     W/cpg_node/learn                               from its teach_bag with those parameters
     W/cpg_node/start, W/unpause_physics            the CPG begins at the first state after the reset
-    ... until episode_s of sim time (W/odom stamps) or W/fallen
-    W/cpg_node/stop, W/pause_physics; the result from W/odom (and the min of W/support_margin)
+    ... until episode_s of sim time (W/odom stamps) or W/fallen (the sim pauses itself at the fall:
+    W/sim_node's pause_on_fall, set once)
+    W/pause_physics (its answer: the last tick), W/cpg_node/stop; the result from W/odom at the
+    episode's last tick (and the min of W/support_margin up to it)
 
 Nothing but these service calls and topics passes between the GA and a worker, so workers may run
 on other hosts of the same DDS domain. A worker that does not answer a call or stops publishing
@@ -32,7 +34,8 @@ from std_srvs.srv import Trigger
 from nao_cpg.ga import EpisodeResult
 from nao_cpg.nodes import cdr
 from nao_cpg.nodes.common import make_executor
-from nao_cpg.nodes.messages import parameter
+from nao_cpg.nodes.common import LATCHED
+from nao_cpg.nodes.messages import parameter, paused_after
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 from nao_cpg.walk.runner import displacement
 
@@ -60,22 +63,22 @@ class RosWorker:
         self.clients = {s: node.create_client(Trigger, s)
                         for s in ("pause_physics", "unpause_physics", "reset_simulation", "cpg_node/learn",
                                   "cpg_node/start", "cpg_node/stop")}
-        self.set_params = node.create_client(SetParameters, "cpg_node/set_parameters")
+        self.set_params = {n: node.create_client(SetParameters, f"{n}/set_parameters")
+                           for n in ("cpg_node", "sim_node")}
         self._settled: set = set()
-        # the sim publishes odom, support_margin and fallen once per tick in that order: kept as lists
-        # since the unpause (one thread takes them in order), tick k of each is element k
+        # the sim publishes odom and support_margin once per tick: kept as lists since the unpause
+        # (one thread takes them in order), tick k of each is element k; fallen comes on change
         self.recording = False
         self.odoms: list = []
         self.margins: list = []
-        self.falls: list = []
+        self.fell = False
         self.last_wall = 0.0
         # raw: at 100 ticks/s per worker, converting the messages to Python objects would cost the GA
         # process more than the rest of its work
         self.subscriptions = [
             node.create_subscription(Odometry, "odom", lambda d: self._on(self.odoms, cdr.read_odometry(d)),
                                      1000, raw=True),
-            node.create_subscription(Bool, "fallen", lambda d: self._on(self.falls, cdr.read_boolean(d)),
-                                     1000, raw=True)]
+            node.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)]
         if cop_margin:
             self.subscriptions.append(node.create_subscription(
                 Float32, "support_margin", lambda d: self._on(self.margins, cdr.read_float32(d)), 1000, raw=True))
@@ -85,6 +88,10 @@ class RosWorker:
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
+
+    def _on_fallen(self, msg: Bool) -> None:
+        if self.recording and msg.data:
+            self.fell = True
 
     def _on(self, into: list, value) -> None:
         self.last_wall = time.monotonic()
@@ -123,12 +130,12 @@ class RosWorker:
             raise WorkerError(f"{self.ns}/{service} failed: {response.message}")
         return response
 
-    def configure(self, values: dict) -> None:
+    def configure(self, values: dict, node: str = "cpg_node") -> None:
         request = SetParameters.Request(parameters=[parameter(k, v) for k, v in values.items()])
-        response = self._call(self.set_params, request, self.call_timeout_s)
+        response = self._call(self.set_params[node], request, self.call_timeout_s)
         bad = [f"{k}: {r.reason}" for k, r in zip(values, response.results) if not r.successful]
         if bad:
-            raise ValueError(f"{self.ns}/cpg_node refused parameters: {'; '.join(bad)}")
+            raise ValueError(f"{self.ns}/{node} refused parameters: {'; '.join(bad)}")
 
     # ------------------------------------------------------------------ one episode
     def episode(self, genes: dict, episode_s: float, fixed: dict | None = None) -> EpisodeResult:
@@ -144,14 +151,13 @@ class RosWorker:
             # a diverging or unlearnable setting: no walk; NaN distance costs +inf in every objective
             return EpisodeResult(float("nan"), worker=self.ns, wall_s=time.monotonic() - wall0,
                                  extra={"failed": learned.message[:300]})
-        self.odoms, self.margins, self.falls, self.recording = [], [], [], True
+        self.odoms, self.margins, self.fell, self.recording = [], [], False, True
         self.trigger("cpg_node/start")
         self.trigger("unpause_physics")
-        end = self._wait(episode_s)
-        self.trigger("pause_physics")
+        end, fell = self._wait(episode_s)
         self.trigger("cpg_node/stop")
         self.recording = False
-        odoms, margins, fell = self.odoms[:end + 1], self.margins[:end + 1], any(self.falls[:end + 1])
+        odoms, margins = self.odoms[:end + 1], self.margins[:end + 1]
         (t0, (x0, y0, _, *q0)), (t1, (x1, y1, _, *q1)) = odoms[0], odoms[-1]
         moved = displacement((x0, y0, yaw_of_quaternion(*q0)), (x1, y1, yaw_of_quaternion(*q1)))
         finite = [m for m in margins if math.isfinite(m)]  # none without cop_margin
@@ -183,34 +189,38 @@ class RosWorker:
                 raise WorkerError(f"no {missing()} within {self.call_timeout_s:.0f} s")
             self._spin_until(lambda: False, 0.05)
         self._spin_until(lambda: False, 1.0)  # the worker's own processes see each other within moments of our seeing them
+        self.configure({"pause_on_fall": True}, "sim_node")
         self._matched = True
 
-    def _wait(self, episode_s: float) -> int:
-        """The index of the episode's last tick: the first whose odom is ``episode_s`` after the first,
-        or the first fallen one, decided only once every topic of the ticks before it has arrived (the
-        topics are not ordered with each other). WorkerError if the sim stops publishing for
-        ``stall_s`` wall seconds."""
+    def _wait(self, episode_s: float) -> tuple[int, bool]:
+        """(index of the episode's last tick, fell): the first tick whose odom is ``episode_s`` after
+        the first, or the fall, where the sim paused itself. Both are decided from pause_physics'
+        answer (the tick the physics stopped after, and whether the robot had fallen in it) once
+        every topic up to that tick has arrived (the topics are not ordered with each other).
+        WorkerError if the sim stops publishing for ``stall_s`` wall seconds."""
         since = time.monotonic()
-        timed = fell = None
-        seen_odom = seen_fall = 0
-        while True:
+        timed, seen = None, 0
+        while timed is None and not self.fell:
             self.executor.spin_once(timeout_sec=0.05)
-            odoms, falls, margins = self.odoms, self.falls, self.margins
-            for k in range(seen_odom, len(odoms) if timed is None else 0):
+            odoms = self.odoms
+            for k in range(seen, len(odoms)):
                 if odoms[k][0] - odoms[0][0] >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
                     timed = k
                     break
-            seen_odom = len(odoms)
-            for k in range(seen_fall, len(falls) if fell is None else 0):
-                if falls[k]:
-                    fell = k
-                    break
-            seen_fall = len(falls)
-            end = min((k for k in (timed, fell) if k is not None), default=None)
-            if end is not None and min(len(odoms), len(falls), len(margins) if self.cop_margin else end + 1) > end:
-                return end
+            seen = len(odoms)
             if time.monotonic() - max(self.last_wall, since) > self.stall_s:
                 raise WorkerError(f"{self.ns}: the sim published nothing for {self.stall_s:.0f} s")
+        t_paused, fell = paused_after(self.trigger("pause_physics").message)
+        t_end = t_paused if timed is None else min(t_paused, self.odoms[timed][0])
+
+        def arrived() -> bool:
+            n = len(self.odoms)
+            return (n > 0 and self.odoms[-1][0] >= t_end - 1e-6
+                    and (not self.cop_margin or len(self.margins) >= n))
+        if not self._spin_until(arrived, self.stall_s):
+            raise WorkerError(f"{self.ns}: the odometry of t={t_end:.3f} s did not arrive within {self.stall_s:.0f} s")
+        end = next(k for k, (t, _) in enumerate(self.odoms) if t >= t_end - 1e-6)
+        return end, fell and t_paused <= t_end + 1e-6
 
 
 class WorkerPool:

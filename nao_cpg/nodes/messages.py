@@ -1,6 +1,8 @@
 """Conversions between ROS messages and the arrays of the pure modules (shared by the nodes)."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -33,9 +35,16 @@ class TrajectoryError(ValueError):
     pass
 
 
+def brief(text: str, limit: int = 300) -> str:
+    """``text`` cut to ``limit`` characters (a log line about a bad message stays one short line)."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 20] + f"... ({len(text)} chars)"
+
+
 def parse_trajectory(msg: JointTrajectory):
     """(names, times_from_start (P,), positions (P, J)) of a JointTrajectory; TrajectoryError says why
-    the message is unusable."""
+    the message is unusable. Velocities, accelerations and efforts are not used, but where a point
+    gives them they must be one per joint name, as positions."""
     names = list(msg.joint_names)
     if not names:
         raise TrajectoryError("no joint_names")
@@ -44,11 +53,36 @@ def parse_trajectory(msg: JointTrajectory):
     for k, pt in enumerate(msg.points):
         if len(pt.positions) != len(names):
             raise TrajectoryError(f"point {k} has {len(pt.positions)} positions for {len(names)} joint_names")
+        for field in ("velocities", "accelerations", "effort"):
+            given = len(getattr(pt, field))
+            if given and given != len(names):
+                raise TrajectoryError(f"point {k} has {given} {field} for {len(names)} joint_names")
     times = np.array([duration_s(pt.time_from_start) for pt in msg.points])
     positions = np.array([list(pt.positions) for pt in msg.points], float)
-    if not np.all(np.isfinite(positions)):
-        raise TrajectoryError("positions contain NaN or inf")
+    bad = np.argwhere(~np.isfinite(positions))
+    if bad.size:
+        k, j = bad[0]
+        raise TrajectoryError(f"positions contain NaN or inf ({names[j]} = {positions[k, j]} in point {k})")
     return names, times, positions
+
+
+def pause_message(paused: bool, t: float, fallen: bool) -> str:
+    """pause_physics / unpause_physics's answer: the sim time of the last state published (the one
+    the physics stopped after) and whether the robot had fallen in it; ``paused_after`` reads it."""
+    if not paused:
+        return "physics running"
+    return f"physics paused after the state of t={t:.9f} s (fallen: {str(bool(fallen)).lower()})"
+
+
+_PAUSED = re.compile(r"paused after the state of t=([0-9.eE+-]+) s \(fallen: (true|false)\)")
+
+
+def paused_after(message: str) -> tuple[float, bool]:
+    """(t, fallen) of a ``pause_message``; ValueError for any other text."""
+    found = _PAUSED.search(message)
+    if not found:
+        raise ValueError(f"not an answer of pause_physics: {message!r}")
+    return float(found.group(1)), found.group(2) == "true"
 
 
 def message_class(msgtype: str):

@@ -10,15 +10,13 @@ empty JointTrajectory (which commands nothing) answers each tick. ``~/playing`` 
 from __future__ import annotations
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import bag
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
+from nao_cpg.nodes.common import ParameterError, StatePublisher, declare, run_node, spin_until_shutdown
 
 
 class ReplayNode(Node):
@@ -34,19 +32,16 @@ class ReplayNode(Node):
             raise ParameterError(f"source must be one of {', '.join(bag.SOURCES)}, got {source!r}")
         self.replay: bag.Replay | None = None
         self.loaded = None  # (bag, source, loop) of self.replay
-        self.playing = False
         if self.get_parameter("bag").value:
             try:
                 self.load()
             except bag.BagError as exc:
                 raise ParameterError(f"bag: {exc}") from None
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
-        self.pub_playing = self.create_publisher(Bool, "~/playing", latched)
+        self.state = StatePublisher(self, "~/playing")
         self.create_subscription(Clock, "clock", self._on_clock, 10)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
-        self.set_playing(False)
         if autostart:
             ok, message = self.start()
             if not ok:
@@ -61,9 +56,12 @@ class ReplayNode(Node):
                                    f"tick {r.tick_s * 1000:.1f} ms")
         return self.replay
 
+    @property
+    def playing(self) -> bool:
+        return self.state.value
+
     def set_playing(self, playing: bool) -> None:
-        self.playing = playing
-        self.pub_playing.publish(Bool(data=playing))
+        self.state.set(playing)
 
     def start(self) -> tuple[bool, str]:
         if not self.get_parameter("bag").value:

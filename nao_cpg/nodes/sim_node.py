@@ -4,19 +4,19 @@ from __future__ import annotations
 import time
 
 import rclpy
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Bool, Float32, Float32MultiArray
+from std_msgs.msg import Float32, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import model
 from nao_cpg.nodes import cdr, messages as m
-from nao_cpg.nodes.common import ParameterError, declare, make_executor, run_node
+from nao_cpg.nodes.common import (LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor, number,
+                                  run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
@@ -25,33 +25,35 @@ FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi'
 class SimNode(Node):
     def __init__(self):
         super().__init__("sim_node")
-        d = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        self.params = ParameterTable(self)
+        d = self.params.declare
         urdf = d("urdf", "", "robot URDF file ('' = the package's urdf/nao.urdf)")
         gui = d("gui", False, "open pybullet's GUI (needs a display)")
-        physics_hz = d("physics_hz", 200, "physics steps per second (integer multiple of control_hz)")
-        control_hz = d("control_hz", 100, "control ticks per second: state published, commands applied")
-        self.real_time_factor = d("real_time_factor", 1.0, "1 = real time, 0 = as fast as possible", False)
+        physics_hz = d("physics_hz", 200, "physics steps per second (integer multiple of control_hz)",
+                       check=number(1, 10000))
+        control_hz = d("control_hz", 100, "control ticks per second: state published, commands applied",
+                       check=number(1, 1000))
+        self.real_time_factor = d("real_time_factor", 1.0, "1 = real time, 0 = as fast as possible", False,
+                                  number(0.01, 100.0, zero=True))
         self.lockstep = d("lockstep", False, "wait for each tick's command before stepping on", False)
-        self.lockstep_timeout_s = d("lockstep_timeout_s", 1.0, "longest wait for a command (wall s)", False)
-        self.pause_at_s = d("pause_at_s", 0.0, "pause after the state of this sim time (s; 0 = never)", False)
-        fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False)
+        self.lockstep_timeout_s = d("lockstep_timeout_s", 1.0, "longest wait for a command (wall s)", False,
+                                    number(0.0, 60.0, lo_open=True))
+        self.pause_at_s = d("pause_at_s", 0.0, "pause after the state of this sim time (s; 0 = never)", False,
+                            number(0.0))
+        self.pause_on_fall = d("pause_on_fall", False, "pause after the state in which fallen turns true", False)
+        fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False,
+                     number(0.0, 1.0, lo_open=True))
         posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
         terrain = Terrain(
             kind=d("terrain", "flat", "flat, incline, step or rough"),
-            incline_deg=d("terrain_incline_deg", 4.0, "incline slope (deg, + = uphill)"),
-            step_height_m=d("terrain_step_height_m", -0.01, "step height (m, + = up)"),
-            distance_m=d("terrain_distance_m", 0.3, "where the incline/step/rough ground begins (m ahead)"),
-            rough_amplitude_m=d("terrain_rough_amplitude_m", 0.01, "rough ground peak-to-peak height (m)"),
-            seed=d("seed", 0, "random seed (rough terrain)"))
-        solver_iterations = d("solver_iterations", 50, "pybullet solver iterations")
-        if self.real_time_factor < 0:
-            raise ParameterError(f"real_time_factor must be >= 0, got {self.real_time_factor}")
-        if control_hz <= 0:
-            raise ParameterError(f"control_hz must be > 0, got {control_hz}")
-        if self.lockstep_timeout_s <= 0:
-            raise ParameterError(f"lockstep_timeout_s must be > 0, got {self.lockstep_timeout_s}")
-        if self.pause_at_s < 0:
-            raise ParameterError(f"pause_at_s must be >= 0, got {self.pause_at_s}")
+            incline_deg=d("terrain_incline_deg", 4.0, "incline slope (deg, + = uphill)", check=number(-30, 30)),
+            step_height_m=d("terrain_step_height_m", -0.01, "step height (m, + = up)", check=number(-0.2, 0.2)),
+            distance_m=d("terrain_distance_m", 0.3, "where the incline/step/rough ground begins (m ahead)",
+                         check=number(0.0, 100.0)),
+            rough_amplitude_m=d("terrain_rough_amplitude_m", 0.01, "rough ground peak-to-peak height (m)",
+                                check=number(0.0, 0.1)),
+            seed=d("seed", 0, "random seed (rough terrain)", check=number(0, 2**32 - 1)))
+        solver_iterations = d("solver_iterations", 50, "pybullet solver iterations", check=number(1, 1000))
         try:
             model.posture(posture)
         except KeyError as exc:
@@ -60,7 +62,8 @@ class SimNode(Node):
                           fraction_max_speed=fraction, initial_posture=posture, terrain=terrain,
                           solver_iterations=solver_iterations, gui=gui)
         self.state_stamp = 0.0
-        self.add_on_set_parameters_callback(self._on_parameters)
+        self.add_on_set_parameters_callback(self.params.refuse)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
         self.pub_odom = self.create_publisher(Odometry, "odom", 10)
         self.pub_imu = self.create_publisher(Imu, "imu", 10)
@@ -68,7 +71,8 @@ class SimNode(Node):
         self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
         self.pub_com = self.create_publisher(PointStamped, "com", 10)
         self.pub_margin = self.create_publisher(Float32, "support_margin", 10)
-        self.pub_fallen = self.create_publisher(Bool, "fallen", 10)
+        self.fallen = StatePublisher(self, "fallen")
+        self.fell_now = False  # fallen turned true in the last state published
         self.pub_clock = self.create_publisher(Clock, "clock", 10)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
         self.create_service(Trigger, "reset_simulation", self._on_reset)
@@ -78,6 +82,7 @@ class SimNode(Node):
         self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
         self.reset_stamp = 0.0  # ROS time of the last reset_simulation
         self.answered = False
+        self.rejections = LogThrottle()
         self.get_logger().info(
             f"NAO in pybullet: {physics_hz} Hz physics, {control_hz} Hz control, terrain {terrain.kind}, "
             f"lockstep {self.lockstep}, real_time_factor {self.real_time_factor}, robot {self.sim.urdf}")
@@ -85,22 +90,12 @@ class SimNode(Node):
     def now_s(self) -> float:
         return self.time_offset + self.sim.time
 
-    def _on_parameters(self, params):
-        for prm in params:
-            if prm.name == "fraction_max_speed" and not 0 < prm.value <= 1:
-                return SetParametersResult(successful=False, reason="fraction_max_speed must be in (0, 1]")
-            if prm.name == "real_time_factor" and prm.value < 0:
-                return SetParametersResult(successful=False, reason="real_time_factor must be >= 0")
-            if prm.name == "lockstep_timeout_s" and prm.value <= 0:
-                return SetParametersResult(successful=False, reason="lockstep_timeout_s must be > 0")
-            if prm.name == "pause_at_s" and prm.value < 0:
-                return SetParametersResult(successful=False, reason="pause_at_s must be >= 0")
+    def _apply_parameters(self, params) -> None:
         for prm in params:
             if prm.name == "fraction_max_speed":
                 self.sim.fraction_max_speed = float(prm.value)
-            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s"):
+            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s", "pause_on_fall"):
                 setattr(self, prm.name, prm.value)
-        return SetParametersResult(successful=True)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
         stamp = m.seconds(msg.header.stamp)
@@ -117,23 +112,36 @@ class SimNode(Node):
                 if len(times) == 1 and times[0] == 0.0:
                     self.sim.set_angles(names, positions[0])
                 else:
-                    self.sim.follow_trajectory(names, times, positions)
+                    self.sim.follow_trajectory(names, times, positions, self.lateness(stamp))
             except (m.TrajectoryError, CommandError) as exc:
-                self.get_logger().warning(f"joint_trajectory rejected: {exc}")
+                reason = m.brief(str(exc))
+                if (skipped := self.rejections.allow(reason)) is not None:
+                    more = f" ({skipped} more rejected since the last warning)" if skipped else ""
+                    self.get_logger().warning(f"joint_trajectory rejected: {reason}{more}")
         if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
             self.answered = True
+
+    def lateness(self, stamp: float) -> float:
+        """How late (s of sim time) a trajectory stamped ``stamp`` is. A controller stamps its answer
+        like the state it answers, and in lockstep the answer arrives one control tick after that
+        state, which is when its time_from_start count from: an answer that arrives later skips what
+        it missed, so the robot stays on the controller's plan. Stamps of 0, from the future or more
+        than 5 s old (another clock) count from their arrival."""
+        late = round((self.now_s() - (stamp + 1.0 / self.sim.control_hz)) * self.sim.physics_hz) / self.sim.physics_hz
+        return late if stamp > 0 and 0 < late < 5.0 else 0.0  # whole physics steps: 0 in lockstep, bit for bit
 
     def _on_reset(self, request, response):
         self.time_offset += self.sim.time
         self.reset_stamp = self.time_offset
         self.sim.reset()
+        self.fallen.set(self.sim.fallen)  # now, not at the next tick: the physics may be paused
         self.answered = True
         response.success, response.message = True, f"robot reset to {self.sim.initial_posture} at the origin"
         return response
 
     def _on_pause(self, response, paused: bool):
         self.paused = paused
-        response.success, response.message = True, "physics paused" if paused else "physics running"
+        response.success, response.message = True, m.pause_message(paused, self.state_stamp, self.fallen.value)
         return response
 
     def publish_state(self) -> None:
@@ -164,8 +172,7 @@ class SimNode(Node):
             self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
         if wanted(self.pub_margin):
             self.pub_margin.publish(cdr.float32(sim.support_margin()))
-        if wanted(self.pub_fallen):
-            self.pub_fallen.publish(cdr.boolean(sim.fallen))
+        self.fell_now = self.fallen.set(sim.fallen) and sim.fallen
 
     def close(self) -> None:
         self.sim.close()
@@ -175,21 +182,22 @@ def spin(node: SimNode) -> None:
     """Publish the state, step one control tick, then take commands: in lockstep until the command
     answering the published state arrives (the controller computes while the physics runs, so its
     command acts from the next tick on, as on the real robot), then until the tick's wall-clock
-    deadline (real_time_factor > 0), else whatever is pending."""
+    deadline (real_time_factor > 0), else whatever is pending. Services and parameter sets are
+    taken every tick, whatever the rate; a new rate counts from the tick it is set in."""
     executor = make_executor()
     executor.add_node(node)
     tick_s = 1.0 / node.sim.control_hz
-    deadline = time.perf_counter()
+    begin = time.perf_counter()  # when the current tick began, in real time
     while rclpy.ok():
         if node.paused:
             executor.spin_once(timeout_sec=0.05)
-            deadline = time.perf_counter()
+            begin = time.perf_counter()
             continue
         node.answered = False
         before = node.state_stamp
         node.publish_state()
         node.sim.tick()
-        spun = False
+        executor.spin_once(timeout_sec=0)
         if node.lockstep and node.count_publishers("joint_trajectory") > 0:
             give_up = time.perf_counter() + node.lockstep_timeout_s
             while not node.answered and rclpy.ok() and not node.paused:
@@ -199,16 +207,15 @@ def spin(node: SimNode) -> None:
                                               f"{node.lockstep_timeout_s} s; stepping on", throttle_duration_sec=5.0)
                     break
                 executor.spin_once(timeout_sec=min(left, 0.05))
-                spun = True
-        if node.real_time_factor > 0:
-            deadline += tick_s / node.real_time_factor
-            while rclpy.ok() and (left := deadline - time.perf_counter()) > 0:
-                executor.spin_once(timeout_sec=left)
-            if time.perf_counter() - deadline > 0.5:  # far behind real time: don't try to catch up
-                deadline = time.perf_counter()
-        elif not spun:
-            executor.spin_once(timeout_sec=0)
-        if before < node.pause_at_s - 0.5 * tick_s <= node.state_stamp:  # as pause_physics after this tick
+
+        def end() -> float:
+            return begin + tick_s / node.real_time_factor if node.real_time_factor > 0 else 0.0
+        while rclpy.ok() and not node.paused and (left := end() - time.perf_counter()) > 0:
+            executor.spin_once(timeout_sec=min(left, 0.05))
+        now = time.perf_counter()
+        begin = now if node.real_time_factor == 0 or now - end() > 0.5 else end()  # far behind: don't catch up
+        if (before < node.pause_at_s - 0.5 * tick_s <= node.state_stamp  # as pause_physics after this tick
+                or (node.pause_on_fall and node.fell_now)):
             node.paused = True
 
 

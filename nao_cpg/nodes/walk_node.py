@@ -1,8 +1,11 @@
 """walk_node: the reference walk (our ALMotion.moveTo / move) as a ROS 2 node.
 
-Each ``joint_states`` from the sim is answered with the engine's next angles, as a one-point
-JointTrajectory reached in one control tick and stamped like the state (lockstep-friendly). While
-the robot stands idle the node answers with an empty JointTrajectory, which commands nothing.
+Each ``joint_states`` from the sim is answered with the engine's angles from that state's sim time
+to ``lookahead_s`` ahead, as a JointTrajectory (its first point one control tick on) stamped like
+the state (lockstep-friendly; see ``nao_cpg.nodes.ahead``). Only the newest state is kept: behind
+the sim, the node skips the states it missed and the engine steps on by the sim time they spanned.
+While the robot stands idle the node answers with an empty JointTrajectory, which commands nothing. When ``fallen`` turns true the walk
+ends at once (like NAOqi's fall manager); goals are refused until a reset stands the robot up.
 """
 from __future__ import annotations
 
@@ -17,7 +20,10 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
+from nao_cpg.nodes import messages as m
+from nao_cpg.nodes.ahead import Ahead
+from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, StatePublisher, declare, number, run_node,
+                                  spin_until_shutdown)
 from nao_cpg.walk.engine import WalkEngine
 from nao_cpg.walk.kinematics import yaw_of_quaternion
 from nao_cpg.walk.params import WalkParameters
@@ -29,6 +35,8 @@ class WalkNode(Node):
         control_hz = declare(self, "control_hz", 100, "the sim's control rate (commands per second)")
         feedback = declare(self, "odometry_feedback", True,
                            "re-plan moveTo steps from measured odometry (false: open loop, repeatable)")
+        lookahead = declare(self, "lookahead_s", 0.3, "each command plans this far ahead (s): a late "
+                            "command does not stall the robot", check=number(0.0, 2.0))
         gait = {}
         for f in fields(WalkParameters):
             if f.default is not None:
@@ -40,10 +48,12 @@ class WalkNode(Node):
         except ValueError as exc:
             raise ParameterError(f"walk parameters: {exc}") from None
         self.engine = WalkEngine(params, control_hz=control_hz, odometry_feedback=feedback)
-        self.tick_ns = int(round(1e9 / control_hz))
+        self.ahead = Ahead(self.engine.step, 1.0 / control_hz, lookahead, lambda: self.engine.walking)
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
-        self.pub_walking = self.create_publisher(Bool, "~/walking", 10)
-        self.create_subscription(JointState, "joint_states", self._on_state, 10)
+        self.walking = StatePublisher(self, "~/walking")
+        self.fallen = False
+        self.create_subscription(JointState, "joint_states", self._on_state, NEWEST)
+        self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Pose2D, "move_to", self._on_move_to, 10)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
         if feedback:
@@ -64,7 +74,7 @@ class WalkNode(Node):
         the end of the last walk: the sim may have been reset since."""
         if not all(math.isfinite(v) for v in args):
             self.get_logger().warning(f"{command} rejected: needs finite numbers, got {args}")
-        elif self.engine.walking:
+        elif self.engine.walking and not self.fallen:
             self._apply(command, args)
         else:
             self.goal = (command, args)
@@ -80,7 +90,17 @@ class WalkNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
         self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y,
-                                  yaw_of_quaternion(q.x, q.y, q.z, q.w))
+                                  yaw_of_quaternion(q.x, q.y, q.z, q.w),
+                                  self.ahead.controller_time(m.seconds(msg.header.stamp)))
+
+    def _on_fallen(self, msg: Bool) -> None:
+        was, self.fallen = self.fallen, msg.data
+        if self.fallen and not was and self.engine.walking:
+            self.get_logger().warning("the robot has fallen: walk stopped (a new goal after reset_simulation)")
+        if self.fallen and self.engine.walking:
+            self.engine.reset(dict(zip(self.engine.names, self.engine.angles.tolist())))
+            self.was_walking = False
+            self.walking.set(False)
 
     def _on_stop(self, request, response):
         self.goal = None
@@ -89,20 +109,26 @@ class WalkNode(Node):
         return response
 
     def _on_state(self, msg: JointState) -> None:
+        t = m.seconds(msg.header.stamp)
         cmd = JointTrajectory()
         cmd.header.stamp = msg.header.stamp
+        if self.goal is not None and self.fallen:  # decided now: a reset's word may arrive just after the goal
+            self.get_logger().warning(f"{self.goal[0]} rejected: the robot has fallen; reset_simulation first")
+            self.goal = None
         if self.goal is not None:
             known = set(self.engine.names)
             self.engine.reset({n: q for n, q in zip(msg.name, msg.position) if n in known})
+            self.ahead.reset(t)
             self._apply(*self.goal)
             self.goal = None
         walking = self.engine.walking
-        if walking or self.was_walking:  # one more tick after the walk ends: its final posture
-            point = JointTrajectoryPoint(positions=self.engine.step().tolist())
-            point.time_from_start.sec, point.time_from_start.nanosec = divmod(self.tick_ns, 1_000_000_000)
-            cmd.joint_names, cmd.points = list(self.engine.names), [point]
+        if walking or self.was_walking:  # one more answer after the walk ends: its final posture
+            times, angles, walking = self.ahead.answer(t)
+            cmd.joint_names = list(self.engine.names)
+            cmd.points = [JointTrajectoryPoint(positions=q.tolist(), time_from_start=m.duration(dt))
+                          for dt, q in zip(times, angles)]
         self.pub_cmd.publish(cmd)
-        self.pub_walking.publish(Bool(data=walking))
+        self.walking.set(walking)
         self.was_walking = walking
 
 

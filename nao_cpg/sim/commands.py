@@ -26,6 +26,12 @@ def _floats(values, what: str) -> np.ndarray:
         raise CommandError(f"{what} ({e})") from None
 
 
+def _few(names: list, shown: int = 3) -> str:
+    """The first ``shown`` names, and how many more (a message with 10,000 bad names stays short)."""
+    head = ", ".join(repr(str(n))[:40] for n in names[:shown])
+    return head + (f" and {len(names) - shown} more" if len(names) > shown else "")
+
+
 @dataclass
 class _Trajectory:
     joints: np.ndarray  # indices
@@ -60,9 +66,9 @@ class JointCommander:
         names = [names] if isinstance(names, str) else list(names)
         unknown = [n for n in names if n not in self.index]
         if unknown:
-            raise CommandError(f"unknown joint name(s) {unknown}")
+            raise CommandError(f"unknown joint name(s) {_few(unknown)}")
         if len(set(names)) != len(names):
-            raise CommandError(f"joint names repeated: {list(names)}")
+            raise CommandError(f"joint names repeated: {_few(sorted({n for n in names if names.count(n) > 1}))}")
         return np.array([self.index[n] for n in names], dtype=int)
 
     def set_angles(self, names, angles, fraction_max_speed: float) -> None:
@@ -81,8 +87,11 @@ class JointCommander:
         self.target[idx] = np.clip(angles, self.lower[idx], self.upper[idx])
         self.speed[idx] = fraction_max_speed * self.max_velocity[idx]
 
-    def follow(self, names, times_from_now, positions, now: float) -> None:
-        """Timed trajectory: reach ``positions[k]`` at ``now + times_from_now[k]`` (linear in between)."""
+    def follow(self, names, times_from_now, positions, now: float, elapsed_s: float = 0.0) -> None:
+        """Timed trajectory: reach ``positions[k]`` at ``now + times_from_now[k] - elapsed_s`` (linear in
+        between). ``elapsed_s``: how much of it has already passed (an answer that arrives late): the
+        points before that are skipped, the reference goes on from where it is to the next one; if
+        none is left, to the last point as fast as the joints go."""
         idx = self.indices(names)
         times = _floats(times_from_now, "time_from_start must be numbers").reshape(-1)
         pos = _floats(positions, f"trajectory positions must be {times.shape[0]} points x {idx.shape[0]} numbers")
@@ -90,13 +99,21 @@ class JointCommander:
             raise CommandError(f"trajectory needs {times.shape[0]} points x {idx.shape[0]} positions, got shape {pos.shape}")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(pos))):
             raise CommandError("trajectory contains NaN or inf")
-        if times.shape[0] == 0 or times[0] <= 0 or np.any(np.diff(times) <= 0):
-            raise CommandError("time_from_start must be > 0 and strictly increasing")
+        if times.shape[0] == 0 or times[0] < 0 or np.any(np.diff(times) <= 0):
+            raise CommandError("time_from_start must be >= 0 and strictly increasing")
         self._drop_from_trajectories(idx)
         pos = np.clip(pos, self.lower[idx], self.upper[idx])
-        self._trajectories.append(_Trajectory(idx, now + times, pos, self.reference[idx].copy(), now))
+        start = self.reference[idx].copy()
+        if times[0] == 0:  # a first point "from here" (ROS convention): where the trajectory starts
+            start, times, pos = pos[0], times[1:], pos[1:]
+        if elapsed_s > 0 and times.shape[0]:
+            ahead = times > elapsed_s + 1e-9
+            start = start if ahead.any() else pos[-1]
+            times, pos = times[ahead] - elapsed_s, pos[ahead]
+        if times.shape[0]:
+            self._trajectories.append(_Trajectory(idx, now + times, pos, start, now))
         self.speed[idx] = self.max_velocity[idx]
-        self.target[idx] = pos[-1]
+        self.target[idx] = pos[-1] if times.shape[0] else start
 
     def _drop_from_trajectories(self, idx: np.ndarray) -> None:
         kept = []

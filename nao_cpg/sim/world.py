@@ -32,6 +32,18 @@ def default_urdf() -> Path:
     raise FileNotFoundError("nao.urdf not found in the source tree nor in <prefix>/share/nao_cpg/urdf")
 
 
+def display_problem() -> str | None:
+    """Why pybullet's GUI window cannot open here (no DISPLAY, or a local X display without its
+    socket), or None. pybullet would end the process instead of raising."""
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        return "no display (DISPLAY is not set)"
+    host, _, number = display.rpartition(":")
+    if host in ("", "unix") and not os.path.exists(f"/tmp/.X11-unix/X{number.split('.')[0]}"):
+        return f"no X server for DISPLAY={display}"
+    return None
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors (np.cross costs ~40x more for one pair)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
@@ -150,8 +162,14 @@ class NaoSim:
         self.commander = JointCommander(self.joint_names, lower, upper, self.max_velocity,
                                         self._posture_array(initial_posture), mimic)
 
+        if gui and (why := display_problem()):
+            raise ValueError(f"gui: cannot open pybullet's window: {why}")
         self.client = p.connect(p.GUI if gui else p.DIRECT)
-        self._build_world()
+        try:
+            self._build_world()
+        except p.error as exc:
+            p.disconnect(self.client)
+            raise ValueError(f"urdf {self.urdf}: pybullet cannot load it ({exc})") from None
         self.reset()
 
     # ---------------------------------------------------------------- world
@@ -371,9 +389,10 @@ class NaoSim:
         self.commander.set_angles(names, angles, self.fraction_max_speed if fraction_max_speed is None
                                   else fraction_max_speed)
 
-    def follow_trajectory(self, names, times_from_now, positions) -> None:
-        """Timed trajectory starting now. Raises ``CommandError`` (nothing applied) on bad input."""
-        self.commander.follow(names, times_from_now, positions, self.time)
+    def follow_trajectory(self, names, times_from_now, positions, elapsed_s: float = 0.0) -> None:
+        """Timed trajectory starting now, of which ``elapsed_s`` has already passed (see
+        ``JointCommander.follow``). Raises ``CommandError`` (nothing applied) on bad input."""
+        self.commander.follow(names, times_from_now, positions, self.time, elapsed_s)
 
     # ---------------------------------------------------------------- sensors
     def _sense(self) -> None:

@@ -81,11 +81,11 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
     driver = GraphDriver(graph, ros, "record", log)
     failed, wait, trigger = driver.failed, driver.wait, driver.trigger
     odom = ros.listen(Odometry, "odom")
-    walking = ros.listen(Bool, "walk_node/walking", maxlen=10)
+    walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
     first_walking = []  # sim time of the first state walk_node answered as walking
     ros.subscribe(Bool, "walk_node/walking",
                   lambda m: first_walking.append(stamp(odom.last)) if m.data and not first_walking else None)
-    fallen = ros.listen(Bool, "fallen", maxlen=10)
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     pub = ros.publisher(Pose2D, "move_to")
     has_fallen = lambda: fallen.last is not None and fallen.last.data  # noqa: E731
 

@@ -119,22 +119,27 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
     from std_msgs.msg import Bool
 
     from nao_cpg.client import ClientError
+    from nao_cpg.nodes.common import LATCHED
+    from nao_cpg.nodes.messages import paused_after
 
     drive = GraphDriver(graph, ros, tag, log)
-    # odom and fallen come once per tick, in that order: from the unpause on, element k of each is tick k
-    ticks = {"odom": [], "fallen": []}
+    # odom comes once per tick: from the unpause on, element k is tick k; fallen comes on change
+    odoms: list = []
     last = {"odom": None, "fallen": None, "wall": time.monotonic()}
-    recording = [False]
+    recording, fell = [False], [False]
 
-    def on(topic):
-        def callback(msg):
-            last[topic], last["wall"] = msg, time.monotonic()
-            if recording[0]:
-                ticks[topic].append(msg if topic == "odom" else msg.data)
-        return callback
+    def on_odom(msg) -> None:
+        last["odom"], last["wall"] = msg, time.monotonic()
+        if recording[0]:
+            odoms.append(msg)
 
-    ros.subscribe(Odometry, "odom", on("odom"))
-    ros.subscribe(Bool, "fallen", on("fallen"))
+    def on_fallen(msg) -> None:
+        last["fallen"] = msg
+        if recording[0] and msg.data:
+            fell[0] = True
+
+    ros.subscribe(Odometry, "odom", on_odom)
+    ros.subscribe(Bool, "fallen", on_fallen, LATCHED)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     node = ros.node
     try:
@@ -155,37 +160,26 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
         message = drive.trigger("recorder_node/start")
         drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
-        ticks["odom"].clear()
-        ticks["fallen"].clear()
+        drive.set_parameter("sim_node", "pause_on_fall", True)  # the bag and the walk end at a fall
+        odoms.clear()
+        fell[0] = False
         recording[0] = True
         drive.trigger("unpause_physics")
-        drive.wait(lambda: ticks["odom"], CALL_TIMEOUT, "no odometry after unpause_physics")
-        t0, (x0, y0, _) = stamp(ticks["odom"][0]), pose(ticks["odom"][0])
+        drive.wait(lambda: odoms, CALL_TIMEOUT, "no odometry after unpause_physics")
+        t0, (x0, y0, _) = stamp(odoms[0]), pose(odoms[0])
         # the sim pauses itself at t0 + seconds, so the bag ends there however far behind we read
         drive.set_parameter("sim_node", "pause_at_s", t0 + seconds)
         log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
-        end = None
-        seen = {"odom": 0, "fallen": 0}
-        timed = fell_at = None
+        timed, seen = None, 0
         last_print = t0
         deadline = time.monotonic() + 120.0 + 20.0 * seconds
-        while end is None:
+        while timed is None and not fell[0]:
             ros.spin_once(0.05)
-            odoms, falls = ticks["odom"], ticks["fallen"]
-            for k in range(seen["odom"], len(odoms) if timed is None else 0):
+            for k in range(seen, len(odoms)):
                 if stamp(odoms[k]) - t0 >= seconds - 1e-6:  # stamps carry ~1e-9 s rounding
                     timed = k
                     break
-            seen["odom"] = len(odoms)
-            for k in range(seen["fallen"], len(falls) if fell_at is None else 0):
-                if falls[k]:
-                    fell_at = k
-                    break
-            seen["fallen"] = len(falls)
-            first = min((k for k in (timed, fell_at) if k is not None), default=None)
-            if first is not None and min(len(odoms), len(falls)) > first:  # every topic of that tick arrived
-                end = first
-                break
+            seen = len(odoms)
             if odoms and stamp(odoms[-1]) - last_print >= 2.0:
                 last_print = stamp(odoms[-1])
                 x, y, _ = pose(odoms[-1])
@@ -196,17 +190,22 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
                 raise drive.failed(f"sim_node published no odometry for {STALL_S:.0f} s during the walk")
             if time.monotonic() > deadline:
                 raise drive.failed(f"no {seconds:g} s of sim time walked within {120.0 + 20.0 * seconds:.0f} s")
-        drive.trigger("pause_physics")  # after a fall, or if we set pause_at_s too late
+        # the last tick: where the physics stopped (pause_at_s, the fall, or this call if later)
+        t_paused, fell_paused = paused_after(drive.trigger("pause_physics"))
+        t_end = t_paused if timed is None else min(t_paused, stamp(odoms[timed]))
+        drive.wait(lambda: odoms and stamp(odoms[-1]) >= t_end - 1e-6, CALL_TIMEOUT,
+                   f"no odometry of t={t_end:.3f} s after the pause")
+        end = next(k for k, msg in enumerate(odoms) if stamp(msg) >= t_end - 1e-6)
         drive.set_parameter("sim_node", "pause_at_s", 0.0)
+        drive.set_parameter("sim_node", "pause_on_fall", False)
         recording[0] = False
         drive.trigger("cpg_node/stop")
         ros.spin_for(0.3)  # the last ticks reach the recorder
         drive.trigger("recorder_node/stop")
     except ClientError as exc:
         raise drive.failed(str(exc)) from None
-    odoms = ticks["odom"]
     return RecordedCpgWalk(Path(message.removeprefix("recording to ")), pose(odoms[0]), pose(odoms[end]), t0,
-                   stamp(odoms[end]), fell_at is not None and fell_at <= end, learned)
+                           stamp(odoms[end]), fell_paused and t_paused <= t_end + 1e-6, learned)
 
 
 def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path | None = None,

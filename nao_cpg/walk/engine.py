@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -237,9 +238,19 @@ class WalkEngine:
             return
         self._command(("stop", None))
 
-    def observe_torso(self, x: float, y: float, yaw: float) -> None:
-        """Measured torso pose (m, m, rad) in a fixed world frame; used only with ``odometry_feedback``."""
+    def observe_torso(self, x: float, y: float, yaw: float, t: float | None = None) -> None:
+        """Measured torso pose (m, m, rad) in a fixed world frame; used only with ``odometry_feedback``.
+        ``t``: the engine time it was measured at, compared with the torso the engine planned for
+        that time (a controller running ahead of the robot, ``nao_cpg.nodes.ahead``); None: now."""
         self._measured = Pose2D(float(x), float(y), float(yaw))
+        self._measured_plan = self._planned_torso(t) if t is not None else None
+
+    def _planned_torso(self, t: float):
+        """The torso pose planned for the latest tick at or before ``t`` (None if none is kept)."""
+        for tk, torso in reversed(self._torso_log):
+            if tk <= t + 1e-9:
+                return torso
+        return None
 
     def robot_pose(self) -> Pose2D:
         """The robot frame now (plan frame): between the feet (the swing foot where it is), mean yaw."""
@@ -276,6 +287,8 @@ class WalkEngine:
         self._goal = None  # ('to', Pose2D plan frame) | ('velocity', (vx, vy, wz)) | ('stop', None)
         self._goal_world = None
         self._measured = None
+        self._measured_plan = None
+        self._torso_log: deque = deque(maxlen=200)  # (t, torso pose) of the last ticks walked
         self._feet = dict(self._home_feet)
         self._steps: list[Footstep] = []
         self._last_side = None
@@ -452,7 +465,7 @@ class WalkEngine:
 
     def _plan_to_world(self) -> Pose2D:
         """Transform from the plan frame to the measured world frame (from the last observation)."""
-        tx, ty, _, tyaw = self._torso_pose
+        tx, ty, _, tyaw = self._torso_pose if self._measured_plan is None else self._measured_plan
         return self._measured * Pose2D(tx, ty, tyaw).inverse()
 
     def _replan(self, now: float) -> None:
@@ -602,6 +615,7 @@ class WalkEngine:
         post = self._posture(feet, com, self._offset)
         self._offset = post.offset
         self._torso_pose = post.torso
+        self._torso_log.append((t, post.torso))
         q = post.angles
         if p.arm_swing:
             q = self._swing_arms(q, feet)

@@ -1,0 +1,61 @@
+"""The graph in real time, as a user starts it by hand: sim_node with its params file's defaults
+(free running, real_time_factor 1.0) and a controller on use_sim_time. The same walks as the
+lockstep tests: a controller that falls behind answers the newest state and follows sim time
+(nao_cpg.nodes.ahead), so the robot walks on a busy machine too."""
+import math
+from pathlib import Path
+
+import pytest
+from geometry_msgs.msg import Pose2D
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.graph
+SIM_PARAMS = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
+WALL_TIMEOUT = 120.0  # wall s for walks of 15-20 s of sim time in real time
+
+
+def _t(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.fixture
+def real_time_sim(graph, ros):
+    graph.start("sim_node", params_file=SIM_PARAMS)
+    odom = ros.listen(Odometry, "odom", maxlen=10)
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
+    assert ros.spin_until(lambda: odom.last is not None and fallen.last is not None, 60.0), graph.log("sim_node")
+    return odom, fallen
+
+
+def test_move_to_a_metre_in_real_time(graph, ros, real_time_sim):
+    odom, fallen = real_time_sim
+    graph.start("walk_node", params={"use_sim_time": True})
+    walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
+    pub = ros.publisher(Pose2D, "move_to")
+    assert ros.spin_until(lambda: walking.last is not None and pub.get_subscription_count() > 0, 60.0)
+    x0 = odom.last.pose.pose.position.x
+    pub.publish(Pose2D(x=1.0))
+    assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
+    assert ros.spin_until(lambda: not walking.last.data or fallen.last.data, WALL_TIMEOUT), graph.log("walk_node")
+    dx = odom.last.pose.pose.position.x - x0
+    print(f"real-time moveTo(1, 0, 0): {dx:.3f} m, fallen {fallen.last.data}")
+    assert not fallen.last.data and abs(dx - 1.0) < 0.1
+
+
+def test_cpg_walks_in_real_time(graph, ros, real_time_sim, tmp_path):
+    odom, fallen = real_time_sim
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(tmp_path / "cpg.yaml")})
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
+    assert ros.spin_until(lambda: running.last is not None, 60.0), graph.log("cpg_node")
+    learned = ros.call(Trigger, "cpg_node/learn", timeout=120.0)
+    assert learned.success, learned.message
+    assert ros.call(Trigger, "cpg_node/start", timeout=30.0).success
+    assert ros.spin_until(lambda: running.last.data, 30.0)
+    start, t0 = odom.last.pose.pose.position, _t(odom.last)
+    assert ros.spin_until(lambda: _t(odom.last) - t0 >= 20.0 or fallen.last.data, WALL_TIMEOUT)
+    end = odom.last.pose.pose.position
+    walked = math.hypot(end.x - start.x, end.y - start.y)
+    print(f"real-time CPG walk: {walked:.3f} m in {_t(odom.last) - t0:.1f} s, fallen {fallen.last.data}")
+    assert not fallen.last.data and walked >= 1.0
