@@ -185,9 +185,9 @@ def _add_output(p: argparse.ArgumentParser, reads: str = "") -> None:
     p.add_argument("--output", default="out", help=f"output folder (default: out){reads}")
 
 
-#: The ROS 2 docs' domain ids that cannot clash with Linux's ephemeral ports (32768-60999); above 232
-#: the DDS ports pass 65535.
-DOMAIN_IDS = (range(0, 102), range(215, 233))
+#: The ROS 2 docs' domain ids that cannot clash with Linux's ephemeral ports (32768-60999), less 232,
+#: where the loopback-only graph's discovery ports (nao_cpg.graph) pass 65535.
+DOMAIN_IDS = (range(0, 102), range(215, 232))
 
 
 def _domain_id(text: str) -> int:
@@ -196,14 +196,14 @@ def _domain_id(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if not any(value in r for r in DOMAIN_IDS):
-        raise argparse.ArgumentTypeError(f"{value} is not a usable ROS domain id: use 0-101 or 215-232")
+        raise argparse.ArgumentTypeError(f"{value} is not a usable ROS domain id: use 0-101 or 215-231")
     return value
 
 
 def _add_domain_id(p: argparse.ArgumentParser) -> None:
     p.add_argument("--domain-id", type=_domain_id, default=None,
-                   help="ROS_DOMAIN_ID, 0-101 or 215-232 (the ROS 2 docs' ranges: other ids clash with Linux's "
-                        "ephemeral ports or pass the highest UDP port; default: a free one of 1-100)")
+                   help="ROS_DOMAIN_ID, 0-101 or 215-231 (the ROS 2 docs' ranges less 232: other ids clash with "
+                        "Linux's ephemeral ports or pass the highest UDP port; default: a free one of 1-100)")
     p.add_argument("--allow-network", action="store_true",
                    help="let other hosts reach the nodes (DDS on every interface, your own DDS settings; "
                         "= NAO_CPG_ALLOW_NETWORK=1). Default: loopback and shared memory only")

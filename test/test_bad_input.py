@@ -80,24 +80,24 @@ def test_the_graph_stages_take_a_domain_id():
 
 
 @pytest.mark.parametrize("command", _with_domain_id())
-@pytest.mark.parametrize("value", ["-1", "102", "214", "233", "1000", "forty-two"])
+@pytest.mark.parametrize("value", ["-1", "102", "214", "232", "233", "1000", "forty-two"])
 def test_a_domain_id_outside_the_safe_ranges_is_refused(command, value, capsys):
     with pytest.raises(SystemExit) as end:
         parser().parse_args([command, "--domain-id", value])
     assert end.value.code == 2
     why = "'forty-two' is not an integer" if value == "forty-two" else \
-        f"{value} is not a usable ROS domain id: use 0-101 or 215-232"
+        f"{value} is not a usable ROS domain id: use 0-101 or 215-231"
     assert f"nao-cpg {command}: error: argument --domain-id: {why}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", _with_domain_id())
-@pytest.mark.parametrize("value", [0, 101, 215, 232])
+@pytest.mark.parametrize("value", [0, 101, 215, 231])
 def test_a_domain_id_in_the_safe_ranges_is_taken(command, value):
     assert parser().parse_args([command, "--domain-id", str(value)]).domain_id == value
 
 
 def test_the_help_says_which_domain_ids_are_taken():
-    assert "0-101 or 215-232" in subcommands()["ga"].format_help()
+    assert "0-101 or 215-231" in subcommands()["ga"].format_help()
 
 
 # ------------------------------------------------------------------ GA settings
