@@ -15,28 +15,22 @@ Mutation: ``mutation`` is a probability per gene. ``mutation_kind="redraw"`` is 
 mutation with ``gene_space``: a mutated gene is re-drawn uniformly from its range (a restart, not a
 step). ``"nudge"`` adds N(0, (nudge_sigma * (high - low))^2) and reflects into the range.
 
-Reproducibility: pygad 3.9.2 draws only from its own ``numpy_random_generator`` (RandomState) and
-``python_random_generator`` (random.Random), both seeded from ``seed``; the global generators are
-not used. The checkpoint saves both states (as JSON lists) at the top of a generation (population
-evaluated, nothing drawn yet), so a resumed run draws exactly what the straight run would have.
+Reproducibility: pygad draws only from its own ``numpy_random_generator`` (RandomState) and
+``python_random_generator`` (random.Random), both seeded from ``seed``, not from the global
+generators (docs/environment.md, pygad). The checkpoint saves both states at the top of a generation
+(population evaluated, nothing drawn yet), so a resumed run draws exactly what the straight run would have.
 
-Output folder (plain data only; nothing in it can run code when loaded):
-  individuals.csv  one row per population member per generation (``evaluated`` = 1 if its episode
-                   ran in that generation, 0 if its result came from the cache), flushed per generation
-  checkpoint.json  written atomically per generation: settings, generation, population, costs,
-                   RNG states, every evaluated individual's result, per-generation stats; a
-                   finished run's checkpoint resumes too, when more generations are asked for
+Output folder (plain data only; nothing in it can run code when loaded): individuals.csv and
+checkpoint.json (nao_cpg.ga.checkpoint), and at the end
   best.yaml        the best genes as a ROS 2 params file (/**: ros__parameters: ...)
-  fitness.png      best/mean/worst cost per generation (thesis Fig. 5.2.1/5.2.2)
+  fitness.png      best/mean/worst cost per generation (thesis Fig. 5.2.1/5.2.2; nao_cpg.figures.fitness)
 """
 from __future__ import annotations
 
 import csv
 import dataclasses
 import io
-import json
 import logging
-import math
 import os
 import time
 from dataclasses import dataclass
@@ -46,117 +40,19 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 
-from .objectives import OBJECTIVES, EpisodeResult, cost_of, dataclass_from_dict
+from nao_cpg.figures.fitness import fitness_figure
+from nao_cpg.files import write_atomic
 
-CHECKPOINT = "checkpoint.json"
-INDIVIDUALS = "individuals.csv"
+from .checkpoint import (CHECKPOINT, INDIVIDUALS, CheckpointError, append_individuals, first_generation_of,
+                         individuals_header, resumable, rng_state_from_json, rng_state_to_json,
+                         truncate_individuals, write_checkpoint)
+from .objectives import EpisodeResult, cost_of
+from .settings import GaSettings
+
 BEST = "best.yaml"
 PLOT = "fitness.png"
-FORMAT = "nao_cpg.ga.checkpoint/1"
-MUTATION_KINDS = ("redraw", "nudge")
 
 Evaluate = Callable[[list[dict[str, float]]], Sequence[EpisodeResult]]
-
-
-@dataclass(frozen=True)
-class GaSettings:
-    """GA settings; the defaults are the thesis' (4.3, 5.2).
-
-    genes / gene_ranges: names (CPG parameter names) and their (low, high) search ranges.
-    population, generations: 30, 20.
-    crossover: probability a selected parent takes part in single-point crossover (pygad's reading).
-    mutation: probability per gene.
-    elitism: fraction of the population copied unchanged (keep_elitism = round(elitism * population)).
-    seed: seeds pygad's generators (0 .. 2**32-1).
-    objective: a name in nao_cpg.ga.objectives.OBJECTIVES.
-    parents: parents selected per generation by tournament (K = 3); 0 -> population // 2.
-    """
-
-    genes: tuple[str, ...]
-    gene_ranges: tuple[tuple[float, float], ...]
-    population: int = 30
-    generations: int = 20
-    crossover: float = 0.9
-    mutation: float = 0.2
-    elitism: float = 0.1
-    seed: int = 0
-    objective: str = "thesis"
-    mutation_kind: str = "redraw"
-    nudge_sigma: float = 0.1
-    parents: int = 0
-
-    def __post_init__(self) -> None:
-        set_ = object.__setattr__  # frozen: normalise lists from JSON/YAML into tuples
-        set_(self, "genes", tuple(self.genes))
-        try:
-            set_(self, "gene_ranges", tuple((float(lo), float(hi)) for lo, hi in self.gene_ranges))
-        except (TypeError, ValueError):
-            raise ValueError(f"GaSettings.gene_ranges: expected (low, high) pairs, got {self.gene_ranges!r}") from None
-        self._validate()
-
-    def _validate(self) -> None:
-        def bad(name: str, why: str) -> ValueError:
-            return ValueError(f"GaSettings.{name}: {why} (got {getattr(self, name)!r})")
-
-        if not self.genes or not all(isinstance(g, str) and g.isidentifier() for g in self.genes):
-            raise bad("genes", "needs one or more identifier names")
-        if len(set(self.genes)) != len(self.genes):
-            raise bad("genes", "names must be unique")
-        if len(self.gene_ranges) != len(self.genes):
-            raise bad("gene_ranges", f"needs one (low, high) per gene ({len(self.genes)})")
-        for lo, hi in self.gene_ranges:
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise bad("gene_ranges", "each range needs finite low < high")
-        for name, lo in (("population", 2), ("generations", 1)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-                raise bad(name, f"needs an integer >= {lo}")
-        for name in ("crossover", "mutation"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
-                raise bad(name, "needs a probability in [0, 1]")
-        if not isinstance(self.elitism, (int, float)) or not 0.0 <= self.elitism < 1.0:
-            raise bad("elitism", "needs a fraction in [0, 1)")
-        if self.keep_elitism >= self.population:
-            raise bad("elitism", f"keeps {self.keep_elitism} of {self.population}: nothing left to evolve")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**32:
-            raise bad("seed", "needs an integer in [0, 2**32)")
-        if self.objective not in OBJECTIVES:
-            raise bad("objective", f"valid: {', '.join(sorted(OBJECTIVES))}")
-        if self.mutation_kind not in MUTATION_KINDS:
-            raise bad("mutation_kind", f"valid: {', '.join(MUTATION_KINDS)}")
-        if not isinstance(self.nudge_sigma, (int, float)) or not self.nudge_sigma > 0:
-            raise bad("nudge_sigma", "needs a number > 0")
-        if isinstance(self.parents, bool) or not isinstance(self.parents, int) or not 0 <= self.parents <= self.population:
-            raise bad("parents", f"needs an integer in [0, population={self.population}]")
-        if self.num_parents_mating < 2:
-            raise bad("parents", "crossover needs at least 2 parents")
-
-    @property
-    def keep_elitism(self) -> int:
-        return int(round(self.elitism * self.population))
-
-    @property
-    def num_parents_mating(self) -> int:
-        return self.parents or self.population // 2
-
-    def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["genes"] = list(self.genes)
-        d["gene_ranges"] = [list(r) for r in self.gene_ranges]
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "GaSettings":
-        return dataclass_from_dict(cls, d)
-
-
-EXPERIMENTS: dict[int, GaSettings] = {
-    1: GaSettings(genes=("epsilon", "eta"), gene_ranges=((0.001, 1.0), (0.001, 1.0))),
-    2: GaSettings(genes=("epsilon", "eta", "gamma", "mu"),
-                  gene_ranges=((0.001, 1.0), (0.001, 1.0), (0.001, 2.0), (0.001, 2.0))),
-}
-"""The thesis' experiments (5.2); vary them with dataclasses.replace(EXPERIMENTS[1], seed=...)."""
 
 
 @dataclass
@@ -178,89 +74,6 @@ class GaResult:
     history: list[GenerationStats]
     evaluations: int  # episodes run in total (over all resumes)
     output_dir: Path
-
-
-# ------------------------------------------------------------------------------ plain-data I/O
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _rng_state_to_json(ga: Any) -> dict[str, Any]:
-    name, keys, pos, has_gauss, cached = ga.numpy_random_generator.get_state()
-    version, internal, gauss_next = ga.python_random_generator.getstate()
-    return {"numpy": [name, [int(k) for k in keys], int(pos), int(has_gauss), float(cached)],
-            "python": [version, list(internal), gauss_next]}
-
-
-def _rng_state_from_json(ga: Any, state: dict[str, Any]) -> None:
-    name, keys, pos, has_gauss, cached = state["numpy"]
-    ga.numpy_random_generator.set_state((name, np.array(keys, dtype=np.uint32), pos, has_gauss, cached))
-    version, internal, gauss_next = state["python"]
-    ga.python_random_generator.setstate((version, tuple(internal), gauss_next))
-
-
-class CheckpointError(ValueError):
-    """An output folder's checkpoint (or log) that this run cannot resume: damaged, of another
-    format, or written by a run of other settings; the message names the file and the problem."""
-
-
-def load_checkpoint(output_dir: str | os.PathLike) -> dict[str, Any] | None:
-    """The checkpoint in ``output_dir`` as plain data (json), or None if there is none;
-    CheckpointError if it is not a whole checkpoint (e.g. cut short by a full disk)."""
-    path = Path(output_dir) / CHECKPOINT
-    try:
-        ckpt = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        return None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CheckpointError(f"{path} is unreadable ({exc}); remove it to start the run afresh") from None
-    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
-        got = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-        raise CheckpointError(f"{path}: not a {FORMAT} checkpoint (format {got!r})")
-    missing = [k for k in ("settings", "generation", "population", "rng", "evaluations", "evaluated", "history")
-               if k not in ckpt]
-    if missing:
-        raise CheckpointError(f"{path}: not a whole checkpoint (no {', '.join(missing)})")
-    return ckpt
-
-
-def _settings_difference(saved: dict[str, Any], wanted: dict[str, Any]) -> list[str]:
-    return [f"{k}: checkpoint {saved.get(k)!r} != asked {wanted.get(k)!r}"
-            for k in sorted(set(saved) | set(wanted)) if saved.get(k) != wanted.get(k)]
-
-
-def resumable(output_dir: str | os.PathLike, settings: GaSettings,
-              conditions: dict[str, Any] | None = None) -> dict[str, Any] | None:
-    """The checkpoint a run of ``settings`` under ``conditions`` (see run_ga) would continue in
-    ``output_dir``, or None if it starts afresh. Another ``generations`` is no difference: the run
-    goes on to the generations asked (a finished run is extended), unless the checkpoint is past
-    them. CheckpointError naming the file and why it cannot be resumed."""
-    out = Path(output_dir)
-    ckpt = load_checkpoint(out)
-    if ckpt is None:
-        return None
-    path = out / CHECKPOINT
-    saved = ckpt["settings"] if isinstance(ckpt["settings"], dict) else {}
-    diff = (_settings_difference({**saved, "generations": settings.generations}, settings.to_dict())
-            + _settings_difference(ckpt.get("conditions", {}), json.loads(json.dumps(conditions or {}))))
-    if diff:
-        raise CheckpointError(f"{path} was written with other settings: " + "; ".join(diff)
-                              + "; use another output folder, or the same settings")
-    done = ckpt["generation"]
-    if isinstance(done, bool) or not isinstance(done, int) or done < 0:
-        raise CheckpointError(f"{path}: not a whole checkpoint (generation {done!r})")
-    if done > settings.generations:
-        raise CheckpointError(f"{path} holds generation {done!r}, more than the generations asked "
-                              f"({settings.generations}): a run cannot be shortened; ask for {done!r} or more "
-                              "(more extends it)")
-    if not (out / INDIVIDUALS).exists():
-        raise CheckpointError(f"{out / INDIVIDUALS} is missing but {path} exists; cannot resume the log")
-    return ckpt
 
 
 # ------------------------------------------------------------------------------ the run
@@ -328,7 +141,7 @@ class _Run:
         buf = io.StringIO()
         w = csv.writer(buf)
         if g == 0:
-            w.writerow(self._csv_header())
+            w.writerow(individuals_header(self.s.genes))
         ran = dict(self.ran_now)
         for i, k in enumerate(keys):
             r = self.cache[k]
@@ -336,10 +149,7 @@ class _Run:
             w.writerow([g, i, *[repr(x) for x in k], repr(r.distance_m), int(r.fell), repr(costs[i]),
                         repr(-costs[i]), int(wall is not None), r.worker or "",
                         "" if wall is None else f"{wall:.3f}"])
-        with open(self.out / INDIVIDUALS, "a", encoding="utf-8", newline="") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
+        append_individuals(self.out, buf.getvalue())
         now = time.monotonic()
         stats = GenerationStats(g, min(costs), float(np.mean(costs)), max(costs), len(self.ran_now), now - self.t_gen)
         self.history.append(stats)
@@ -355,26 +165,19 @@ class _Run:
                  + " ".join(f"{n}={v:.4g}" for n, v in zip(self.s.genes, best)) + f"; ETA {eta:.0f} s")
         self.t_gen = now
 
-    def _csv_header(self) -> list[str]:
-        return ["generation", "individual", *self.s.genes, "distance_m", "fell", "cost", "fitness",
-                "evaluated", "worker", "wall_s"]
-
     def _write_checkpoint(self, ga: Any, g: int, keys: list[tuple[float, ...]], costs: list[float]) -> None:
-        ckpt = {
-            "format": FORMAT,
+        write_checkpoint(self.out, {
             "settings": self.s.to_dict(),
             "conditions": self.conditions,
             "generation": g,
             "done": g >= self.s.generations,
             "population": [list(k) for k in keys],
             "cost": costs,
-            "rng": _rng_state_to_json(ga),
+            "rng": rng_state_to_json(ga),
             "evaluations": self.evaluations,
             "evaluated": [{"genes": list(k), "result": r.to_dict()} for k, r in self.cache.items()],
             "history": [dataclasses.asdict(h) for h in self.history],
-        }
-        # a diverged episode (nan distance, inf cost) is written as NaN/Infinity, which Python's json reads back
-        _write_atomic(self.out / CHECKPOINT, json.dumps(ckpt) + "\n")
+        })
 
     def restore(self, ckpt: dict[str, Any]) -> None:
         for item in ckpt["evaluated"]:
@@ -386,45 +189,16 @@ class _Run:
     # -- final outputs
     def result(self) -> GaResult:
         best_key = min(self.cost, key=self.cost.__getitem__)  # first seen wins a tie
-        best_gen = self._first_generation_of(best_key)
+        best_gen = first_generation_of(self.out, self.s.genes, best_key)
         best = GaResult(dict(zip(self.s.genes, best_key)), self.cost[best_key], self.cache[best_key], best_gen,
                         list(self.history), self.evaluations, self.out)
         params = {"/**": {"ros__parameters": {**self.fixed, **best.best_genes}}}
         header = (f"# nao_cpg GA best: objective {self.s.objective}, cost {best.best_cost!r}, "
                   f"distance {best.best_result.distance_m:.4f} m, fell {best.best_result.fell}, "
                   f"generation {best_gen}, seed {self.s.seed}\n")
-        _write_atomic(self.out / BEST, header + yaml.safe_dump(params, sort_keys=False))
-        _plot(self.history, self.s, self.out / PLOT)
+        write_atomic(self.out / BEST, header + yaml.safe_dump(params, sort_keys=False))
+        fitness_figure(self.history, self.s, self.out / PLOT)
         return best
-
-    def _first_generation_of(self, key: tuple[float, ...]) -> int:
-        with open(self.out / INDIVIDUALS, newline="", encoding="utf-8") as f:
-            for row in csv.DictReader(f):
-                if tuple(float(row[g]) for g in self.s.genes) == key:
-                    return int(row["generation"])
-        return -1  # pragma: no cover (every cached key has a row)
-
-
-def _plot(history: list[GenerationStats], settings: GaSettings, path: Path) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    g = [h.generation for h in history]
-    fig, ax = plt.subplots(figsize=(6, 3.5))
-    ax.plot(g, [h.worst_cost for h in history], "v-", label="worst")
-    ax.plot(g, [h.mean_cost for h in history], "o-", label="mean")
-    ax.plot(g, [h.best_cost for h in history], "^-", label="best")
-    ax.set_xlabel("generation")
-    ax.set_ylabel(f"cost ({settings.objective})")
-    ax.set_title(f"GA: {', '.join(settings.genes)}; seed {settings.seed}")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _quiet_logger() -> logging.Logger:
@@ -500,7 +274,7 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
         except (KeyError, TypeError, ValueError) as exc:
             raise CheckpointError(f"{out / CHECKPOINT} is damaged ({exc!r}); remove it and {INDIVIDUALS} "
                                   "to start the run afresh") from None
-        _truncate_individuals(out / INDIVIDUALS, run.recorded)  # rows of the generation in flight, if any
+        truncate_individuals(out / INDIVIDUALS, run.recorded)  # rows of the generation in flight, if any
         g = run.recorded
         if g >= settings.generations:
             log(f"{out}: the run finished already (generation {g}); more --generations extend it")
@@ -511,26 +285,6 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
             log(f"{out}: resuming after generation {g}/{settings.generations} ({run.evaluations} episodes so far)")
         ga = _make_ga(settings, run, settings.generations - g, ckpt["population"])
         ga.generations_completed = g
-        _rng_state_from_json(ga, ckpt["rng"])
+        rng_state_from_json(ga, ckpt["rng"])
     ga.run()
     return run.result()
-
-
-def _truncate_individuals(path: Path, last_generation: int) -> None:
-    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-    keep = lines[:1]
-    for n, line in enumerate(lines[1:], 2):
-        try:
-            generation = int(line.split(",", 1)[0])
-        except ValueError:
-            raise CheckpointError(f"{path} line {n} is not a row of the GA's log: {line.strip()[:60]!r}") from None
-        if generation <= last_generation:
-            keep.append(line)
-    if len(keep) != len(lines):
-        _write_atomic(path, "".join(keep))
-
-
-def read_individuals(output_dir: str | os.PathLike) -> list[dict[str, str]]:
-    """individuals.csv as a list of rows (strings), for tests and analysis."""
-    with open(Path(output_dir) / INDIVIDUALS, newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))

@@ -9,8 +9,8 @@ from typing import Any, Mapping
 
 from nao_cpg.model import LEG_JOINTS
 
-from .driver import EXPERIMENTS, GaSettings
 from .objectives import OBJECTIVES
+from .settings import EXPERIMENTS, GaSettings
 
 PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 0: genes/gene_ranges"),

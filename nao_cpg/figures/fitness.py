@@ -1,0 +1,39 @@
+"""The GA's cost per generation, best, mean and worst (the thesis' Figs. 5.2.1/5.2.2).
+
+Rendering uses ``matplotlib.figure.Figure`` on an Agg canvas: no display, no pyplot state.
+"""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+from nao_cpg.files import write_atomic
+
+if TYPE_CHECKING:
+    from nao_cpg.ga.driver import GenerationStats
+    from nao_cpg.ga.settings import GaSettings
+
+
+def fitness_figure(history: Sequence["GenerationStats"], settings: "GaSettings", path: Path) -> Path:
+    """Write the worst, mean and best cost of each generation in ``history`` to the PNG ``path``
+    (atomically: a reader never sees half a picture)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    g = [h.generation for h in history]
+    fig = Figure(figsize=(6, 3.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    ax.plot(g, [h.worst_cost for h in history], "v-", label="worst")
+    ax.plot(g, [h.mean_cost for h in history], "o-", label="mean")
+    ax.plot(g, [h.best_cost for h in history], "^-", label="best")
+    ax.set_xlabel("generation")
+    ax.set_ylabel(f"cost ({settings.objective})")
+    ax.set_title(f"GA: {', '.join(settings.genes)}; seed {settings.seed}")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=100)
+    return write_atomic(path, png.getvalue())
