@@ -78,9 +78,27 @@ def _section(out: Path, title: str, text: str, figures=()) -> list[str]:
     return ["", f"## {title}", "", text, ""] + _figures(out, figures)
 
 
-def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
-    """Write ``<output>/report.md`` (see the module doc); returns what it put in the headline."""
-    out = output_folder(output)
+@dataclass
+class StageOutputs:
+    """What the stages left in the output folder ``out`` (None: that stage's file is not there)."""
+    out: Path
+    record: dict | None  # record.yaml
+    learned: dict | None  # learn.yaml
+    walks: dict  # "walk", "walk_tuned" -> walk.yaml, walk_tuned.yaml
+    ckpt: dict | None  # ga/checkpoint.json
+    best_params: dict | None  # ga/best.yaml's parameters
+
+    @property
+    def missing(self) -> list[str]:
+        """The stages that left nothing, in the pipeline's order."""
+        out = self.out
+        missing = [what for what, v in (("record", self.record), ("learn", self.learned), ("walk", self.walks["walk"]),
+                                        ("ga", self.ckpt), ("walk --tuned", self.walks["walk_tuned"])) if v is None]
+        return missing + [what for what in ("terrain", "push") if not (out / f"{what}.yaml").exists()]
+
+
+def read_outputs(out: Path) -> StageOutputs:
+    """The record, learn, walk and GA outputs of ``out``; StageError for a checkpoint it cannot read."""
     record = _load_yaml(out / "record.yaml")
     learned = _load_yaml(out / "learn.yaml")
     walks = {name: _load_yaml(out / f"{name}.yaml") for name in ("walk", "walk_tuned")}
@@ -89,22 +107,28 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
     except ValueError as exc:
         raise StageError(str(exc)) from None
     best_params = read_params_file(out / "ga" / "best.yaml") if (out / "ga" / "best.yaml").exists() else None
-    missing = [what for what, v in (("record", record), ("learn", learned), ("walk", walks["walk"]),
-                                    ("ga", ckpt), ("walk --tuned", walks["walk_tuned"])) if v is None]
-    missing += [what for what in ("terrain", "push") if not (out / f"{what}.yaml").exists()]
+    return StageOutputs(out, record, learned, walks, ckpt, best_params)
 
-    gif_path = None
+
+def _write_gif(out: Path, log) -> Path | None:
+    """The tuned CPG walk's bag (else the untuned one's), if there is one, rendered to ``cpg_walk.gif``."""
     bag = out / "cpg_walk_tuned" if (out / "cpg_walk_tuned").exists() else out / "cpg_walk"
-    if gif and (bag / "metadata.yaml").exists():
-        from nao_cpg.figures.animation import write_gif
-        gif_path = write_gif(bag, out / GIF)
-        log(f"[report] {gif_path} from {bag}")
+    if not (bag / "metadata.yaml").exists():
+        return None
+    from nao_cpg.figures.animation import write_gif
+    gif_path = write_gif(bag, out / GIF)
+    log(f"[report] {gif_path} from {bag}")
+    return gif_path
 
-    headline: dict[str, tuple[str, str]] = {}
+
+def headline(outputs: StageOutputs) -> dict[str, tuple[str, str]]:
+    """The report's first table: name -> (ours, the thesis'), as printed."""
+    head: dict[str, tuple[str, str]] = {}
+    walks, ckpt, out = outputs.walks, outputs.ckpt, outputs.out
     best_walk = walks["walk_tuned"] or walks["walk"]
     if best_walk is not None:
         which = "tuned" if walks["walk_tuned"] else "untuned"
-        headline["CPG walk distance"] = (
+        head["CPG walk distance"] = (
             f"{best_walk['distance_m']:.3f} m in {best_walk['walk_s']:.1f} s ({which} CPG"
             f"{', fell' if best_walk['fell'] else ', no fall'})",
             f"{THESIS['best_distance_m']} m (\"15 steps\")")
@@ -117,76 +141,124 @@ def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
         rows = read_individuals(out / "ga") if (out / "ga" / "individuals.csv").exists() else []
         best_row = min(rows, key=lambda r: float(r["cost"]), default=None)
         best_d = f" = {float(best_row['distance_m']):.3f} m" if best_row else ""
-        headline[f"GA best cost ({s['objective']})"] = (
+        head[f"GA best cost ({s['objective']})"] = (
             f"{best_cost:.3f}{best_d}" + (f" in {episode_s:g} s episodes" if episode_s else ""),
             f"{THESIS['best_cost']} = {THESIS['best_distance_m']} m (1/(d + 0.01))")
-        headline["GA wall time"] = (
+        head["GA wall time"] = (
             f"{wall_s / 60:.1f} min for {s['population']} x {s['generations']} ({ckpt['evaluations']} episodes"
             f"{'' if ckpt['done'] else ', unfinished'})", f"{THESIS['ga_wall_h']:g} h for {THESIS['ga_size']}")
+    return head
 
+
+def _title_lines(out: Path, head: dict, missing: list[str], gif_path: Path | None) -> list[str]:
     lines = [f"# nao_cpg report: {out.resolve().name}", "",
              f"Written by `nao-cpg report` on {datetime.date.today().isoformat()} from the files in this folder; "
              "the thesis' numbers are its published results.", "",
              "| | ours | thesis |", "|---|---|---|"]
-    lines += [f"| {k} | {a} | {b} |" for k, (a, b) in headline.items()]
+    lines += [f"| {k} | {a} | {b} |" for k, (a, b) in head.items()]
     if missing:
         lines += ["", "Not run (no output in this folder): " + ", ".join(missing) + "."]
     if gif_path is not None:
         lines += ["", f"![The CPG walk]({_rel(out, gif_path)})"]
+    return lines
 
-    if record is not None:
-        lines += _section(out, "The reference gait (thesis 4.1)",
-                  f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
-                  f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
-                  f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
-                  f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
-                  f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.",
-                  record.get("figures", []))
-    if learned is not None:
-        lines += _section(out, "The CPG learns the gait (thesis 5.1)",
-                  f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, {learned['cycles']} "
-                  f"cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of learning "
-                  f"({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 cycles "
-                  f"<= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad (arms); "
-                  f"model `{_rel(out, learned['model'])}`.", learned.get("figures", []))
+
+def _record_section(o: StageOutputs) -> list[str]:
+    record, out = o.record, o.out
+    if record is None:
+        return []
+    return _section(out, "The reference gait (thesis 4.1)",
+                    f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
+                    f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
+                    f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
+                    f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
+                    f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.",
+                    record.get("figures", []))
+
+
+def _learn_section(o: StageOutputs) -> list[str]:
+    learned, out = o.learned, o.out
+    if learned is None:
+        return []
+    return _section(out, "The CPG learns the gait (thesis 5.1)",
+                    f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, "
+                    f"{learned['cycles']} cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of "
+                    f"learning ({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 "
+                    f"cycles <= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad "
+                    f"(arms); model `{_rel(out, learned['model'])}`.", learned.get("figures", []))
+
+
+def _walk_sections(o: StageOutputs) -> list[str]:
+    lines = []
     for name, title in (("walk", "The learned CPG walks (thesis 5.1)"), ("walk_tuned", "The tuned CPG walks")):
-        w = walks[name]
+        w = o.walks[name]
         if w is not None:
             lines += ["", f"## {title}", "",
                       f"{w['distance_m']:.3f} m ({w['forward_m']:+.3f} m forward, {w['lateral_m']:+.3f} m "
                       f"sideways, heading {w['heading_deg']:+.1f} deg) in {w['walk_s']:.1f} s of sim time, "
                       f"{'fell' if w['fell'] else 'no fall'}; {len(w['joints'])} joints driven."]
-    if ckpt is not None:
-        s = ckpt["settings"]
-        lines += ["", "## The GA (thesis 5.2)", "",
-                  f"Genes {', '.join(s['genes'])}; population {s['population']}, {s['generations']} generations, "
-                  f"seed {s['seed']}; {ckpt['evaluations']} episodes. Best, mean and worst cost per generation:", "",
-                  "| generation | best | mean | worst | new episodes | wall s |", "|---|---|---|---|---|---|"]
-        lines += [f"| {h['generation']} | {h['best_cost']:.4f} | {h['mean_cost']:.4f} | {h['worst_cost']:.4f} | "
-                  f"{h['evaluated']} | {h['wall_s']:.1f} |" for h in ckpt["history"]]
-        if best_params is not None:
-            genes = best_params
-            lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
-                      + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
-        lines += [""] + _figures(out, [out / "ga" / "fitness.png"])
+    return lines
+
+
+def _ga_section(o: StageOutputs) -> list[str]:
+    ckpt, out = o.ckpt, o.out
+    if ckpt is None:
+        return []
+    s = ckpt["settings"]
+    lines = ["", "## The GA (thesis 5.2)", "",
+             f"Genes {', '.join(s['genes'])}; population {s['population']}, {s['generations']} generations, "
+             f"seed {s['seed']}; {ckpt['evaluations']} episodes. Best, mean and worst cost per generation:", "",
+             "| generation | best | mean | worst | new episodes | wall s |", "|---|---|---|---|---|---|"]
+    lines += [f"| {h['generation']} | {h['best_cost']:.4f} | {h['mean_cost']:.4f} | {h['worst_cost']:.4f} | "
+              f"{h['evaluated']} | {h['wall_s']:.1f} |" for h in ckpt["history"]]
+    if o.best_params is not None:
+        genes = o.best_params
+        lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
+                  + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
+    return lines + [""] + _figures(out, [out / "ga" / "fitness.png"])
+
+
+def _terrain_section(o: StageOutputs) -> list[str]:
+    out = o.out
     terrain = _load_yaml(out / "terrain.yaml")
-    if terrain is not None:
-        from nao_cpg.stages.terrain import success_table
-        lines += _section(out, "Terrain (thesis ch. 2, in simulation)",
-                          f"Success = the torso 1 m ahead without a fall within {terrain['timeout_s']:g} s; "
-                          f"{per_cell(terrain['trials'])} (seed {terrain['seed']}; where the step or incline "
-                          f"begins varies per trial); CPG `{_rel(out, terrain['cpg_file'])}`.")
-        lines += [success_table(terrain)]
+    if terrain is None:
+        return []
+    from nao_cpg.stages.terrain import success_table
+    return _section(out, "Terrain (thesis ch. 2, in simulation)",
+                    f"Success = the torso 1 m ahead without a fall within {terrain['timeout_s']:g} s; "
+                    f"{per_cell(terrain['trials'])} (seed {terrain['seed']}; where the step or incline "
+                    f"begins varies per trial); CPG `{_rel(out, terrain['cpg_file'])}`.") + [success_table(terrain)]
+
+
+def _push_section(o: StageOutputs) -> list[str]:
+    out = o.out
     push = _load_yaml(out / "push.yaml")
-    if push is not None:
-        from nao_cpg.stages.push import survival_table
-        half = ", ".join(_half_survival(d, v, push) for d, v in push["half_survival_ns"].items())
-        lines += _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
-                          f"A horizontal push of {push['push_s']:g} s on the torso, {per_cell(push['trials'])}, "
-                          f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "
-                          f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{_rel(out, push['cpg_file'])}`.",
-                          [push["figure"]] if push.get("figure") else [])
-        lines += ["", survival_table(push)]
+    if push is None:
+        return []
+    from nao_cpg.stages.push import survival_table
+    half = ", ".join(_half_survival(d, v, push) for d, v in push["half_survival_ns"].items())
+    return _section(out, "Pushes during the CPG walk (the thesis' proposed perturbation test)",
+                    f"A horizontal push of {push['push_s']:g} s on the torso, {per_cell(push['trials'])}, "
+                    f"each at a random gait phase after {push['settle_s']:g} s of walking; survived = no fall "
+                    f"within {push['observe_s']:g} s. 50 % survival at: {half}. CPG `{_rel(out, push['cpg_file'])}`.",
+                    [push["figure"]] if push.get("figure") else []) + ["", survival_table(push)]
+
+
+#: The report's sections after its headline, in the pipeline's order: each returns its lines, none
+#: for a stage that left nothing.
+SECTIONS = (_record_section, _learn_section, _walk_sections, _ga_section, _terrain_section, _push_section)
+
+
+def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
+    """Write ``<output>/report.md`` (see the module doc); returns what it put in the headline."""
+    out = output_folder(output)
+    outputs = read_outputs(out)
+    missing = outputs.missing
+    gif_path = _write_gif(out, log) if gif else None
+    head = headline(outputs)
+    lines = _title_lines(out, head, missing, gif_path)
+    for section in SECTIONS:
+        lines += section(outputs)
     path = out / REPORT
     path.write_text("\n".join(lines) + "\n")
-    return Report(path, headline, missing, gif_path)
+    return Report(path, head, missing, gif_path)
