@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -113,7 +114,55 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
         fig_4_1_3_interpolation.png  samples and the interpolated signal over ``shown_cycles`` cycles
         fig_4_1_4_fft.png            amplitude spectrum to ``fft_max_hz``, dominant peaks marked
     """
-    joints = tuple(joints)
+    walk = _steady_walk(bag_path, tuple(joints), steady, rate_hz, drop_cycles=drop_cycles, min_cycles=min_cycles,
+                        smooth_s=smooth_s, activity_fraction=activity_fraction)
+    ts, qs = walk.t, walk.q
+    freqs, amp = bag.spectrum(ts, qs)
+    peak_f, peak_a = bag.dominant_frequencies(ts, qs, n=n_dominant, fmax=fft_max_hz)
+    ti, qi = bag.interp_lowpass(ts, qs, intermediate=intermediate)
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [_trajectories_figure(walk, out / FIGURE_FILES[0], dpi),
+             _cycles_figure(walk, out / FIGURE_FILES[1], dpi),
+             _interpolation_figure(walk, ti, qi, intermediate, shown_cycles, out / FIGURE_FILES[2], dpi),
+             _spectrum_figure(walk, freqs, amp, (peak_f, peak_a), fft_max_hz, out / FIGURE_FILES[3], dpi)]
+
+    def peaks(values, j):
+        return [float(v) for v in values[j] if np.isfinite(v)]
+    joints, cycles = walk.joints, walk.cycles
+    lo, hi = cycles.minimum, cycles.maximum
+    return GaitSummary(
+        period_s=float(walk.period_s), n_cycles=int(cycles.count), t_start=walk.t_start, t_end=walk.t_end,
+        joints=joints,
+        minimum={n: float(lo[j]) for j, n in enumerate(joints)},
+        maximum={n: float(hi[j]) for j, n in enumerate(joints)},
+        dominant_hz={n: peaks(peak_f, j) for j, n in enumerate(joints)},
+        dominant_amplitude={n: peaks(peak_a, j) for j, n in enumerate(joints)},
+        figures=paths, walking=walk.walking)
+
+
+@dataclass
+class _SteadyWalk:
+    """The steady window of a recorded walk, resampled: what every figure draws from."""
+    joints: tuple[str, ...]
+    rate_hz: float
+    t: np.ndarray  # the samples in the steady window (s, bag time)
+    q: np.ndarray  # their angles (rad), one column per joint
+    cycles: Any  # bag.steady_cycles' whole cycles
+    period_s: float
+    t_start: float
+    t_end: float
+    walking: tuple[float, float] | None
+
+    @property
+    def title_tail(self) -> str:
+        return f"{self.cycles.count} cycles of {self.period_s:.3f} s, {self.t_start:.2f}-{self.t_end:.2f} s"
+
+
+def _steady_walk(bag_path, joints: tuple[str, ...], steady, rate_hz: float | None, **detect) -> _SteadyWalk:
+    """The joint_states of ``joints`` in ``bag_path``, resampled at ``rate_hz`` (default: the bag's
+    median rate), cut to their steady whole cycles (``detect``: bag.steady_cycles' keywords)."""
     if not joints:
         raise ValueError("no joints to show")
     js = bag.joint_states(bag_path)
@@ -127,24 +176,17 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
     t, q = bag.resample(t_raw, q_raw, rate_hz)
     reference = joints.index("LHipPitch") if "LHipPitch" in joints else 0
 
-    walk = bag.steady_cycles(t, q, reference=reference, steady=steady, drop_cycles=drop_cycles,
-                             min_cycles=min_cycles, smooth_s=smooth_s, activity_fraction=activity_fraction)
-    cycles, period, t_start, t_end, walking = walk.cycles, walk.period_s, walk.t_start, walk.t_end, walk.walking
-    steady_mask = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
-    ts, qs = t[steady_mask], q[steady_mask]
+    walk = bag.steady_cycles(t, q, reference=reference, steady=steady, **detect)
+    steady_mask = (t >= walk.t_start - 1e-9) & (t <= walk.t_end + 1e-9)
+    return _SteadyWalk(joints, rate_hz, t[steady_mask], q[steady_mask], walk.cycles, walk.period_s,
+                       walk.t_start, walk.t_end, walk.walking)
 
-    freqs, amp = bag.spectrum(ts, qs)
-    peak_f, peak_a = bag.dominant_frequencies(ts, qs, n=n_dominant, fmax=fft_max_hz)
-    ti, qi = bag.interp_lowpass(ts, qs, intermediate=intermediate)
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+def _trajectories_figure(walk: _SteadyWalk, path: Path, dpi: int) -> Path:
+    """Fig. 4.1.1: the recorded trajectories."""
+    ts, qs, cycles, joints = walk.t, walk.q, walk.cycles, walk.joints
     lo, hi = cycles.minimum, cycles.maximum
     J = len(joints)
-    title_tail = f"{cycles.count} cycles of {period:.3f} s, {t_start:.2f}-{t_end:.2f} s"
-    paths = []
-
-    # Fig. 4.1.1: the recorded trajectories
     fig, axes = _figure(J, 1, 10.0, 1.9 * J + 0.8)
     for j, ax in enumerate(axes):
         ax.plot(ts, qs[:, j], color="k", lw=1.0, label="recorded")
@@ -155,10 +197,15 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
         ax.set_ylabel("angle (rad)")
         _legend_outside(ax)
     axes[-1].set_xlabel("time (s, bag time)   [grey lines: cycle starts]")
-    fig.suptitle(f"Fig. 4.1.1 analogue — recorded joint trajectories (steady walk: {title_tail})")
-    paths.append(_save(fig, out / FIGURE_FILES[0], dpi))
+    fig.suptitle(f"Fig. 4.1.1 analogue — recorded joint trajectories (steady walk: {walk.title_tail})")
+    return _save(fig, path, dpi)
 
-    # Fig. 4.1.2: the cycles overlaid
+
+def _cycles_figure(walk: _SteadyWalk, path: Path, dpi: int) -> Path:
+    """Fig. 4.1.2: the cycles overlaid."""
+    cycles, joints, period = walk.cycles, walk.joints, walk.period_s
+    lo, hi = cycles.minimum, cycles.maximum
+    J = len(joints)
     ncols = 2 if J > 1 else 1
     nrows = math.ceil(J / ncols)
     fig, axes = _figure(nrows, ncols, 12.0, 2.8 * nrows + 0.8)
@@ -178,13 +225,18 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
         _legend_outside(ax)
     for ax in axes[J:]:
         ax.set_visible(False)
-    fig.suptitle(f"Fig. 4.1.2 analogue — whole gait cycles overlaid, no interpolation ({title_tail})")
-    paths.append(_save(fig, out / FIGURE_FILES[1], dpi))
+    fig.suptitle(f"Fig. 4.1.2 analogue — whole gait cycles overlaid, no interpolation ({walk.title_tail})")
+    return _save(fig, path, dpi)
 
-    # Fig. 4.1.3: the lowpass interpolation
-    shown_end = t_start + min(shown_cycles, cycles.count) * period
+
+def _interpolation_figure(walk: _SteadyWalk, ti: np.ndarray, qi: np.ndarray, intermediate: int,
+                          shown_cycles: float, path: Path, dpi: int) -> Path:
+    """Fig. 4.1.3: the samples and their lowpass interpolation ``ti``, ``qi``."""
+    ts, qs, cycles, joints, rate_hz = walk.t, walk.q, walk.cycles, walk.joints, walk.rate_hz
+    shown_end = walk.t_start + min(shown_cycles, cycles.count) * walk.period_s
     sel, seli = ts <= shown_end + 1e-9, ti <= shown_end + 1e-9
     lo_i, hi_i = qi.min(axis=0), qi.max(axis=0)
+    J = len(joints)
     fig, axes = _figure(J, 1, 10.0, 1.9 * J + 0.8)
     for j, ax in enumerate(axes):
         ax.plot(ts[sel], qs[sel, j], "o", color="k", mfc="none", ms=4.5, mew=0.7, label=f"samples ({rate_hz:.0f} Hz)")
@@ -198,10 +250,16 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
     axes[-1].set_xlabel("time (s, bag time)")
     fig.suptitle(f"Fig. 4.1.3 analogue — lowpass interpolation, {intermediate} intermediate points "
                  f"(first {min(shown_cycles, cycles.count):g} cycles; min/max over all {cycles.count})")
-    paths.append(_save(fig, out / FIGURE_FILES[2], dpi))
+    return _save(fig, path, dpi)
 
-    # Fig. 4.1.4: the amplitude spectrum
+
+def _spectrum_figure(walk: _SteadyWalk, freqs: np.ndarray, amp: np.ndarray, peaks: tuple[np.ndarray, np.ndarray],
+                     fft_max_hz: float, path: Path, dpi: int) -> Path:
+    """Fig. 4.1.4: the amplitude spectrum ``freqs``, ``amp`` with its dominant ``peaks`` (frequencies, amplitudes)."""
+    joints = walk.joints
+    peak_f, peak_a = peaks
     band = freqs <= fft_max_hz
+    J = len(joints)
     fig, axes = _figure(J, 1, 10.0, 1.9 * J + 0.8)
     for j, ax in enumerate(axes):
         ax.plot(freqs[band], amp[band, j], color="k", lw=1.0, label="amplitude spectrum")
@@ -218,15 +276,5 @@ def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None,
         ax.set_ylabel("amplitude (rad)")
         _legend_outside(ax)
     axes[-1].set_xlabel("frequency (Hz)")
-    fig.suptitle(f"Fig. 4.1.4 analogue — amplitude spectrum of the steady walk (Hann window; {title_tail})")
-    paths.append(_save(fig, out / FIGURE_FILES[3], dpi))
-
-    def peaks(values, j):
-        return [float(v) for v in values[j] if np.isfinite(v)]
-    return GaitSummary(
-        period_s=float(period), n_cycles=int(cycles.count), t_start=t_start, t_end=t_end, joints=joints,
-        minimum={n: float(lo[j]) for j, n in enumerate(joints)},
-        maximum={n: float(hi[j]) for j, n in enumerate(joints)},
-        dominant_hz={n: peaks(peak_f, j) for j, n in enumerate(joints)},
-        dominant_amplitude={n: peaks(peak_a, j) for j, n in enumerate(joints)},
-        figures=paths, walking=walking)
+    fig.suptitle(f"Fig. 4.1.4 analogue — amplitude spectrum of the steady walk (Hann window; {walk.title_tail})")
+    return _save(fig, path, dpi)
