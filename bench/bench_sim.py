@@ -135,8 +135,9 @@ SENSORS = ("joint_state", "torso", "imu", "fsr", "cop", "com")
 def run_split(physics_hz: int, control_hz: int, episode_s: float) -> dict:
     """The in-process episode with timers: seconds per control tick in each part.
 
-    Inside ``tick()`` the instance's ``commander.advance``, ``_drive`` and ``_sense`` are wrapped with timers (the wrappers cost a few hundred ns per call, so
-    this episode runs a little slower than ``run_in_process``); physics is what remains of ``tick()``.
+    Inside ``tick()`` the instance's ``commander.advance``, ``_drive`` and ``_sense`` are wrapped with
+    timers (the wrappers cost a few hundred ns per call, so this episode runs a little slower than
+    ``run_in_process``); physics is what remains of ``tick()``.
     The controller's reads are timed one getter at a time.
     """
     ctl = TrivialController()
@@ -227,7 +228,8 @@ def main(argv=None) -> int:
     print(f"  ROS lockstep: {best_ros['ticks_per_s']:.0f} ticks/s, RTF {best_ros['rtf']:.2f}x, "
           f"wall {best_ros['wall_s']:.2f} s for {args.episode_s:g} s; lockstep timeouts {best_ros['timeouts']} "
           f"(a timeout before the controller's first state is outside its timing)")
-    print(f"  in-process:   {best_in['ticks_per_s']:.0f} ticks/s, RTF {best_in['rtf']:.2f}x, wall {best_in['wall_s']:.2f} s")
+    print(f"  in-process:   {best_in['ticks_per_s']:.0f} ticks/s, RTF {best_in['rtf']:.2f}x, "
+          f"wall {best_in['wall_s']:.2f} s")
     print(f"  ROS / in-process wall time: {best_ros['wall_s'] / best_in['wall_s']:.2f}x (target <= 1.3x); "
           "all ROS RTFs: " + " ".join(f"{r['rtf']:.2f}" for r in ros))
 

@@ -113,14 +113,14 @@ def test_unknown_joint_name_raises_keyerror_naming_it():
 
 # ---------------------------------------------------------------- links, masses
 def test_torso_is_the_root_link(tree):
-    links = {l.get("name") for l in tree.findall("link")}
+    links = {link.get("name") for link in tree.findall("link")}
     children = {j.find("child").get("link") for j in tree.findall("joint")}
     assert links - children == {"torso"}
 
 
 @pytest.mark.parametrize("name", ROS_NAOQI_NAMES)
 def test_ros_naoqi_link_and_frame_names_exist(tree, name):
-    assert name in {l.get("name") for l in tree.findall("link")}
+    assert name in {link.get("name") for link in tree.findall("link")}
 
 
 def test_facts_link_masses_sum_to_published_whole_robot_mass():
@@ -132,8 +132,8 @@ def test_facts_link_masses_sum_to_published_whole_robot_mass():
 def test_urdf_masses_carry_the_facts(tree):
     """Every mass-carrying link has its published mass (the wrists lend 1 g to their gripper),
     every other link (frames) is next to massless, and no link lacks an <inertial> (1 kg in pybullet)."""
-    masses = {l.get("name"): _mass(l) for l in tree.findall("link")}
-    facts = {l.name: l.mass for l in model.links()}
+    masses = {link.get("name"): _mass(link) for link in tree.findall("link")}
+    facts = {link.name: link.mass for link in model.links()}
     for name, mass in facts.items():
         gripper = {"l_wrist": "l_gripper", "r_wrist": "r_gripper"}.get(name)
         carried = masses[name] + (masses[gripper] if gripper else 0.0)
@@ -163,7 +163,7 @@ def test_pybullet_total_mass_matches(merge_fixed_links):
 # ---------------------------------------------------------------- feet
 @pytest.mark.parametrize("foot, sole_frame", [("l_ankle", "l_sole"), ("r_ankle", "r_sole")])
 def test_foot_collision_box_is_the_published_sole(tree, foot, sole_frame):
-    link = next(l for l in tree.findall("link") if l.get("name") == foot)
+    link = next(k for k in tree.findall("link") if k.get("name") == foot)
     collisions = link.findall("collision")
     assert len(collisions) == 1
     box = collisions[0].find("geometry/box")

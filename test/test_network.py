@@ -232,7 +232,8 @@ def test_intruder_on_another_host_reaches_a_graph_that_allows_the_network(test_h
     print(json.dumps(seen, indent=1))
     assert {"sim_node", "cpg_node"} <= set(seen["nodes"]), seen["nodes"]
     assert "/joint_states" in seen["topics"] and "/reset_simulation" in seen["services"]
-    assert seen["reset_simulation"] == {"answered": True, "success": True, "message": seen["reset_simulation"]["message"]}
+    reset = seen["reset_simulation"]
+    assert reset == {"answered": True, "success": True, "message": reset["message"]}
     assert seen["head_yaw"] is not None and seen["head_yaw"] > 0.5, seen["head_yaw"]
     assert seen["set_parameters"]["answered"] and seen["learn"]["answered"], seen
     if seen["set_parameters"]["success"] and seen["learn"]["success"]:
@@ -293,8 +294,11 @@ def intrude(report: Path, target: str, seconds: float) -> None:
         return {"success": response.success, "message": response.message}
 
     t0 = time.monotonic()
-    found = spin_until(lambda: {"/reset_simulation", "/cpg_node/learn"} <= {n for n, _ in node.get_service_names_and_types()}
-                       and {"sim_node", "cpg_node"} <= set(node.get_node_names()), seconds)
+    def graph_seen() -> bool:
+        services = {n for n, _ in node.get_service_names_and_types()}
+        nodes = set(node.get_node_names())
+        return {"/reset_simulation", "/cpg_node/learn"} <= services and {"sim_node", "cpg_node"} <= nodes
+    found = spin_until(graph_seen, seconds)
     seen = {"discovered_after_s": round(time.monotonic() - t0, 2) if found else None,
             "nodes": sorted(node.get_node_names()),
             "topics": sorted(n for n, _ in node.get_topic_names_and_types()),

@@ -178,7 +178,8 @@ def test_cop_inside_the_support_polygon_near_the_com_projection(stand):
     # the margin NaoSim reports is the CoP's distance to that polygon's nearest edge
     m = stand.support_margin
     assert 0.04 < m < 0.12, m
-    assert inside_convex_hull(cop[:2], stand.sole_xy, m - 1e-6) and not inside_convex_hull(cop[:2], stand.sole_xy, m + 1e-6)
+    assert inside_convex_hull(cop[:2], stand.sole_xy, m - 1e-6)
+    assert not inside_convex_hull(cop[:2], stand.sole_xy, m + 1e-6)
 
 
 def test_imu_reads_gravity_and_no_rotation(stand):

@@ -171,11 +171,43 @@ def crossing_time(t, x, level) -> float:
     return float(t[i] + (level - x[i]) * (t[i + 1] - t[i]) / (x[i + 1] - x[i]))
 
 
-def set_param(ros, node: str, name: str, value: float):
-    req = SetParameters.Request(parameters=[Parameter(
-        name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value)))])
-    resp = ros.call(SetParameters, f"{node}/set_parameters", req)
-    assert resp.results[0].successful, resp.results[0].reason
+def _parameter_value(value) -> ParameterValue:
+    for kind, field, types in ((ParameterType.PARAMETER_BOOL, "bool_value", (bool,)),
+                               (ParameterType.PARAMETER_INTEGER, "integer_value", (int,)),
+                               (ParameterType.PARAMETER_DOUBLE, "double_value", (float,))):
+        if type(value) in types:
+            return ParameterValue(type=kind, **{field: value})
+    raise TypeError(f"no parameter type for {value!r}")
+
+
+class Params:
+    """Parameters a test sets on sim_nodes (``set``: the SetParametersResult), put back as they were
+    when the test ends (the ``params`` fixture)."""
+
+    FIELDS = {ParameterType.PARAMETER_BOOL: "bool_value", ParameterType.PARAMETER_INTEGER: "integer_value",
+              ParameterType.PARAMETER_DOUBLE: "double_value"}
+
+    def __init__(self, ros):
+        self.ros, self.saved = ros, {}
+
+    def set(self, name: str, value, node: str = "/sim_node"):
+        if (node, name) not in self.saved:
+            (old,) = self.ros.call(GetParameters, f"{node}/get_parameters", GetParameters.Request(names=[name])).values
+            self.saved[(node, name)] = getattr(old, self.FIELDS[old.type])
+        req = SetParameters.Request(parameters=[Parameter(name=name, value=_parameter_value(value))])
+        return self.ros.call(SetParameters, f"{node}/set_parameters", req).results[0]
+
+    def restore(self) -> None:
+        for (node, name), value in self.saved.items():
+            result = self.set(name, value, node)
+            assert result.successful, f"{node} {name} not put back to {value!r}: {result.reason}"
+
+
+@pytest.fixture
+def params(ros):
+    p = Params(ros)
+    yield p
+    p.restore()
 
 
 # =========================================== tests that start sim_node processes of their own
@@ -362,11 +394,30 @@ class SineController:
         return len(self.stamps) >= self.n
 
 
+@pytest.fixture(scope="module")
+def lockstep_sim_proc(module_graph):
+    return module_graph.start("sim_node", params={"real_time_factor": 0.0, "lockstep": True, "lockstep_timeout_s": 2.0},
+                              namespace="/lockstep", log="lockstep")
+
+
 @pytest.fixture
-def lockstep_sim(graph, ros):
-    sim = start_sim(graph, ros, "/lockstep", lockstep=True, lockstep_timeout_s=2.0)
+def lockstep_sim(lockstep_sim_proc, module_graph, ros):
+    """A lockstep sim_node (lockstep_timeout_s 2.0) shared by the lockstep tests, running."""
+    sim = Sim(ros, "/lockstep", lockstep_sim_proc, module_graph, log="lockstep")
     sim.wait_first()
-    return sim
+    sim.trigger("unpause_physics")
+    yield sim
+    sim.alive()
+
+
+@pytest.fixture
+def controller(lockstep_sim, ros):
+    """A SineController on the lockstep sim, its publisher matched both ways."""
+    ctl = SineController(lockstep_sim)
+    assert ros.wait_for_subscriber(ctl.pub), "sim_node's joint_trajectory subscription not matched"
+    assert ros.spin_until(lambda: ros.node.count_publishers("/lockstep/joint_trajectory") > 0, 10.0)
+    ros.spin_for(0.3)  # the sim sees our publisher a moment after we see its subscription
+    return ctl
 
 
 def _lockstep_run(sim: Sim, ctl, n_ticks: int, timeout: float = 60.0):
@@ -393,15 +444,9 @@ def _lockstep_run(sim: Sim, ctl, n_ticks: int, timeout: float = 60.0):
     return np.array(ctl.stamps), np.array(ctl.positions), wall
 
 
-def test_lockstep_one_tick_per_answer_deterministic_and_timeout(lockstep_sim, ros):
-    sim = lockstep_sim
-    ctl = SineController(sim)
-    assert ros.wait_for_subscriber(ctl.pub), "sim_node's joint_trajectory subscription not matched"
-    ros.spin_for(0.3)  # let the sim see our publisher too
-
-    # 1. one tick per answer, and the same commands after reset_simulation give the same trajectory
+def test_lockstep_one_tick_per_answer_and_the_same_commands_give_the_same_run(lockstep_sim, controller, ros):
     n = 300
-    runs = [_lockstep_run(sim, ctl, n) for _ in range(2)]
+    runs = [_lockstep_run(lockstep_sim, controller, n) for _ in range(2)]
     for stamps, _, _ in runs:
         steps = np.diff(stamps)
         assert np.allclose(steps, TICK, atol=1e-6), f"sim stepped {sorted(set(np.round(steps, 4)))} s between answers"
@@ -416,20 +461,22 @@ def test_lockstep_one_tick_per_answer_deterministic_and_timeout(lockstep_sim, ro
     assert diff == 0.0, (f"two lockstep runs from reset_simulation with the same commands differ by {diff:.3g} rad "
                          f"(from tick {first}, joint {NAMES[int(np.argmax(np.abs(q1 - q2)[first]))]})")
 
-    # 2. a slow controller (30 ms per answer): the sim waits for each answer, it does not run ahead
-    ctl.delay_s = 0.03
-    stamps, _, wall = _lockstep_run(sim, ctl, 20)
-    assert np.allclose(np.diff(stamps), TICK, atol=1e-6)
-    ctl.delay_s = 0.0
 
-    # 3. the controller stops answering: the sim waits (up to lockstep_timeout_s), then steps on
-    ctl.active = False
+def test_lockstep_waits_for_a_slow_controller(lockstep_sim, controller):
+    controller.delay_s = 0.03  # 30 ms per answer: the sim waits for each one, it does not run ahead
+    stamps, _, _ = _lockstep_run(lockstep_sim, controller, 20)
+    assert np.allclose(np.diff(stamps), TICK, atol=1e-6)
+
+
+def test_lockstep_steps_on_after_the_timeout_when_nobody_answers(lockstep_sim, controller, ros, params):
+    sim = lockstep_sim
+    _lockstep_run(sim, controller, 5)  # then the controller stops answering
     sim.trigger("unpause_physics")
     ros.spin_for(0.3)
     before = sim.js.count
     ros.spin_for(1.0)  # < lockstep_timeout_s 2.0: at most the one pending tick
     assert sim.js.count - before <= 1, f"sim stepped {sim.js.count - before} ticks with nobody answering"
-    set_param(ros, "/lockstep/sim_node", "lockstep_timeout_s", 0.2)
+    assert params.set("lockstep_timeout_s", 0.2, "/lockstep/sim_node").successful
     count = sim.js.count  # the wait in progress still uses the old 2.0 s
     assert ros.spin_until(lambda: sim.js.count > count, 5.0), "the sim never stepped on without answers"
     before, t_before = sim.js.count, sim.now
@@ -439,21 +486,28 @@ def test_lockstep_one_tick_per_answer_deterministic_and_timeout(lockstep_sim, ro
     assert math.isclose(sim.now - t_before, ticks * TICK, abs_tol=1e-6)
     assert sim.wait_log("lockstep: no command"), "no warning that the lockstep wait timed out"
 
-    # 4. an answer to a state from before reset_simulation (still in flight at the reset) is dropped
-    stale = ctl.stamps[5]
+
+def test_lockstep_drops_an_answer_to_a_state_from_before_the_reset(lockstep_sim, controller, ros, params):
+    sim = lockstep_sim
+    stamps, _, _ = _lockstep_run(sim, controller, 10)
+    assert params.set("lockstep_timeout_s", 0.2, "/lockstep/sim_node").successful  # steps on without answers
+    sim.trigger("unpause_physics")
     sim.trigger("reset_simulation")
     ros.spin_for(0.3)
-    ctl.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=rclpy.time.Time(seconds=stale).to_msg()))
+    controller.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=rclpy.time.Time(seconds=stamps[5]).to_msg()))
     assert sim.wait_log("dropped"), "no log line about the dropped pre-reset command"
-    ros.spin_for(1.0)  # ~5 ticks at lockstep_timeout_s 0.2
+    n = sim.js.count
+    assert ros.spin_until(lambda: sim.js.count >= n + 5, 10.0)
     assert abs(sim.positions()["LShoulderPitch"] - STAND["LShoulderPitch"]) < 0.02, "a pre-reset command moved the arm"
-    ctl.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=sim.js.last.header.stamp))
-    ros.spin_for(1.0)
-    assert sim.positions()["LShoulderPitch"] < STAND["LShoulderPitch"] - 0.04, "a current command was not applied"
+    controller.pub.publish(set_angles(["LShoulderPitch"], [0.0], stamp=sim.js.last.header.stamp))
+    assert ros.spin_until(lambda: sim.positions()["LShoulderPitch"] < STAND["LShoulderPitch"] - 0.04, 10.0), \
+        "a current command was not applied"
 
-    # 5. without a controller (no joint_trajectory publisher) lockstep free-runs
-    ros.destroy(ctl.pub)
-    ros.spin_for(0.5)
+
+def test_lockstep_without_a_controller_free_runs(lockstep_sim, ros):
+    sim = lockstep_sim
+    assert ros.spin_until(lambda: ros.node.count_publishers("/lockstep/joint_trajectory") == 0, 10.0)
+    ros.spin_for(0.5)  # the sim sees the last controller leave a moment after we do
     t_before, w_before = sim.now, time.monotonic()
     ros.spin_for(1.0)
     assert (sim.now - t_before) / (time.monotonic() - w_before) > 1.0, "lockstep sim without a controller stalls"
@@ -582,20 +636,17 @@ def test_set_angles_moves_at_fraction_of_max_speed_others_keep_targets(sim, ros)
     assert abs(q["LShoulderPitch"]) < 0.02
 
 
-def test_fraction_max_speed_parameter_at_run_time(sim, ros):
+def test_fraction_max_speed_parameter_at_run_time(sim, ros, params):
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
-    set_param(ros, "/sim_node", "fraction_max_speed", 0.6)
-    try:
-        t_cmd = sim.now
-        sim.command(pub, set_angles(["LShoulderPitch"], [0.0]), "LShoulderPitch")
-        sim.run_for(0.6)
-        t, x = sim.series("LShoulderPitch", since=t_cmd)
-        speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
-        expected = 0.6 * JOINT["LShoulderPitch"].max_velocity
-        assert abs(speed - expected) < 0.15 * expected, f"{speed:.3f} rad/s at fraction 0.6, expected {expected:.3f}"
-    finally:
-        set_param(ros, "/sim_node", "fraction_max_speed", 0.3)
+    assert params.set("fraction_max_speed", 0.6).successful
+    t_cmd = sim.now
+    sim.command(pub, set_angles(["LShoulderPitch"], [0.0]), "LShoulderPitch")
+    sim.run_for(0.6)
+    t, x = sim.series("LShoulderPitch", since=t_cmd)
+    speed = 1.0 / (crossing_time(t, x, 0.2) - crossing_time(t, x, 1.2))
+    expected = 0.6 * JOINT["LShoulderPitch"].max_velocity
+    assert abs(speed - expected) < 0.15 * expected, f"{speed:.3f} rad/s at fraction 0.6, expected {expected:.3f}"
 
 
 def test_timed_trajectory_reaches_each_point_at_its_time(sim, ros):
@@ -720,28 +771,22 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     assert sim.now > t_reset
 
 
-def test_pause_at_pauses_right_after_the_state_of_that_time(sim, ros):
+def test_pause_at_pauses_right_after_the_state_of_that_time(sim, ros, params):
     sim.trigger("pause_physics")  # set while paused: the sim cannot run past it first
     sim.drain()
     at = round(sim.now + 0.5, 6)
-    set_param(ros, "/sim_node", "pause_at_s", at)
-    try:
-        sim.trigger("unpause_physics")
-        assert ros.spin_until(lambda: sim.now >= at - 1e-9, 20.0), f"sim time did not reach {at}"
-        sim.drain()
-        assert sim.now == pytest.approx(at, abs=1e-6), "the last state published is the one of pause_at_s"
-        count = sim.js.count
-        ros.spin_for(0.5)
-        assert sim.js.count == count, "joint_states went on after pause_at_s"
-        sim.trigger("unpause_physics")
-        sim.run_for(0.3)  # on from there, not paused again
-        req = SetParameters.Request(parameters=[Parameter(name="pause_at_s", value=ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0))])
-        result = ros.call(SetParameters, "/sim_node/set_parameters", req).results[0]
-        assert not result.successful and "pause_at_s" in result.reason
-    finally:
-        set_param(ros, "/sim_node", "pause_at_s", 0.0)
-        sim.trigger("unpause_physics")
+    assert params.set("pause_at_s", at).successful
+    sim.trigger("unpause_physics")
+    assert ros.spin_until(lambda: sim.now >= at - 1e-9, 20.0), f"sim time did not reach {at}"
+    sim.drain()
+    assert sim.now == pytest.approx(at, abs=1e-6), "the last state published is the one of pause_at_s"
+    count = sim.js.count
+    ros.spin_for(0.5)
+    assert sim.js.count == count, "joint_states went on after pause_at_s"
+    sim.trigger("unpause_physics")
+    sim.run_for(0.3)  # on from there, not paused again
+    result = params.set("pause_at_s", -1.0)
+    assert not result.successful and "pause_at_s" in result.reason
 
 
 def test_pause_and_unpause_physics(sim, ros):
@@ -789,62 +834,48 @@ def test_rejected_messages_are_logged_short_and_throttled(sim, ros):
     assert "NoSuchJoint0" in lines[0] and "9997 more" in lines[0], lines[0]
 
 
-def _set(ros, name: str, value, node: str = "/sim_node"):
-    kind = {bool: (ParameterType.PARAMETER_BOOL, "bool_value"),
-            float: (ParameterType.PARAMETER_DOUBLE, "double_value")}[type(value)]
-    req = SetParameters.Request(parameters=[Parameter(name=name, value=ParameterValue(
-        type=kind[0], **{kind[1]: value}))])
-    return ros.call(SetParameters, f"{node}/set_parameters", req).results[0]
+def test_absurd_rates_are_refused_and_a_new_rate_counts_from_the_next_tick(sim, ros, params):
+    for bad in (math.nan, math.inf, 1e-9, -1.0, 1000.0):
+        result = params.set("real_time_factor", bad)
+        assert not result.successful and "real_time_factor" in result.reason, (bad, result.reason)
+    for name in ("lockstep_timeout_s", "pause_at_s", "fraction_max_speed"):
+        result = params.set(name, math.nan)
+        assert not result.successful and name in result.reason, (name, result.reason)
+    assert params.set("real_time_factor", 0.01).successful  # a tick per second of wall time
+    sim.drain(quiet=0.05)
+    wall0, t0 = time.monotonic(), sim.now
+    sim.trigger("pause_physics", timeout=3.0)  # answered at once, whatever the rate
+    sim.trigger("unpause_physics", timeout=3.0)
+    assert time.monotonic() - wall0 < 3.0
+    assert params.set("real_time_factor", 1.0).successful
+    n = sim.js.count
+    assert ros.spin_until(lambda: sim.js.count >= n + 2, 5.0)  # the slow tick in progress has ended
+    wall1, t1 = time.monotonic(), sim.now
+    ros.spin_for(2.0)
+    rate = (sim.now - t1) / (time.monotonic() - wall1)
+    assert 0.6 < rate < 1.4, f"sim s per wall s after setting real_time_factor 1.0 back: {rate:.2f}"
+    assert t1 > t0
 
 
-def test_absurd_rates_are_refused_and_a_new_rate_counts_from_the_next_tick(sim, ros):
-    try:
-        for bad in (math.nan, math.inf, 1e-9, -1.0, 1000.0):
-            result = _set(ros, "real_time_factor", bad)
-            assert not result.successful and "real_time_factor" in result.reason, (bad, result.reason)
-        for name in ("lockstep_timeout_s", "pause_at_s", "fraction_max_speed"):
-            result = _set(ros, name, math.nan)
-            assert not result.successful and name in result.reason, (name, result.reason)
-        assert _set(ros, "real_time_factor", 0.01).successful  # a tick per second of wall time
-        sim.drain(quiet=0.05)
-        wall0, t0 = time.monotonic(), sim.now
-        sim.trigger("pause_physics", timeout=3.0)  # answered at once, whatever the rate
-        sim.trigger("unpause_physics", timeout=3.0)
-        assert time.monotonic() - wall0 < 3.0
-        assert _set(ros, "real_time_factor", 1.0).successful
-        ros.spin_for(1.0)  # the slow tick in progress ends, the next ones run in real time
-        wall1, t1 = time.monotonic(), sim.now
-        ros.spin_for(2.0)
-        rate = (sim.now - t1) / (time.monotonic() - wall1)
-        assert 0.6 < rate < 1.4, f"sim s per wall s after setting real_time_factor 1.0 back: {rate:.2f}"
-        assert t1 > t0
-    finally:
-        _set(ros, "real_time_factor", 0.0)
-
-
-def test_fallen_is_latched_sent_on_change_and_pause_on_fall_stops_at_the_fall(sim, ros):
+def test_fallen_is_latched_sent_on_change_and_pause_on_fall_stops_at_the_fall(sim, ros, params):
     fallen = sim.listen(Bool, "fallen")
     assert ros.spin_until(lambda: fallen.last is not None, 10.0), "a late subscriber did not get fallen at once"
     sim.run_for(0.5)
     assert [mm.data for mm in fallen.msgs] == [False], "fallen is sent on change, not every tick"
     pub = sim.publisher()
     assert ros.wait_for_subscriber(pub)
-    assert _set(ros, "pause_on_fall", True).successful
-    try:
-        pub.publish(trajectory(["LHipPitch", "RHipPitch", "LShoulderPitch", "RShoulderPitch", "LKneePitch",
-                                "RKneePitch"], [(0.25, [-1.4, -1.4, -1.0, -1.0, 0.0, 0.0])]))
-        assert ros.spin_until(lambda: fallen.last.data, 20.0), "the robot did not fall"
-        sim.drain()
-        answer = sim.trigger("pause_physics").message
-        assert f"after the state of t={sim.now:.9f} s (fallen: true)" in answer, (answer, sim.now)
-        count = sim.js.count
-        ros.spin_for(0.5)
-        assert sim.js.count == count, "the sim went on after the fall"
-        late = ros.listen(Bool, "fallen", latched=True)
-        assert ros.spin_until(lambda: late.last is not None and late.last.data, 5.0)
-        sim.trigger("reset_simulation")  # paused: fallen goes false at once, not at the next tick
-        assert ros.spin_until(lambda: not fallen.last.data, 5.0)
-        assert [mm.data for mm in fallen.msgs] == [False, True, False]
-    finally:
-        _set(ros, "pause_on_fall", False)
-        sim.trigger("unpause_physics")
+    assert params.set("pause_on_fall", True).successful
+    pub.publish(trajectory(["LHipPitch", "RHipPitch", "LShoulderPitch", "RShoulderPitch", "LKneePitch",
+                            "RKneePitch"], [(0.25, [-1.4, -1.4, -1.0, -1.0, 0.0, 0.0])]))
+    assert ros.spin_until(lambda: fallen.last.data, 20.0), "the robot did not fall"
+    sim.drain()
+    answer = sim.trigger("pause_physics").message
+    assert f"after the state of t={sim.now:.9f} s (fallen: true)" in answer, (answer, sim.now)
+    count = sim.js.count
+    ros.spin_for(0.5)
+    assert sim.js.count == count, "the sim went on after the fall"
+    late = ros.listen(Bool, "fallen", latched=True)
+    assert ros.spin_until(lambda: late.last is not None and late.last.data, 5.0)
+    sim.trigger("reset_simulation")  # paused: fallen goes false at once, not at the next tick
+    assert ros.spin_until(lambda: not fallen.last.data, 5.0)
+    assert [mm.data for mm in fallen.msgs] == [False, True, False]

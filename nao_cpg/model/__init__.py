@@ -87,15 +87,15 @@ def joint(name: str) -> Joint:
 @lru_cache(maxsize=1)
 def links() -> tuple[Link, ...]:
     out = []
-    for name, l in facts()["links"].items():
-        i = l["inertia_com"]
-        out.append(Link(name, float(l["mass"]), tuple(l["com"]),
+    for name, link in facts()["links"].items():
+        i = link["inertia_com"]
+        out.append(Link(name, float(link["mass"]), tuple(link["com"]),
                         (i["ixx"], i["ixy"], i["ixz"], i["iyy"], i["iyz"], i["izz"])))
     return tuple(out)
 
 
 def total_mass() -> float:
-    return sum(l.mass for l in links())
+    return sum(link.mass for link in links())
 
 
 def postures() -> dict[str, dict[str, float]]:

@@ -97,7 +97,8 @@ def _link_xml(name: str, mass: float, com, inertia, collide, visual_only) -> lis
            "    <inertial>",
            f'      <origin xyz="{_v(com)}" rpy="0 0 0"/>',
            f'      <mass value="{_f(mass)}"/>',
-           f'      <inertia ixx="{_f(ixx)}" ixy="{_f(ixy)}" ixz="{_f(ixz)}" iyy="{_f(iyy)}" iyz="{_f(iyz)}" izz="{_f(izz)}"/>',
+           f'      <inertia ixx="{_f(ixx)}" ixy="{_f(ixy)}" ixz="{_f(ixz)}" '
+           f'iyy="{_f(iyy)}" iyz="{_f(iyz)}" izz="{_f(izz)}"/>',
            "    </inertial>"]
     colour = _LINK_COLOUR.get(name, "grey")
     for shape, size, xyz in collide + visual_only:
@@ -131,9 +132,9 @@ def generate() -> str:
            '<robot name="NaoH25V40">']
     for cname, rgba in _COLOURS.items():
         out.append(f'  <material name="{cname}"><color rgba="{_v(rgba)}"/></material>')
-    for l in model.links():
-        mass = l.mass - (GRIPPER_MASS if l.name in _GRIPPERS.values() else 0.0)
-        out += _link_xml(l.name, mass, l.com, l.inertia, shapes(l.name), _VISUAL_ONLY.get(l.name, []))
+    for link in model.links():
+        mass = link.mass - (GRIPPER_MASS if link.name in _GRIPPERS.values() else 0.0)
+        out += _link_xml(link.name, mass, link.com, link.inertia, shapes(link.name), _VISUAL_ONLY.get(link.name, []))
     joint_children = {j.child for j in model.joints()}
     for j in model.joints():
         if j.child in _GRIPPERS:

@@ -4,8 +4,9 @@ Each ``joint_states`` from the sim is answered with the engine's angles from tha
 to ``lookahead_s`` ahead, as a JointTrajectory (its first point one control tick on) stamped like
 the state (lockstep-friendly; see ``nao_cpg.nodes.ahead``). Only the newest state is kept: behind
 the sim, the node skips the states it missed and the engine steps on by the sim time they spanned.
-While the robot stands idle the node answers with an empty JointTrajectory, which commands nothing. When ``fallen`` turns true the walk
-ends at once (like NAOqi's fall manager); goals are refused until a reset stands the robot up.
+While the robot stands idle the node answers with an empty JointTrajectory, which commands nothing.
+When ``fallen`` turns true the walk ends at once (like NAOqi's fall manager); goals are refused
+until a reset stands the robot up.
 """
 from __future__ import annotations
 

@@ -96,7 +96,8 @@ class JointCommander:
         times = _floats(times_from_now, "time_from_start must be numbers").reshape(-1)
         pos = _floats(positions, f"trajectory positions must be {times.shape[0]} points x {idx.shape[0]} numbers")
         if pos.ndim != 2 or pos.shape != (times.shape[0], idx.shape[0]):
-            raise CommandError(f"trajectory needs {times.shape[0]} points x {idx.shape[0]} positions, got shape {pos.shape}")
+            raise CommandError(f"trajectory needs {times.shape[0]} points x {idx.shape[0]} positions, "
+                               f"got shape {pos.shape}")
         if not (np.all(np.isfinite(times)) and np.all(np.isfinite(pos))):
             raise CommandError("trajectory contains NaN or inf")
         if times.shape[0] == 0 or times[0] < 0 or np.any(np.diff(times) <= 0):

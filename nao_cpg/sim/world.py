@@ -132,7 +132,8 @@ class NaoSim:
         if int(control_hz) != control_hz or control_hz <= 0:
             raise ValueError(f"control_hz must be a positive integer, got {control_hz}")
         if int(physics_hz) != physics_hz or physics_hz <= 0 or physics_hz % control_hz:
-            raise ValueError(f"physics_hz ({physics_hz}) must be a positive integer multiple of control_hz ({control_hz})")
+            raise ValueError(f"physics_hz ({physics_hz}) must be a positive integer multiple of "
+                             f"control_hz ({control_hz})")
         if not 0.0 < fraction_max_speed <= 1.0:
             raise ValueError(f"fraction_max_speed must be in (0, 1], got {fraction_max_speed}")
         if not 0.0 < position_gain <= 1.0:
