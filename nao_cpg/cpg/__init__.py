@@ -13,14 +13,25 @@ them, save/load the learned network (numpy + PyYAML, no ROS).
     net.learn_step(sample, 0.01)                            # or learn online, one tick at a time
     r = cpg.perturbation_response(net, dx=5.0)              # Fig. 3.1.6: pushed 2-2.5 s, r.recovered_s()
 
-``network`` holds the equations (every line cites its equation), their integration and the
-measurements behind the defaults; ``state`` the YAML file format. A blown-up state raises
-``CpgDiverged`` naming the joint; bad parameters or input a ValueError naming the parameter; a bad
-file ``CpgFileError`` (a ValueError).
+Where things are: ``parameters`` the constants (``CpgParameters``) and the sub-step split;
+``kernel`` the compiled integration loop (every line cites its equation); ``network`` the network
+(``HopfCpg``: its state, one control period of learning or reproduction, ``reproduce``); ``initial``
+where learning starts; ``learning`` the learning loop, its stop rule and log; ``state`` the YAML file
+format; ``teach`` the teaching signal from a bag; ``perturb`` the recovery after a push; ``player``
+a network driving the robot. The measurements behind the defaults: docs/cpg.md. A blown-up state
+raises ``CpgDiverged`` naming the joint; bad parameters or input a ValueError naming the parameter; a
+bad file ``CpgFileError`` (a ValueError).
 """
-from .network import (COUPLINGS, DIVERGED_OMEGA_DT, INITS, MAX_OMEGA_DT, PHASE_REFERENCES, CpgDiverged,  # noqa: F401
-                      CpgParameters, HopfCpg, LearningLog, Snapshot, StopRule, component_phases,
-                      fundamental_frequency, initial_network, initial_omega, learn,
-                      reproduce, substeps, REPRODUCTIONS, THESIS_FORM)
-from .perturb import PerturbationResponse, perturbation_response  # noqa: F401
-from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict  # noqa: F401
+from .initial import component_phases, fundamental_frequency, initial_network, initial_omega
+from .learning import LearningLog, Snapshot, StopRule, learn
+from .network import CpgDiverged, HopfCpg, reproduce
+from .parameters import (COUPLINGS, DIVERGED_OMEGA_DT, INITS, MAX_OMEGA_DT, PHASE_REFERENCES,
+                         REPRODUCTIONS, THESIS_FORM, CpgParameters, substeps)
+from .perturb import PerturbationResponse, perturbation_response
+from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict
+
+__all__ = ["COUPLINGS", "DIVERGED_OMEGA_DT", "FORMAT", "INITS", "MAX_OMEGA_DT", "PHASE_REFERENCES", "REPRODUCTIONS",
+           "THESIS_FORM", "VERSION", "CpgDiverged", "CpgFileError", "CpgParameters", "HopfCpg", "LearningLog",
+           "PerturbationResponse", "Snapshot", "StopRule", "component_phases", "from_dict", "fundamental_frequency",
+           "initial_network", "initial_omega", "learn", "load", "perturbation_response", "reproduce", "save",
+           "substeps", "to_dict"]

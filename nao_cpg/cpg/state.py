@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .network import CpgParameters, HopfCpg
+from .network import HopfCpg
+from .parameters import CpgParameters
 
 FORMAT = "nao_cpg.cpg.HopfCpg"
 VERSION = 1

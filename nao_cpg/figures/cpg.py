@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from nao_cpg.cpg.network import HopfCpg, LearningLog, Snapshot, reproduce
+from nao_cpg.cpg import HopfCpg, LearningLog, Snapshot, reproduce
 from nao_cpg.cpg.perturb import PerturbationResponse
 
 if TYPE_CHECKING:
