@@ -218,9 +218,8 @@ def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> Non
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
 
 
-def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+def _add_demo_and_record(sub) -> None:
+    """``demo`` and ``record``: the demo records first, so it takes record's arguments and its own."""
     for name, func, text in (("demo", _demo, "the whole pipeline: picture, record, learn, walk, GA (a small budget), "
                                               "walk tuned, terrain, push, report"),
                              ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
@@ -231,23 +230,34 @@ def parser() -> argparse.ArgumentParser:
         p.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"), help="rosbag2 storage")
         _add_domain_id(p)
         if name == "demo":
-            p.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each CPG walk (default 20)")
-            p.add_argument("--thesis-ga", action="store_true",
-                           help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~25 min on 2 cores)")
-            p.add_argument("--population", type=int, default=None, help="the GA's population (overrides the above)")
-            p.add_argument("--generations", type=int, default=None, help="the GA's generations (overrides the above)")
-            p.add_argument("--episode-s", type=float, default=None,
-                           help="sim seconds per GA episode (overrides the above)")
-            p.add_argument("--trials", type=int, default=None,
-                           help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
-                                f"and {DEMO_PUSH['trials']})")
+            _add_demo_budget(p)
         p.set_defaults(func=func)
+
+
+def _add_demo_budget(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=20.0, help="sim seconds of each CPG walk (default 20)")
+    p.add_argument("--thesis-ga", action="store_true",
+                   help=f"the GA at the thesis' size {THESIS_GA} (default {DEMO_GA}; ~25 min on 2 cores)")
+    p.add_argument("--population", type=int, default=None, help="the GA's population (overrides the above)")
+    p.add_argument("--generations", type=int, default=None, help="the GA's generations (overrides the above)")
+    p.add_argument("--episode-s", type=float, default=None,
+                   help="sim seconds per GA episode (overrides the above)")
+    p.add_argument("--trials", type=int, default=None,
+                   help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
+                        f"and {DEMO_PUSH['trials']})")
+
+
+def _add_walk(sub) -> None:
     wa = sub.add_parser("walk", help="walk the robot with the learned CPG (--tuned: with the GA's best parameters)")
     _add_output(wa, ": reads cpg.yaml / ga/best.yaml")
     wa.add_argument("--tuned", action="store_true", help="learn with <output>/ga/best.yaml, then walk")
     wa.add_argument("--seconds", type=float, default=20.0, help="sim seconds to walk (default 20)")
     _add_domain_id(wa)
     wa.set_defaults(func=_walk)
+
+
+def _add_studies(sub) -> None:
+    """``terrain`` and ``push``."""
     te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
     _add_study(te, 3, "trials per gait and terrain")
     te.add_argument("--gaits", nargs="+", default=["reference", "cpg"], help="reference and/or cpg")
@@ -257,9 +267,15 @@ def parser() -> argparse.ArgumentParser:
     pu.add_argument("--impulses", type=float, nargs="+", default=[1.0, 1.5, 2.0, 2.5, 3.0, 4.0], help="N s")
     pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
     pu.set_defaults(func=_push)
+
+
+def _add_report(sub) -> None:
     rp = sub.add_parser("report", help="report.md next to the thesis, from the files of the output folder")
     _add_output(rp)
     rp.set_defaults(func=_report)
+
+
+def _add_learn(sub) -> None:
     le = sub.add_parser("learn", help="learn the CPG from the recorded gait, with the thesis' figures")
     _add_output(le)
     le.add_argument("--bag", default=None, help="bag to learn from (default: <output>/reference_walk, else the shipped one)")
@@ -267,6 +283,9 @@ def parser() -> argparse.ArgumentParser:
                     help="the walk's commands (default) or the measured angles (as the thesis)")
     le.add_argument("--no-rates", action="store_true", help="skip the thesis' low/high learning-rate comparison")
     le.set_defaults(func=_learn)
+
+
+def _add_ga(sub) -> None:
     g = sub.add_parser("ga", help="tune the CPG with the thesis' GA on parallel workers (resumes from --output)")
     _add_output(g, "; the GA writes <output>/ga")
     g.add_argument("--experiment", type=int, default=1, choices=(1, 2),
@@ -280,6 +299,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
     _add_domain_id(g)
     g.set_defaults(func=_ga)
+
+
+def _add_tools(sub) -> None:
+    """``picture``, ``urdf`` and ``bag``."""
     pic = sub.add_parser("picture", help="render the robot to a PNG")
     pic.add_argument("--output", default="docs/nao_standing.png")
     pic.add_argument("--posture", default="StandInit")
@@ -293,6 +316,17 @@ def parser() -> argparse.ArgumentParser:
                                             "(a bag whose recorder was killed), as `ros2 bag reindex` does")
     ri.add_argument("bag", help="the bag folder")
     ri.set_defaults(func=_bag_reindex)
+
+
+#: The subcommands' parsers, added in this order (the order ``nao-cpg --help`` lists them in).
+SUBCOMMANDS = (_add_demo_and_record, _add_walk, _add_studies, _add_report, _add_learn, _add_ga, _add_tools)
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="nao-cpg", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+    for add in SUBCOMMANDS:
+        add(sub)
     return ap
 
 
