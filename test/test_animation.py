@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from nao_cpg import bag, model
+from nao_cpg import bag, cdr, model
 from nao_cpg.figures import animation
 from nao_cpg.sim.world import NaoSim
 
@@ -87,10 +87,10 @@ def standing_bag(path: Path, x_end: float, seconds: float = 2.0, drop=("RHipYawP
         t = 3.0 + k * 0.01
         stamp = int(t * 1e9)
         recs.append(("/joint_states", "sensor_msgs/msg/JointState", stamp,
-                     bag.encode_joint_state(t, names, [stand[n] for n in names])))
+                     cdr.joint_state(t, names, [stand[n] for n in names])))
         if odom:
             recs.append(("/odom", "nav_msgs/msg/Odometry", stamp,
-                         bag.encode_odometry(t, [x_end * k / (seconds * 100), 0.0, z], quat)))
+                         cdr.odometry(t, [x_end * k / (seconds * 100), 0.0, z], quat)))
     return bag.write_bag(path, recs)
 
 

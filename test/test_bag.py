@@ -13,7 +13,8 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader
 
-from nao_cpg import bag, model
+from nao_cpg import bag, cdr, model
+from nao_cpg.stamps import to_sec_nanosec
 
 NAMES = model.joint_names()
 TICK = 0.01
@@ -28,6 +29,11 @@ def gait(t: np.ndarray, period: float = 0.83) -> np.ndarray:
             + 0.03 * np.cos(3 * w * t[:, None]))
 
 
+def _trajectory(t: float, names, points) -> bytes:
+    """JointTrajectory bytes stamped ``t`` [s], ``points`` [(time_from_start_s, positions), ...]."""
+    return cdr.joint_trajectory(*to_sec_nanosec(t), names, [p[0] for p in points], [p[1] for p in points])
+
+
 def synthetic_records(n: int = 300, t0: float = 12.5, recv0_ns: int = 1_700_000_000_000_000_000):
     """joint_states/odom/imu/cop/com/fsr every tick from sim time t0, a set_angles command every
     50 ticks stamped 0 (like a test's), received 0.3 ms after each state."""
@@ -37,21 +43,21 @@ def synthetic_records(n: int = 300, t0: float = 12.5, recv0_ns: int = 1_700_000_
     for k in range(n):
         recv = recv0_ns + int(k * 1e7) + 300_000
         recs.append(("/joint_states", "sensor_msgs/msg/JointState", recv,
-                     bag.encode_joint_state(t[k], NAMES, q[k], q[k] * 0.1, q[k] * 0.01)))
+                     cdr.joint_state(t[k], NAMES, q[k], q[k] * 0.1, q[k] * 0.01)))
         recs.append(("/odom", "nav_msgs/msg/Odometry", recv + 10,
-                     bag.encode_odometry(t[k], (0.01 * k, 0.0, 0.32), (0, 0, math.sin(k * 1e-3), math.cos(k * 1e-3)))))
+                     cdr.odometry(t[k], (0.01 * k, 0.0, 0.32), (0, 0, math.sin(k * 1e-3), math.cos(k * 1e-3)))))
         recs.append(("/cop", "geometry_msgs/msg/PointStamped", recv + 20,
-                     bag.encode_point_stamped(t[k], (0.01, -0.02, 0))))
+                     cdr.point_stamped(t[k], (0.01, -0.02, 0))))
         recs.append(("/com", "geometry_msgs/msg/PointStamped", recv + 30,
-                     bag.encode_point_stamped(t[k], (0.0, 0.0, 0.25))))
+                     cdr.point_stamped(t[k], (0.0, 0.0, 0.25))))
         recs.append(("/fsr", "std_msgs/msg/Float32MultiArray", recv + 40,
-                     bag.encode_float32_array(np.full(8, 6.0 + k % 3), ",".join(model.fsr_sensors()))))
+                     cdr.float32_multi_array(np.full(8, 6.0 + k % 3), ",".join(model.fsr_sensors()))))
         if k % 50 == 25:
             # sent 4 ms after the state of tick k: belongs to tick k
             cmd = (["LShoulderPitch", "RKneePitch"], [(0.0, [0.1 * k / 50, 0.8])])
             sent.append((t[k], cmd))
             recs.append(("/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", recv + 4_000_000,
-                         bag.encode_joint_trajectory(0.0, *cmd)))
+                         _trajectory(0.0, *cmd)))
     return recs, t, q, sent
 
 
@@ -137,9 +143,9 @@ def test_write_read_round_trip(tmp_path, storage, compression):
 
 def test_relative_names_ambiguity_and_namespaces(tmp_path):
     recs = [("/worker_3/joint_states", "sensor_msgs/msg/JointState", 10 + k,
-             bag.encode_joint_state(k * TICK, ["HeadYaw"], [0.1 * k])) for k in range(5)]
+             cdr.joint_state(k * TICK, ["HeadYaw"], [0.1 * k])) for k in range(5)]
     recs += [("/worker_4/joint_states", "sensor_msgs/msg/JointState", 20 + k,
-              bag.encode_joint_state(k * TICK, ["HeadYaw"], [0.2 * k])) for k in range(5)]
+              cdr.joint_state(k * TICK, ["HeadYaw"], [0.2 * k])) for k in range(5)]
     path = bag.write_bag(tmp_path / "ns", recs)
     with pytest.raises(bag.BagError, match="ambiguous"):
         bag.joint_states(path)
@@ -410,7 +416,7 @@ def test_replay_joint_trajectory_schedule(tmp_path):
     # stamped commands (a lockstep controller's) are scheduled by their stamps
     stamped = [r for r in recs if r[0] != "/joint_trajectory"]
     stamped.append(("/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", recs[0][2] + 5,
-                    bag.encode_joint_trajectory(t[37], ["HeadYaw"], [(0.0, [0.5])])))
+                    _trajectory(t[37], ["HeadYaw"], [(0.0, [0.5])])))
     p2 = bag.write_bag(tmp_path / "s", stamped)
     rp2 = bag.Replay(p2, "joint_trajectory")
     ks = [k for k in range(100) if rp2.step(T0 + k * TICK).commands]
@@ -418,7 +424,7 @@ def test_replay_joint_trajectory_schedule(tmp_path):
     # a command from before the first joint_states (the recording began between a state and its
     # answer) is sent at the first tick
     early = stamped + [("/joint_trajectory", "trajectory_msgs/msg/JointTrajectory", recs[0][2] - 5,
-                        bag.encode_joint_trajectory(t[0] - TICK, ["HeadYaw"], [(0.0, [0.2])]))]
+                        _trajectory(t[0] - TICK, ["HeadYaw"], [(0.0, [0.2])]))]
     rp3 = bag.Replay(bag.write_bag(tmp_path / "e", early), "joint_trajectory")
     assert rp3.send_offset(0) == 0.0 and [len(rp3.step(T0 + k * TICK).commands) for k in range(2)] == [1, 0]
     with pytest.raises(bag.BagError, match="source"):
@@ -429,8 +435,8 @@ def test_replay_joint_trajectory_schedule(tmp_path):
 
 
 def test_no_rclpy_in_the_library():
-    code = "import sys, nao_cpg.bag; sys.exit('rclpy' in sys.modules)"
-    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0, "nao_cpg.bag imports rclpy"
+    code = "import sys, nao_cpg.bag, nao_cpg.cdr; sys.exit('rclpy' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0, "nao_cpg.bag/cdr import rclpy"
 
 
 def test_steady_cycles_of_a_walk_from_standing():

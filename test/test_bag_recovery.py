@@ -54,14 +54,15 @@ def _recovered(path: Path, *words: str) -> list[tuple[str, int, bytes]]:
 # ------------------------------------------------------------------------------ kill -9
 KILLED_WRITER = """
     import os, signal, sys, time
-    from nao_cpg import bag
-    path, storage, compression, rate, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), float(sys.argv[5])
+    from nao_cpg import bag, cdr
+    path, storage, compression = sys.argv[1:4]
+    rate, seconds = float(sys.argv[4]), float(sys.argv[5])
     w = bag.BagWriter(path, storage, compression).open()
     t0 = time.monotonic()
     k = 0
     while (now := time.monotonic()) < t0 + seconds:
         w.write("/joint_states", "sensor_msgs/msg/JointState", 1_000_000_000 + k,
-                bag.encode_joint_state(k * 0.002, ["HeadYaw", "HeadPitch"], [float(k), now - t0]))
+                cdr.joint_state(k * 0.002, ["HeadYaw", "HeadPitch"], [float(k), now - t0]))
         k += 1
         time.sleep(max(0.0, t0 + k / rate - time.monotonic()))
     print(k, time.monotonic() - t0, flush=True)
@@ -227,7 +228,7 @@ def test_reindex_command_exit_codes(tmp_path, capsys):
 # ------------------------------------------------------------------------------ full disk
 FILLING_WRITER = """
     import json, sys
-    from nao_cpg import bag
+    from nao_cpg import bag, cdr
     path, storage = sys.argv[1], sys.argv[2]
     w = bag.BagWriter(path, storage, flush_s=3600.0).open()
     names = [f"joint_{j}" for j in range(40)]
@@ -235,7 +236,7 @@ FILLING_WRITER = """
     try:
         while k < 100_000:
             w.write("/joint_states", "sensor_msgs/msg/JointState", 1_000 + k,
-                    bag.encode_joint_state(k * 0.01, names, [float(k)] * 40))
+                    cdr.joint_state(k * 0.01, names, [float(k)] * 40))
             k += 1
             if k % 25 == 0:
                 w.flush()

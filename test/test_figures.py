@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from nao_cpg import bag, cpg
+from nao_cpg import bag, cdr, cpg
 from nao_cpg.figures import cpg as cpg_figures
 from nao_cpg.figures.gait import FIGURE_FILES, FIGURE_JOINTS, reference_gait_figures
 
@@ -51,7 +51,7 @@ def write_walk_bag(path, walk_s: float, noise_rad: float = 0.001):
                         + [0.3 + 0.1 * env * np.sin(w * t), np.zeros_like(t)])
     q += rng.normal(0.0, noise_rad, q.shape)
     records = [("/joint_states", "sensor_msgs/msg/JointState", int(round(tk * 1e9)),
-                bag.encode_joint_state(tk, names, qk)) for tk, qk in zip(t, q)]
+                cdr.joint_state(tk, names, qk)) for tk, qk in zip(t, q)]
     return bag.write_bag(path, records)
 
 

@@ -22,7 +22,7 @@ from std_msgs.msg import Bool, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from nao_cpg import bag, model
+from nao_cpg import bag, cdr, model
 from nao_cpg.nodes.messages import set_angles_msg
 
 pytestmark = pytest.mark.graph
@@ -524,7 +524,7 @@ def test_replay_start_without_a_readable_bag_answers_false(procs, ros, call, mod
     foreign.mkdir()
     (foreign / "random.bin").write_bytes(np.random.default_rng(3).bytes(500))
     no_js = bag.write_bag(tmp_path / "odom_only", [("/rr/odom", "nav_msgs/msg/Odometry", 1 + k,
-                                                    bag.encode_odometry(k * TICK, (0, 0, 0.3), (0, 0, 0, 1)))
+                                                    cdr.odometry(k * TICK, (0, 0, 0.3), (0, 0, 0, 1)))
                                                    for k in range(10)])
     for path, words in ((tmp_path / "missing", ["does not exist"]), (foreign, ["not a rosbag2 bag", "random.bin"]),
                         (no_js, ["no topic joint_states", "/rr/odom"])):

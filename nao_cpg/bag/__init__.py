@@ -11,19 +11,41 @@ recorded gait (pure Python: rosbags + numpy, no rclpy).
     cycles = bag.cut_cycles(t, q, period)                  # whole cycles, min/max per joint
     freqs, amps = bag.dominant_frequencies(t, q, n=10)    # per joint, strongest first (Fig. 4.1.4)
 
+The graph's messages as CDR bytes (what ``write()`` takes) come from ``nao_cpg.cdr``; any rosbags
+message object's from ``bag.encode(msg)``.
+
+Where things are: ``store`` (errors, topic types, the type store), ``writer`` (``BagWriter``) on
+``storage`` (rosbags' writers made to flush), ``reader`` (``info``, ``read_raw``, ``read_messages``),
+``arrays`` (topics as numpy arrays), ``analysis`` (gait period, cycles, spectra), ``replay``; bags that
+were not closed: ``scan`` on ``mcap_file`` / ``sqlite_file``, and ``recovery`` (``reindex``).
+
 Every unreadable bag (missing, not a bag, truncated to nothing, empty, lacking the topic) raises
 ``BagError`` (a ValueError) with a message naming the bag and the problem. A bag that was not closed
 (recorder killed, disk full) is read from its storage files' whole chunks / commits, with a
 ``BagRecoveredWarning``; ``bag.reindex(path)`` (``nao-cpg bag reindex``) rebuilds its metadata.yaml.
 """
-from .analysis import (Cycles, SteadyWalk, autocorrelation, cut_cycles, dominant_frequencies,  # noqa: F401
-                       gait_period, interp_lowpass, resample, spectrum, steady_cycles, walking_span)
-from .io import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagInfo, BagRecoveredWarning,  # noqa: F401
-                 BagWriter, Command,
-                 ImuData, JointStates, Odometry, TopicData, TopicInfo, commands, encode,
-                 encode_float32_array, encode_joint_state, encode_joint_trajectory, encode_odometry,
-                 encode_point_stamped, fsr, imu, info, joint_states, new_bag_path, odometry, points,
-                 read_messages, read_raw, read_topic, sim_time_of, topic_type, typestore, write_bag)
-from .recovery import Reindexed, reindex  # noqa: F401
-from .replay import SOURCES, Replay, Step  # noqa: F401
-from ..model import LEG_JOINTS, WALK_JOINTS  # noqa: F401  (the thesis' 10 leg / 18 walking joints)
+from ..model import LEG_JOINTS, WALK_JOINTS  # the thesis' 10 leg / 18 walking joints
+from .analysis import (Cycles, SteadyWalk, autocorrelation, cut_cycles, dominant_frequencies, gait_period,
+                       interp_lowpass, resample, spectrum, steady_cycles, walking_span)
+from .arrays import (Command, ImuData, JointStates, Odometry, TopicData, commands, fsr, imu, joint_states, odometry,
+                     points, read_topic, sim_time_of)
+from .reader import BagInfo, TopicInfo, info, read_messages, read_raw
+from .recovery import Reindexed, reindex
+from .replay import SOURCES, Replay, Step
+from .store import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagRecoveredWarning, encode,
+                    topic_type, typestore)
+from .writer import BagWriter, new_bag_path, write_bag
+
+__all__ = [
+    "LEG_JOINTS", "WALK_JOINTS",
+    "Cycles", "SteadyWalk", "autocorrelation", "cut_cycles", "dominant_frequencies", "gait_period",
+    "interp_lowpass", "resample", "spectrum", "steady_cycles", "walking_span",
+    "Command", "ImuData", "JointStates", "Odometry", "TopicData", "commands", "fsr", "imu", "joint_states",
+    "odometry", "points", "read_topic", "sim_time_of",
+    "BagInfo", "TopicInfo", "info", "read_messages", "read_raw",
+    "Reindexed", "reindex",
+    "SOURCES", "Replay", "Step",
+    "COMPRESSIONS", "DEFAULT_TOPICS", "MSGTYPES", "STORAGES", "BagError", "BagRecoveredWarning", "encode",
+    "topic_type", "typestore",
+    "BagWriter", "new_bag_path", "write_bag",
+]

@@ -52,40 +52,42 @@ def resample(t, x, rate_hz: float, t_start: float | None = None, t_end: float | 
     return tu, (xu[:, 0] if flat else xu)
 
 
-def _interp_filters(r: int, l: int, alpha: float) -> np.ndarray:
-    """(r, 2l) taps: row k predicts x(n + k/r) from x(n-l+1) ... x(n+l), least-squares optimal for a
-    signal band-limited to ``alpha`` x Nyquist (the design of Matlab's ``interp``)."""
-    offsets = np.arange(-l + 1, l + 1, dtype=float)
+def _interp_filters(r: int, half: int, alpha: float) -> np.ndarray:
+    """(r, 2 half) taps: row k predicts x(n + k/r) from x(n-half+1) ... x(n+half), least-squares optimal
+    for a signal band-limited to ``alpha`` x Nyquist (the design of Matlab's ``interp``)."""
+    offsets = np.arange(-half + 1, half + 1, dtype=float)
     R = np.sinc(alpha * (offsets[:, None] - offsets[None, :]))  # autocorrelation of the band-limited signal
-    taps = np.zeros((r, 2 * l))
-    taps[0, l - 1] = 1.0  # the original samples are kept
+    taps = np.zeros((r, 2 * half))
+    taps[0, half - 1] = 1.0  # the original samples are kept
     for k in range(1, r):
         taps[k] = np.linalg.solve(R, np.sinc(alpha * (k / r - offsets)))
     return taps
 
 
-def interp_lowpass(t, x, intermediate: int = 4, l: int = 4, alpha: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def interp_lowpass(t, x, intermediate: int = 4, half: int = 4,
+                   alpha: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     """Lowpass interpolation as Matlab's ``interp(x, r, l, alpha)`` with ``r = intermediate + 1``:
     ``intermediate`` new points between each pair of samples (the thesis: 4), each computed from the
-    ``2l`` nearest samples by the filter that is least-squares optimal for a signal band-limited to
-    ``alpha`` x the Nyquist rate; the original samples are kept exactly; the ends are extended by
-    point reflection (as Matlab does). ``t`` must be (close to) uniform. Returns the ``r (T-1) + 1``
-    points from ``t[0]`` to ``t[-1]`` (Matlab also returns ``r - 1`` points past the last sample)."""
+    ``2 half`` nearest samples (``half`` is Matlab's ``l``) by the filter that is least-squares
+    optimal for a signal band-limited to ``alpha`` x the Nyquist rate; the original samples are kept
+    exactly; the ends are extended by point reflection (as Matlab does). ``t`` must be (close to)
+    uniform. Returns the ``r (T-1) + 1`` points from ``t[0]`` to ``t[-1]`` (Matlab also returns
+    ``r - 1`` points past the last sample)."""
     r = int(intermediate) + 1
-    if r < 1 or l < 1 or not 0 < alpha <= 1:
-        raise ValueError("intermediate >= 0, l >= 1 and 0 < alpha <= 1 are needed")
+    if r < 1 or half < 1 or not 0 < alpha <= 1:
+        raise ValueError("intermediate >= 0, half >= 1 and 0 < alpha <= 1 are needed")
     t, x = _clean(t, x)
     dt = np.diff(t)
     if np.ptp(dt) > 0.05 * np.median(dt):
         raise ValueError("interp_lowpass needs uniformly sampled data: resample() it first")
     x2, flat = _as_2d(x)
     n = x2.shape[0]
-    l = min(l, n - 1)
-    taps = _interp_filters(r, l, alpha)
-    left = 2 * x2[0] - x2[l - 1:0:-1] if l > 1 else np.zeros((0, x2.shape[1]))
-    right = 2 * x2[-1] - x2[-2:-l - 1:-1]
-    padded = np.vstack((left, x2, right))  # padded[i + l - 1] = x[i]
-    windows = np.stack([padded[i:i + n - 1] for i in range(2 * l)], axis=1)  # (n-1, 2l, J)
+    half = min(half, n - 1)
+    taps = _interp_filters(r, half, alpha)
+    left = 2 * x2[0] - x2[half - 1:0:-1] if half > 1 else np.zeros((0, x2.shape[1]))
+    right = 2 * x2[-1] - x2[-2:-half - 1:-1]
+    padded = np.vstack((left, x2, right))  # padded[i + half - 1] = x[i]
+    windows = np.stack([padded[i:i + n - 1] for i in range(2 * half)], axis=1)  # (n-1, 2 half, J)
     y = np.einsum("kj,njc->nkc", taps, windows).reshape((n - 1) * r, x2.shape[1])
     y = np.vstack((y, x2[-1:]))
     tn = t[0] + np.arange((n - 1) * r + 1) * (t[-1] - t[0]) / ((n - 1) * r)

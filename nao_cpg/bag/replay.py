@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .io import BagError, Command, commands, joint_states
+from .arrays import Command, commands, joint_states
+from .store import BagError
 
 SOURCES = ("joint_states", "joint_trajectory")
 

@@ -24,11 +24,10 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from nao_cpg import cpg
+from nao_cpg import cdr, cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.model import WALK_JOINTS
-from nao_cpg.nodes import cdr
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare, number, run_node,
                                   spin_until_shutdown)

@@ -32,7 +32,7 @@ from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
 from nao_cpg.ga import EpisodeResult
-from nao_cpg.nodes import cdr
+from nao_cpg import cdr
 from nao_cpg.nodes.common import make_executor
 from nao_cpg.nodes.common import LATCHED
 from nao_cpg.nodes.messages import parameter, paused_after

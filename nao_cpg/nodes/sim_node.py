@@ -13,8 +13,8 @@ from std_msgs.msg import Float32, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from nao_cpg import model
-from nao_cpg.nodes import cdr, messages as m
+from nao_cpg import cdr, model
+from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import (LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor, number,
                                   run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
@@ -145,7 +145,7 @@ class SimNode(Node):
         return response
 
     def publish_state(self) -> None:
-        """Everything the sim senses, stamped with sim time (as CDR bytes: see nodes/cdr.py), on every
+        """Everything the sim senses, stamped with sim time (as CDR bytes: see nao_cpg/cdr.py), on every
         topic that has a subscriber (computing and sending the rest costs a GA worker a fifth of its
         time; a subscriber gets the next tick's state)."""
         t, sim = self.now_s(), self.sim

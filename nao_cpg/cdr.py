@@ -1,13 +1,14 @@
-"""The per-tick messages serialised straight to CDR bytes (``Publisher.publish`` takes bytes), and
-read straight from them (``create_subscription(..., raw=True)`` hands over bytes).
+"""ROS 2 messages as CDR bytes, packed and read by hand: the one encoder of the graph's messages
+(the nodes publish its bytes, ``Publisher.publish`` takes bytes; tests and bags write them) and the
+readers of the few the nodes take raw (``create_subscription(..., raw=True)`` hands over bytes).
 
 Building rclpy message objects and converting them costs the sim node more per tick than its
 physics does; packing the same fields with ``struct`` costs a few microseconds. The same holds for
 taking them: converting a JointState to its Python object costs cpg_node more per tick than its
-CPG does. The layouts are the
-standard ROS 2 ones (XCDR1 little endian: a 4-byte encapsulation header, every primitive aligned to
-its size from the start of the payload, strings as length + bytes + NUL, sequences as count +
-elements, the end padded to 4 bytes); test/test_cdr.py checks each against rclpy's deserialiser.
+CPG does. The layouts are the standard ROS 2 ones (XCDR1 little endian: a 4-byte encapsulation
+header, every primitive aligned to its size from the start of the payload, strings as length +
+bytes + NUL, sequences as count + elements, the end padded to 4 bytes); test/test_cdr.py checks
+each against rosbags' deserialiser and serialiser. Pure Python (struct + numpy), no rclpy.
 """
 from __future__ import annotations
 
@@ -15,6 +16,8 @@ import struct
 from functools import lru_cache
 
 import numpy as np
+
+from nao_cpg.stamps import to_sec_nanosec
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
 _ZEROS9 = (0.0,) * 9
@@ -35,9 +38,9 @@ class CdrWriter:
         self.buf += struct.pack("<I", v)
 
     def time(self, t: float) -> None:
-        ns = int(round(t * 1e9))
+        """A builtin_interfaces Time (or Duration) of ``t`` seconds, rounded to the nanosecond."""
         self.align(4)
-        self.buf += struct.pack("<iI", ns // 1_000_000_000, ns % 1_000_000_000)
+        self.buf += struct.pack("<iI", *to_sec_nanosec(t))
 
     def string(self, s: str) -> None:
         b = s.encode() + b"\x00"
@@ -79,7 +82,8 @@ def _frame_and_names(names: tuple[str, ...]) -> bytes:
     return bytes(w.buf[len(_HEADER) + 8:])
 
 
-def joint_state(t: float, names, position, velocity, effort) -> bytes:
+def joint_state(t: float, names, position, velocity=(), effort=()) -> bytes:
+    """sensor_msgs/JointState stamped ``t`` [s], empty frame_id; ``velocity``, ``effort`` may be empty."""
     w = CdrWriter()
     w.time(t)
     w.buf += _frame_and_names(tuple(names))
@@ -88,8 +92,10 @@ def joint_state(t: float, names, position, velocity, effort) -> bytes:
     return w.bytes()
 
 
-def odometry(t: float, position, orientation, linear, angular, frame="odom", child="base_link") -> bytes:
-    """nav_msgs/Odometry: pose in ``frame``, twist (``linear``, ``angular``) in ``child``; zero covariance."""
+def odometry(t: float, position, orientation, linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0),
+             frame: str = "odom", child: str = "base_link") -> bytes:
+    """nav_msgs/Odometry: pose (``position``, ``orientation`` x y z w) in ``frame``, twist
+    (``linear``, ``angular``) in ``child``; zero covariance."""
     w = CdrWriter()
     w.header(t, frame)
     w.string(child)
@@ -101,13 +107,14 @@ def odometry(t: float, position, orientation, linear, angular, frame="odom", chi
 
 
 def imu(t: float, orientation, angular_velocity, linear_acceleration, frame: str) -> bytes:
+    """sensor_msgs/Imu (orientation x y z w, rad/s, m/s^2); zero covariances."""
     w = CdrWriter()
     w.header(t, frame)
     w.f64(tuple(orientation) + _ZEROS9 + tuple(angular_velocity) + _ZEROS9 + tuple(linear_acceleration) + _ZEROS9)
     return w.bytes()
 
 
-def float32_multi_array(values, label: str) -> bytes:
+def float32_multi_array(values, label: str = "") -> bytes:
     """std_msgs/Float32MultiArray with one dimension named ``label``."""
     w = CdrWriter()
     w.u32(1)
@@ -119,7 +126,8 @@ def float32_multi_array(values, label: str) -> bytes:
     return w.bytes()
 
 
-def point_stamped(t: float, xyz, frame: str) -> bytes:
+def point_stamped(t: float, xyz, frame: str = "odom") -> bytes:
+    """geometry_msgs/PointStamped."""
     w = CdrWriter()
     w.header(t, frame)
     w.f64(tuple(float(v) for v in xyz))
@@ -144,7 +152,7 @@ def joint_trajectory(sec: int, nanosec: int, names, times_s=(), positions=()) ->
         w.f64_seq(q)
         for _ in range(3):  # velocities, accelerations, effort
             w.u32(0)
-        w.buf += struct.pack("<iI", *divmod(int(round(t * 1e9)), 1_000_000_000))
+        w.buf += struct.pack("<iI", *to_sec_nanosec(t))
     return w.bytes()
 
 
@@ -211,6 +219,7 @@ def read_odometry(data: bytes) -> tuple[float, tuple]:
 
 
 def read_float32(data: bytes) -> float:
+    """std_msgs/Float32 bytes: the value."""
     return CdrReader(data).unpack("<f", 4, 4)[0]
 
 
@@ -220,6 +229,7 @@ def float32(value: float) -> bytes:
 
 
 def clock(t: float) -> bytes:
+    """rosgraph_msgs/Clock."""
     w = CdrWriter()
     w.time(t)
     return w.bytes()
