@@ -81,74 +81,117 @@ def _number(v, what: str) -> float:
     return v
 
 
-def from_dict(doc, where: str = "the document") -> HopfCpg:
-    """The network described by ``doc`` (as ``to_dict`` makes it); ``where`` names it in errors."""
-    def fail(msg: str):
-        raise CpgFileError(f"{where}: {msg}")
+def _fail(message: str):
+    raise CpgFileError(message)
 
-    if not isinstance(doc, dict):
-        fail(f"not a CPG state file (a YAML mapping with format: {FORMAT}), got {type(doc).__name__}")
-    if doc.get("format") != FORMAT:
-        fail(f"not a CPG state file: format is {doc.get('format')!r}, expected {FORMAT!r}")
-    if doc.get("version") != VERSION:
-        fail(f"unsupported version {doc.get('version')!r} (this nao_cpg reads version {VERSION})")
-    for key in ("parameters", "joints", "time_s"):
-        if key not in doc:
-            fail(f"missing {key!r}")
-    par = doc["parameters"]
+
+# ------------------------------------------------------------------ the validation tables
+# Each reader takes the field's value (None when absent) and what has been read so far, and returns
+# the value read or raises CpgFileError naming the problem. The tables are checked in order: the
+# first problem of a file is the one reported.
+def _format(v, read: dict) -> str:
+    return v if v == FORMAT else _fail(f"not a CPG state file: format is {v!r}, expected {FORMAT!r}")
+
+
+def _version(v, read: dict) -> int:
+    return v if v == VERSION else _fail(f"unsupported version {v!r} (this nao_cpg reads version {VERSION})")
+
+
+def _parameters(par, read: dict) -> CpgParameters:
     if not isinstance(par, dict):
-        fail("'parameters' must be a mapping")
+        _fail("'parameters' must be a mapping")
     known = set(CpgParameters.__dataclass_fields__)
-    unknown = sorted(set(par) - known)
-    missing = sorted(known - set(par))
+    unknown, missing = sorted(set(par) - known), sorted(known - set(par))
     if unknown or missing:
-        fail(f"parameters: unknown {unknown} / missing {missing}")
+        _fail(f"parameters: unknown {unknown} / missing {missing}")
     try:
-        params = CpgParameters(**par)
+        return CpgParameters(**par)
     except (TypeError, ValueError) as exc:
-        fail(f"parameters: {exc}")
-    joints = doc["joints"]
+        raise CpgFileError(f"parameters: {exc}") from None
+
+
+def _oscillator_values(v, what: str, n: int) -> list[float]:
+    if not isinstance(v, list) or len(v) != n:
+        _fail(f"{what} must be a list of n_oscillators={n} numbers, got {v!r}")
+    return [_number(e, what) for e in v]
+
+
+def _joint_number(v, what: str, n: int) -> float:
+    return _number(v, what)
+
+
+#: A joint's fields: key -> (required: its absence is reported as missing, reader(value, what, N)).
+JOINT_FIELDS = {**{key: (False, _oscillator_values) for key in ARRAYS},
+                "offset": (True, _joint_number), "theta0": (True, _joint_number)}
+
+
+def _joints(joints, read: dict) -> dict[str, dict]:
+    """joint name -> {field: value read}."""
     if not isinstance(joints, dict) or not joints:
-        fail("'joints' must be a non-empty mapping of joint name -> state")
-    N = params.n_oscillators
-    cols = {k: [] for k in ARRAYS + ("offset", "theta0")}
+        _fail("'joints' must be a non-empty mapping of joint name -> state")
+    n = read["parameters"].n_oscillators
+    out = {}
     for name, st in joints.items():
         if not isinstance(name, str) or not isinstance(st, dict):
-            fail(f"joint {name!r}: must be a name mapping to its state")
-        for key in ARRAYS:
-            v = st.get(key)
-            if not isinstance(v, list) or len(v) != N:
-                fail(f"joint {name!r}: {key} must be a list of n_oscillators={N} numbers, got {v!r}")
-            try:
-                cols[key].append([_number(e, f"joint {name!r}: {key}") for e in v])
-            except CpgFileError as exc:
-                fail(str(exc))
-        for key in ("offset", "theta0"):
-            if key not in st:
-                fail(f"joint {name!r}: missing {key!r}")
-            try:
-                cols[key].append(_number(st[key], f"joint {name!r}: {key}"))
-            except CpgFileError as exc:
-                fail(str(exc))
-        extra = sorted(set(st) - set(cols))
+            _fail(f"joint {name!r}: must be a name mapping to its state")
+        out[name] = {}
+        for key, (required, reader) in JOINT_FIELDS.items():
+            if required and key not in st:
+                _fail(f"joint {name!r}: missing {key!r}")
+            out[name][key] = reader(st.get(key), f"joint {name!r}: {key}", n)
+        extra = sorted(set(st) - set(JOINT_FIELDS))
         if extra:
-            fail(f"joint {name!r}: unknown keys {extra}")
+            _fail(f"joint {name!r}: unknown keys {extra}")
+    return out
+
+
+def _optional_number(v, what: str):
+    return None if v is None else _number(v, what)
+
+
+def _source(v, read: dict) -> str | None:
+    if v is not None and not isinstance(v, str):
+        _fail(f"source must be a string or null, got {v!r}")
+    return v
+
+
+#: The document's fields: key -> reader(value, fields read so far). The header first, then (once
+#: ``REQUIRED`` are all there) the content.
+HEADER_FIELDS = {"format": _format, "version": _version}
+REQUIRED = ("parameters", "joints", "time_s")
+CONTENT_FIELDS = {"parameters": _parameters, "joints": _joints,
+                  "time_s": lambda v, read: _number(v, "time_s"),
+                  "fundamental_hz": lambda v, read: _optional_number(v, "fundamental_hz"),
+                  "source": _source}
+
+
+def _read(doc) -> dict:
+    """Every field of ``doc`` read and checked (CpgFileError for the first problem)."""
+    if not isinstance(doc, dict):
+        _fail(f"not a CPG state file (a YAML mapping with format: {FORMAT}), got {type(doc).__name__}")
+    read: dict = {}
+    for key, reader in HEADER_FIELDS.items():
+        read[key] = reader(doc.get(key), read)
+    for key in REQUIRED:
+        if key not in doc:
+            _fail(f"missing {key!r}")
+    for key, reader in CONTENT_FIELDS.items():
+        read[key] = reader(doc.get(key), read)
+    return read
+
+
+def from_dict(doc, where: str = "the document") -> HopfCpg:
+    """The network described by ``doc`` (as ``to_dict`` makes it); ``where`` names it in errors."""
     try:
-        time_s = _number(doc["time_s"], "time_s")
-        f0 = doc.get("fundamental_hz")
-        f0 = None if f0 is None else _number(f0, "fundamental_hz")
-    except CpgFileError as exc:
-        fail(str(exc))
-    source = doc.get("source")
-    if source is not None and not isinstance(source, str):
-        fail(f"source must be a string or null, got {source!r}")
-    try:
-        return HopfCpg(params, np.array(cols["omega"]), alpha=np.array(cols["alpha"]), phi=np.array(cols["phi"]),
-                       x=np.array(cols["x"]), y=np.array(cols["y"]), offset=np.array(cols["offset"]),
-                       theta0=np.array(cols["theta0"]), psi=np.array(cols["psi"]), joints=tuple(joints),
-                       fundamental_hz=f0, source=source, time_s=time_s)
-    except ValueError as exc:
-        fail(str(exc))
+        read = _read(doc)
+        joints = read["joints"]
+        cols = {key: np.array([st[key] for st in joints.values()]) for key in JOINT_FIELDS}
+        return HopfCpg(read["parameters"], cols["omega"], alpha=cols["alpha"], phi=cols["phi"], x=cols["x"],
+                       y=cols["y"], offset=cols["offset"], theta0=cols["theta0"], psi=cols["psi"],
+                       joints=tuple(joints), fundamental_hz=read["fundamental_hz"], source=read["source"],
+                       time_s=read["time_s"])
+    except ValueError as exc:  # a CpgFileError from the tables, or the network refusing the state
+        raise CpgFileError(f"{where}: {exc}") from None
 
 
 HEADER = ("# nao_cpg learned CPG network (adaptive Hopf oscillators, thesis eqs. 3.21-3.28).\n"
