@@ -63,7 +63,7 @@ def main() -> None:
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.ga import EXPERIMENTS
     from nao_cpg.ga.episode import run_episode
-    from nao_cpg.nodes.cpg_node import default_bag
+    from nao_cpg.files import package_file
     from nao_cpg.sim import NaoSim
     from nao_cpg.stages.ga import run_ga_stage
 
@@ -81,7 +81,7 @@ def main() -> None:
 
     genes, ros = untuned_over_ros(args.episode_s, args.max_learning_s, out / "untuned")
     sim = NaoSim()
-    signal = teaching_signal(default_bag(), model.LEG_JOINTS)
+    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
     local = run_episode(sim, signal, genes, args.episode_s, args.max_learning_s)
     sim.close()
     print(f"bench_ga: untuned CPG (defaults {genes}), {len(model.LEG_JOINTS)} leg joints, learning budget "

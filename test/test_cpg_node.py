@@ -59,10 +59,10 @@ def test_bad_requests_fail_with_a_reason_and_the_node_lives_on(cpg_graph, ros, t
 def _first_seconds_of_the_shipped_walk(path, seconds):
     """A too-short bag: the shipped walk's joint_states and joint_trajectory of its first ``seconds``."""
     from nao_cpg import bag
-    from nao_cpg.nodes.cpg_node import default_bag
+    from nao_cpg.files import package_file
     records = []
     for topic in ("/joint_states", "/joint_trajectory"):
-        name, msgtype, messages = bag.read_raw(default_bag(), topic)
+        name, msgtype, messages = bag.read_raw(package_file("data/reference_walk"), topic)
         records += [(name, msgtype, t, data) for t, data in messages if t - messages[0][0] < seconds * 1e9]
     return bag.write_bag(path, sorted(records, key=lambda r: r[2]))
 

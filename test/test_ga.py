@@ -354,10 +354,10 @@ def test_the_in_process_episode_walks_and_reports_a_divergence():
     from nao_cpg import model
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.ga.episode import run_episode
-    from nao_cpg.nodes.cpg_node import default_bag
+    from nao_cpg.files import package_file
     from nao_cpg.sim import NaoSim
 
-    signal = teaching_signal(default_bag(), model.LEG_JOINTS)
+    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
     sim = NaoSim()
     try:
         r = run_episode(sim, signal, {"epsilon": 0.9, "eta": 0.5}, episode_s=4.0, max_learning_s=40.0)

@@ -9,7 +9,7 @@ import yaml
 
 from nao_cpg import cpg, model
 from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.nodes.cpg_node import default_bag
+from nao_cpg.files import package_file
 from nao_cpg.stages import StageError
 from nao_cpg.stages import default_cpg_file
 from nao_cpg.stages.terrain import FEATURE_START_M, SUCCESS_M, TERRAIN_NAMES, TERRAINS, run_terrain_study, trial_setup
@@ -22,7 +22,7 @@ def learned(tmp_path_factory):
     """An output folder with cpg.yaml: the 18 walking joints learned from the shipped bag with the
     default parameters (what `nao-cpg learn` saves; ~2 s without its figures)."""
     out = tmp_path_factory.mktemp("terrain") / "out"
-    signal = teaching_signal(default_bag(), model.WALK_JOINTS)
+    signal = teaching_signal(package_file("data/reference_walk"), model.WALK_JOINTS)
     net, _ = cpg.learn(signal.t, signal.q, cpg.CpgParameters(), fundamental_hz=signal.fundamental_hz,
                        joints=signal.joints, source=signal.bag)
     cpg.save(net, out / "cpg.yaml")

@@ -37,6 +37,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from nao_cpg.files import write_atomic
+
 from .network import HopfCpg
 from .parameters import CpgParameters
 
@@ -208,10 +210,7 @@ def save(cpg: HopfCpg, path: str | Path) -> Path:
     # the header fields and parameters one per line, each joint's arrays as flow lists
     text = (yaml.safe_dump(doc, sort_keys=False, default_flow_style=False)
             + yaml.safe_dump(joints, sort_keys=False, default_flow_style=None, width=120))
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(HEADER + text, encoding="utf-8")
-    tmp.replace(path)
-    return path
+    return write_atomic(path, HEADER + text)
 
 
 def load(path: str | Path) -> HopfCpg:

@@ -13,7 +13,6 @@ stands the robot up. Parameters changed with ``set_parameters`` take effect at t
 """
 from __future__ import annotations
 
-import os
 import struct
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import cdr, cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
+from nao_cpg.files import package_file
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare, number, run_node,
@@ -35,16 +35,6 @@ from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTabl
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
               "init_phase", "reproduction", "offset_rate", "integration_hz")
-
-
-def default_bag() -> str:
-    """The shipped reference walk: data/reference_walk of the source tree or share/nao_cpg/data."""
-    prefixes = [p for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
-    for cand in [Path(__file__).resolve().parents[2] / "data" / "reference_walk"] + [
-            Path(p) / "share" / "nao_cpg" / "data" / "reference_walk" for p in prefixes]:
-        if (cand / "metadata.yaml").exists():
-            return str(cand)
-    return ""
 
 
 class CpgNode(Node):
@@ -59,7 +49,7 @@ class CpgNode(Node):
         declare(self, "joints", list(WALK_JOINTS), "the joints the CPG learns and drives", False)
         rate = declare(self, "rate_hz", 100, "the sim's control rate: one command per joint_states")
         for name in CPG_FIELDS:
-            declare(self, name, getattr(defaults, name), f"CpgParameters.{name} (see nao_cpg.cpg.network)", False)
+            declare(self, name, getattr(defaults, name), f"CpgParameters.{name} (see nao_cpg.cpg.parameters)", False)
         declare(self, "max_learning_s", 200.0, "learning time limit (s of teaching signal)", False)
         declare(self, "move_s", 1.0, "start: seconds from the measured posture to the learned means", False)
         declare(self, "ramp_cycles", 2.0, "start: gait cycles over which the swing fades in", False)
@@ -136,9 +126,7 @@ class CpgNode(Node):
         wall = time.perf_counter()
         try:
             params = self.cpg_parameters()
-            teach_bag = p["teach_bag"] or default_bag()
-            if not teach_bag:
-                raise ValueError("no teach_bag given and no shipped reference walk found")
+            teach_bag = p["teach_bag"] or package_file("data/reference_walk")  # FileNotFoundError: none shipped
             signal = self.teaching_signal(teach_bag, tuple(p["joints"]), p["teach_source"])
             net, log = cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz,
                                  stop=cpg.StopRule(max_time_s=p["max_learning_s"]), joints=signal.joints,

@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from nao_cpg import cpg, model
+from nao_cpg.files import package_file
 from nao_cpg.stages import StageError, output_folder, process_pool
 
 MODEL_FILE = "cpg.yaml"
@@ -63,14 +64,14 @@ class Learned:
 
 def default_teach_bag(output: Path) -> Path:
     """``<output>/reference_walk`` if the record stage wrote one, else the shipped bag."""
-    from nao_cpg.nodes.cpg_node import default_bag
     own = output / "reference_walk"
     if (own / "metadata.yaml").exists():
         return own
-    shipped = default_bag()
-    if not shipped:
-        raise StageError(f"no bag to learn from: neither {own} (run `nao-cpg record`) nor a shipped reference walk")
-    return Path(shipped)
+    try:
+        return package_file("data/reference_walk")
+    except FileNotFoundError:
+        raise StageError(f"no bag to learn from: neither {own} (run `nao-cpg record`) nor a shipped reference "
+                         "walk") from None
 
 
 def _learn_run(signal, name: str, params: cpg.CpgParameters, stop: cpg.StopRule, figures_dir: Path):
@@ -92,11 +93,61 @@ def _learn_run(signal, name: str, params: cpg.CpgParameters, stop: cpg.StopRule,
     return name, entry, drawn, (net, learning, rms) if name == "default" else None
 
 
+def _runs(compare_rates: bool) -> dict[str, cpg.CpgParameters]:
+    """The learning runs: the defaults and, to compare, the thesis' rates with our form and with its own."""
+    runs = {"default": cpg.CpgParameters()}
+    if compare_rates:
+        runs.update({name: cpg.CpgParameters(**rates) for name, rates in THESIS_RATES.items()})
+        runs.update({f"thesis_form_{name}": cpg.CpgParameters(**rates, **cpg.THESIS_FORM)
+                     for name, rates in THESIS_RATES.items()})
+    return runs
+
+
+def _learn_all(signal, runs: dict, figures_dir: Path, log) -> tuple[dict, list, tuple]:
+    """Every run learned (in parallel) and logged: (learn.yaml entries by run, the figures drawn, (network,
+    log, reproduction RMS) of the default run). StageError if the default run diverged."""
+    stop = cpg.StopRule()
+    with process_pool(min(len(runs), os.cpu_count() or 1)) as pool:  # the runs are independent
+        done = [pool.submit(_learn_run, signal, name, params, stop, figures_dir) for name, params in runs.items()]
+        outcomes = [job.result() for job in done]
+    results, figures = {}, []
+    for name, entry, drawn, kept in outcomes:
+        results[name], figures = entry, figures + drawn
+        rates = f"{name} rates (epsilon {entry['epsilon']:g}, eta {entry['eta']:g})"
+        if "diverged" in entry:
+            if name == "default":
+                raise StageError(f"learning with the default parameters diverged: {entry['diverged']}")
+            log(f"[learn] {rates}: diverged")
+            continue
+        log(f"[learn] {rates}: {entry['stopped']} after {entry['learning_s']:.0f} s of learning "
+            f"({entry['wall_s']:.1f} s wall); RMS worst joint {entry['last_loop_rms_max']:.4f} rad while learning, "
+            f"{entry['reproduction_rms_max']:.4f} rad reproducing")
+        if kept is not None:
+            best = kept
+    return results, figures, best
+
+
+def _perturbation(net: cpg.HopfCpg, joints: tuple[str, ...], figures_dir: Path, log) -> tuple[dict, list]:
+    """The push of Fig. 3.1.6 on ``net``: (its learn.yaml entry, the figures of the joint off its cycle longest)."""
+    from nao_cpg.figures.cpg import perturbation_figures
+
+    response = cpg.perturbation_response(net, **PUSH)
+    after = response.t >= response.end_s
+    slowest = joints[int(np.abs(response.perturbed - response.on_cycle)[after].max(axis=0).argmax())]
+    figures = perturbation_figures(response, slowest, figures_dir)  # the thesis drew LShoulderPitch
+    back = response.recovered_s(0.02)
+    log(f"[learn] pushed for 0.5 s: back within 0.02 rad of the learned gait {back:.2f} s after release "
+        f"(phase left {np.abs(response.phase_shift).max():.3f} rad)")
+    entry = dict(**PUSH, start_s=response.start_s, end_s=response.end_s,
+                 phase_shift_rad_max=float(np.abs(response.phase_shift).max()),
+                 recovered_s=float(back), tolerance_rad=0.02, joint_drawn=slowest)
+    return entry, figures
+
+
 def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "joint_trajectory",
               compare_rates: bool = True, log=print) -> Learned:
     """Learn, save, measure and draw (see the module doc)."""
     from nao_cpg.cpg.teach import teaching_signal
-    from nao_cpg.figures.cpg import perturbation_figures
 
     out = output_folder(output)
     figures_dir = out / "figures"
@@ -107,37 +158,9 @@ def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "
         raise StageError(str(exc)) from None
     log(f"[learn] {len(signal.joints)} joints from {teach_bag} ({source}): {signal.cycles} cycles of "
         f"{signal.period_s:.3f} s")
-    stop = cpg.StopRule()
-    runs = {"default": cpg.CpgParameters()}
-    if compare_rates:
-        runs.update({name: cpg.CpgParameters(**rates) for name, rates in THESIS_RATES.items()})
-        runs.update({f"thesis_form_{name}": cpg.CpgParameters(**rates, **cpg.THESIS_FORM)
-                     for name, rates in THESIS_RATES.items()})
-    results, figures = {}, []
-    with process_pool(min(len(runs), os.cpu_count() or 1)) as pool:  # the runs are independent
-        done = [pool.submit(_learn_run, signal, name, params, stop, figures_dir) for name, params in runs.items()]
-        outcomes = [job.result() for job in done]
-    for name, entry, drawn, kept in outcomes:
-        results[name], figures = entry, figures + drawn
-        rates = f"{name} rates (epsilon {entry['epsilon']:g}, eta {entry['eta']:g})"
-        if "diverged" in entry:
-            if name == "default":
-                raise StageError(f"learning with the default parameters diverged: {entry['diverged']}")
-            log(f"[learn] {rates}: diverged")
-            continue
-        log(f"[learn] {rates}: {entry['stopped']} after {entry['learning_s']:.0f} s of learning ({entry['wall_s']:.1f} s "
-            f"wall); RMS worst joint {entry['last_loop_rms_max']:.4f} rad while learning, "
-            f"{entry['reproduction_rms_max']:.4f} rad reproducing")
-        if kept is not None:
-            best, best_log, best_rms = kept
+    results, figures, (best, best_log, best_rms) = _learn_all(signal, _runs(compare_rates), figures_dir, log)
     cpg.save(best, out / MODEL_FILE)
-    response = cpg.perturbation_response(best, **PUSH)
-    after = response.t >= response.end_s
-    slowest = signal.joints[int(np.abs(response.perturbed - response.on_cycle)[after].max(axis=0).argmax())]
-    figures += perturbation_figures(response, slowest, figures_dir)  # the thesis drew LShoulderPitch
-    back = response.recovered_s(0.02)
-    log(f"[learn] pushed for 0.5 s: back within 0.02 rad of the learned gait {back:.2f} s after release "
-        f"(phase left {np.abs(response.phase_shift).max():.3f} rad)")
+    perturbation, drawn = _perturbation(best, signal.joints, figures_dir, log)
     legs = [k for k, j in enumerate(signal.joints) if j in model.LEG_JOINTS]
     arms = [k for k, j in enumerate(signal.joints) if j not in model.LEG_JOINTS]
     f0 = best.omega[:, 0] / (2 * math.pi)
@@ -149,9 +172,6 @@ def learn_cpg(output: str | Path, bag: str | Path | None = None, source: str = "
         rms_legs_max=float(best_rms[legs].max()) if legs else math.nan,
         rms_arms_max=float(best_rms[arms].max()) if arms else math.nan,
         rms={j: float(e) for j, e in zip(signal.joints, best_rms)},
-        perturbation=dict(**PUSH, start_s=response.start_s, end_s=response.end_s,
-                          phase_shift_rad_max=float(np.abs(response.phase_shift).max()),
-                          recovered_s=float(back), tolerance_rad=0.02, joint_drawn=slowest),
-        rates=results, figures=figures)
+        perturbation=perturbation, rates=results, figures=figures + drawn)
     (out / "learn.yaml").write_text(result.to_yaml())
     return result
