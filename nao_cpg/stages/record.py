@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError, output_folder
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
@@ -66,75 +67,103 @@ def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage
                                          "compression": compression})
 
 
-def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 1.0,
-                    walk_timeout_s: float = 600.0, log=print) -> Walked:
-    """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with the
-    physics paused, reset the sim, start the recorder and send moveTo(distance_m, 0, 0); unpause;
-    wait for the walk to end, stand ``settle_s``, pause, stop the recorder, unpause. StageError if a node dies, a
-    service fails or something does not happen in time."""
-    from geometry_msgs.msg import Pose2D
-    from nav_msgs.msg import Odometry
-    from std_msgs.msg import Bool
+class _Recording:
+    """The topics and services ``walk_and_record`` drives a running graph through (a GraphClient ``ros``)."""
 
-    from nao_cpg.client import ClientError
+    def __init__(self, graph: NodeGraph, ros, log) -> None:
+        from geometry_msgs.msg import Pose2D
+        from nav_msgs.msg import Odometry
+        from std_msgs.msg import Bool
 
-    driver = GraphDriver(graph, ros, "record", log)
-    failed, wait, trigger = driver.failed, driver.wait, driver.trigger
-    odom = ros.listen(Odometry, "odom")
-    walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
-    first_walking = []  # sim time of the first state walk_node answered as walking
-    ros.subscribe(Bool, "walk_node/walking",
-                  lambda m: first_walking.append(stamp(odom.last)) if m.data and not first_walking else None)
-    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
-    pub = ros.publisher(Pose2D, "move_to")
-    has_fallen = lambda: fallen.last is not None and fallen.last.data  # noqa: E731
+        self.ros, self.log = ros, log
+        self.driver = GraphDriver(graph, ros, "record", log)
+        self.wait, self.trigger = self.driver.wait, self.driver.trigger
+        self.odom = odom = ros.listen(Odometry, "odom")
+        self.walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
+        self.first_walking: list[float] = []  # sim time of the first state walk_node answered as walking
+        ros.subscribe(Bool, "walk_node/walking",
+                      lambda m: self.first_walking.append(stamp(odom.last)) if m.data and not self.first_walking
+                      else None)
+        self.fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
+        self.move_to = ros.publisher(Pose2D, "move_to")
+        self.Pose2D = Pose2D
 
-    def stand(seconds: float) -> None:
+    def has_fallen(self) -> bool:
+        return self.fallen.last is not None and self.fallen.last.data
+
+    def stand(self, seconds: float) -> None:
+        odom = self.odom
         t0 = stamp(odom.last)
-        wait(lambda: stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
+        self.wait(lambda: stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
 
-    try:
-        wait(lambda: odom.last is not None and walking.last is not None, START_TIMEOUT,
+    def start(self, distance_m: float) -> tuple[tuple, float, str]:
+        """With the physics paused: reset, start the recorder, hand walk_node the goal; unpause.
+        (the reset pose, its sim time, the recorder's answer)."""
+        ros, odom, wait, trigger = self.ros, self.odom, self.wait, self.trigger
+        wait(lambda: odom.last is not None and self.walking.last is not None, START_TIMEOUT,
              "no odometry from sim_node or no answer from walk_node")
-        driver.wait_recorder_matched()  # the recorder must hear every publisher before the recording starts
-        wait(lambda: pub.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
+        self.driver.wait_recorder_matched()  # the recorder must hear every publisher before the recording starts
+        wait(lambda: self.move_to.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
         # Paused, the sim is reset, the recorder started and the goal handed to walk_node; the walk
         # then starts on the first tick after the reset, so the same command records the same bag.
         trigger("pause_physics", START_TIMEOUT)
         ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
         trigger("reset_simulation", START_TIMEOUT)
         message = trigger("recorder_node/start", START_TIMEOUT)
-        pub.publish(Pose2D(x=float(distance_m), y=0.0, theta=0.0))
+        self.move_to.publish(self.Pose2D(x=float(distance_m), y=0.0, theta=0.0))
         ros.spin_for(0.5)  # delivery on this machine takes well under a millisecond
         n_odom = odom.count
         trigger("unpause_physics", START_TIMEOUT)
         wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
-        start, t_goal = pose(odom.msgs[n_odom]), stamp(odom.msgs[n_odom])  # the reset pose
+        return pose(odom.msgs[n_odom]), stamp(odom.msgs[n_odom]), message
+
+    def follow(self, start: tuple, t_goal: float, walk_timeout_s: float) -> float:
+        """Log the walk every 2 s of sim time until it ends (or the robot falls): its sim time then."""
+        odom, walking, wait = self.odom, self.walking, self.wait
         last_print = t_goal
-        log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
         wait(lambda: walking.last.data, 30.0, "walk_node did not start walking")
-        while walking.last.data and not has_fallen():
-            wait(lambda: stamp(odom.last) - last_print >= 2.0 or not walking.last.data or has_fallen(),
+        while walking.last.data and not self.has_fallen():
+            wait(lambda: stamp(odom.last) - last_print >= 2.0 or not walking.last.data or self.has_fallen(),
                  walk_timeout_s, "the walk did not end")
             last_print = stamp(odom.last)
             x, y, _ = pose(odom.last)
-            log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
-        t_end = stamp(odom.last)
-        walking_from = first_walking[0] if first_walking else None
-        if not has_fallen():
-            stand(settle_s)
+            self.log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
+        return stamp(odom.last)
+
+    def finish(self, settle_s: float) -> tuple:
+        """Stand ``settle_s`` (unless fallen), pause, stop the recorder, unpause: the end pose."""
+        if not self.has_fallen():
+            self.stand(settle_s)
         # paused first, so the bag ends on a whole tick: every topic's last message is the same tick's
-        trigger("pause_physics", CALL_TIMEOUT)
-        ros.spin_for(0.3)
-        end = pose(odom.last)
-        trigger("recorder_node/stop", 30.0)
-        trigger("unpause_physics", CALL_TIMEOUT)  # as it was before the call
+        self.trigger("pause_physics", CALL_TIMEOUT)
+        self.ros.spin_for(0.3)
+        end = pose(self.odom.last)
+        self.trigger("recorder_node/stop", 30.0)
+        self.trigger("unpause_physics", CALL_TIMEOUT)  # as it was before the call
+        return end
+
+
+def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 1.0,
+                    walk_timeout_s: float = 600.0, log=print) -> Walked:
+    """On a running graph (``start_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with the
+    physics paused, reset the sim, start the recorder and send moveTo(distance_m, 0, 0); unpause;
+    wait for the walk to end, stand ``settle_s``, pause, stop the recorder, unpause. StageError if a node dies, a
+    service fails or something does not happen in time."""
+    from nao_cpg.client import ClientError
+
+    rec = _Recording(graph, ros, log)
+    try:
+        start, t_goal, message = rec.start(distance_m)
+        log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
+        t_end = rec.follow(start, t_goal, walk_timeout_s)
+        walking_from = rec.first_walking[0] if rec.first_walking else None
+        end = rec.finish(settle_s)
         if walking_from is None or walking_from > t_goal + 0.025:
             log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
                 f"(t={t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")
     except ClientError as exc:
-        raise failed(str(exc)) from None
-    return Walked(Path(message.removeprefix("recording to ")), start, end, t_goal, t_end, has_fallen())
+        raise rec.driver.failed(str(exc)) from None
+    return Walked(Path(message.removeprefix("recording to ")), start, end, t_goal, t_end, rec.has_fallen())
 
 
 def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: float = 1.0,
@@ -157,18 +186,16 @@ def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: floa
     shutil.move(str(walked.bag), target)
     if walked.fallen:
         raise StageError(f"the robot fell during the reference walk (bag kept in {target})")
-    (x0, y0, yaw0), (x1, y1, yaw1) = walked.start, walked.end
-    c, s = math.cos(yaw0), math.sin(yaw0)
-    forward, lateral = c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0)
+    moved = displacement(walked.start, walked.end)
     summary = reference_gait_figures(target, out / "figures")
     o = bag.odometry(target)
     xy = lambda t: np.array([np.interp(t, o.t, o.xyz[:, k]) for k in (0, 1)])  # noqa: E731
     steady = float(np.linalg.norm(xy(summary.t_end) - xy(summary.t_start)) / (summary.t_end - summary.t_start))
     walk_s = walked.t_end - walked.t_goal
     result = Recording(
-        bag=target, goal_x_m=float(distance_m), distance_m=forward, lateral_m=lateral,
-        heading_deg=math.degrees(math.remainder(yaw1 - yaw0, math.tau)), walk_s=walk_s,
-        speed_m_s=forward / max(walk_s, 1e-9), steady_speed_m_s=steady, fallen=walked.fallen,
+        bag=target, goal_x_m=float(distance_m), distance_m=moved.forward_m, lateral_m=moved.lateral_m,
+        heading_deg=math.degrees(moved.heading_change_rad), walk_s=walk_s,
+        speed_m_s=moved.forward_m / max(walk_s, 1e-9), steady_speed_m_s=steady, fallen=walked.fallen,
         messages={t.name: t.count for t in bag.info(target).topics.values()}, period_s=summary.period_s,
         steady_cycles=summary.n_cycles, figures=list(summary.figures))
     (out / "record.yaml").write_text(result.to_yaml())
