@@ -19,10 +19,15 @@ import pybullet as p
 import pytest
 
 from nao_cpg import model
+from nao_cpg.geometry import wrap_angle
 from nao_cpg.sim import NaoSim
 from nao_cpg.walk import PreviewController, WalkEngine, WalkParameters
 from nao_cpg.walk import footsteps as fs
 from nao_cpg.walk import kinematics as kin
+from nao_cpg.walk.feedback import OdometryFeedback
+from nao_cpg.walk.goals import MoveTo, Stop, Velocity
+from nao_cpg.walk.multibody import multibody_zmp
+from nao_cpg.walk.plan import FootstepPlan
 from nao_cpg.walk.runner import drive, replay, torso_pose
 from nao_cpg.walk.trajectory import ZmpReference, swing_foot
 
@@ -30,15 +35,11 @@ REPO = Path(__file__).resolve().parents[1]
 PARAMS = WalkParameters()
 
 
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def relative(start, end) -> tuple[float, float, float]:
     """``end`` (x, y, yaw) in the frame of ``start``."""
     c, s = math.cos(start[2]), math.sin(start[2])
     dx, dy = end[0] - start[0], end[1] - start[1]
-    return c * dx + s * dy, -s * dx + c * dy, wrap(end[2] - start[2])
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(end[2] - start[2])
 
 
 def foot_poses(sim: NaoSim) -> dict[str, tuple[float, float, float]]:
@@ -270,6 +271,69 @@ def test_walk_package_imports_without_rclpy():
     assert done.stdout.strip() == "False"
 
 
+# ------------------------------------------------------------------ the engine's parts
+def test_replanning_keeps_the_step_in_the_air_and_stops_beside_the_support_foot():
+    plan = FootstepPlan(PARAMS)
+    plan.start(0.0)
+    assert plan.replan(MoveTo(fs.Pose2D(1.0, 0.0, 0.0)), 0.0) == 0.0
+    first = plan.steps[0]
+    assert first.side == "L" and first.t_lift == pytest.approx(PARAMS.start_lead_s + PARAMS.start_double_support_s)
+    assert len(plan.steps) > 20 and plan.walk_end == plan.steps[-1].t_land + PARAMS.end_double_support_s
+    mid_swing = 0.5 * (first.t_lift + first.t_land)
+    assert plan.swing_side(mid_swing) == "L" and plan.swing_side(first.t_lift - 0.01) is None
+    assert plan.replan(Stop(), mid_swing) == first.t_land  # the new steps start where the kept one lands
+    assert plan.steps[0] == first and len(plan.steps) == 2  # the right foot closes beside the left one
+    closing = plan.steps[1]
+    assert closing.side == "R" and closing.t_lift == pytest.approx(first.t_land + PARAMS.double_support_s)
+    assert fs.feet_at_goal({"L": first.target, "R": closing.target},
+                           fs.robot_frame(first.target, "R", PARAMS), PARAMS)
+    assert plan.land(closing.t_land) and not plan.steps and plan.log == [first, closing]
+    assert plan.zmp(np.array([plan.walk_end]))[0] == pytest.approx(plan.stand_zmp(plan.feet))
+
+
+def test_velocity_goal_keeps_steps_planned_ahead_and_equal_goals_are_equal():
+    assert Velocity(0.05, 0.0, 0.1) == Velocity(0.05, 0.0, 0.1) != Velocity(0.05, 0.0, 0.0)
+    plan = FootstepPlan(PARAMS)
+    plan.start(0.0)
+    goal = Velocity(0.08, 0.0, 0.0)
+    plan.replan(goal, 0.0)
+    horizon = 2 * (PARAMS.preview_s + PARAMS.step_period_s)
+    assert plan.walk_end == math.inf and plan.steps[-1].t_lift > horizon - PARAMS.step_period_s
+    plan.land(3.0)
+    plan.extend_velocity(3.0, goal)
+    assert plan.steps[-1].t_lift > 3.0 + horizon - PARAMS.step_period_s
+    lifts = [st.t_lift for st in plan.log + plan.steps]
+    assert np.diff(lifts) == pytest.approx(PARAMS.step_period_s)  # one step after the other, no gap
+
+
+def test_multibody_zmp_is_the_com_at_rest_and_moves_against_a_horizontal_acceleration():
+    masses = np.array([1.0, 3.0])
+    rest = np.tile([[0.0, 0.1, 0.5], [0.2, -0.1, 0.3]], (3, 1, 1))  # 3 samples, 2 parts
+    assert multibody_zmp(rest, masses, 0.02)[0] == pytest.approx([0.15, -0.05])
+    h, ax = 0.02, 1.0  # one mass at height 0.25 accelerating forward: x_zmp = x - z ax / g
+    moving = np.array([[[0.5 * ax * t * t, 0.0, 0.25]] for t in (-h, 0.0, h)])
+    assert multibody_zmp(moving, np.array([2.0]), h)[0] == pytest.approx([-0.25 * ax / 9.81, 0.0])
+
+
+def test_odometry_feedback_reaims_the_goal_beyond_its_deadband_only():
+    fb = OdometryFeedback(enabled=True, deadband_m=0.02, deadband_rad=0.035)
+    torso = (0.1, 0.0, 0.315, 0.0)
+    fb.observe(1.1, 2.0, 0.5)  # the plan frame is the world frame moved by (1, 2) and turned by 0.5 rad
+    goal = fs.Pose2D(1.0, 0.0, 0.0)
+    fb.fix_goal(goal, torso)
+    assert fb.corrected_goal(goal, torso) is None
+    fb.observe(1.1 + 0.01 * math.cos(0.5), 2.0 + 0.01 * math.sin(0.5), 0.5)  # 1 cm ahead: in the deadband
+    assert fb.corrected_goal(goal, torso) is None
+    fb.record(1.0, (0.1, 0.0, 0.315, 0.0))
+    fb.record(1.01, (0.15, 0.0, 0.315, 0.0))
+    fb.observe(1.1 + 0.05 * math.cos(0.5), 2.0 + 0.05 * math.sin(0.5), 0.5, t=1.005)  # 5 cm ahead at t = 1.0
+    assert fb.corrected_goal(goal, torso).as_array() == pytest.approx([0.95, 0.0, 0.0])
+    off = OdometryFeedback(enabled=False)
+    off.observe(0.0, 0.0, 0.0)
+    off.fix_goal(goal, torso)
+    assert off.goal_world is None and off.corrected_goal(goal, torso) is None
+
+
 # ------------------------------------------------------------------ the engine alone
 def test_engine_moves_smoothly_from_stand_init_to_the_walk_posture_and_plans_on_command():
     engine = WalkEngine()
@@ -408,7 +472,7 @@ def test_recorded_commands_walk_open_loop_in_a_fresh_sim(forward_1m):
 def test_move_to_sideways_and_turning_reach_the_goal(goal):
     r = walk(("move_to", *goal))
     x, y, yaw = r["rel"]
-    err_m, err_deg = math.hypot(x - goal[0], y - goal[1]), abs(math.degrees(wrap(yaw - goal[2])))
+    err_m, err_deg = math.hypot(x - goal[0], y - goal[1]), abs(math.degrees(wrap_angle(yaw - goal[2])))
     print(f"moveTo{goal}: end {x:.3f} {y:.3f} m {math.degrees(yaw):.1f} deg; error {err_m:.3f} m {err_deg:.1f} deg")
     assert not r["run"].fallen and not r["engine"].walking
     assert err_m <= 0.10 and err_deg <= 15.0
@@ -472,4 +536,4 @@ def test_odometry_feedback_walks_to_the_goal():
     r = walk(("move_to", 0.5, 0.0, 0.5), odometry_feedback=True)
     x, y, yaw = r["rel"]
     assert not r["run"].fallen and not r["engine"].walking
-    assert math.hypot(x - 0.5, y) <= 0.10 and abs(math.degrees(wrap(yaw - 0.5))) <= 10.0
+    assert math.hypot(x - 0.5, y) <= 0.10 and abs(math.degrees(wrap_angle(yaw - 0.5))) <= 10.0

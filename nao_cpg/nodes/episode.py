@@ -36,7 +36,7 @@ from nao_cpg import cdr
 from nao_cpg.nodes.common import make_executor
 from nao_cpg.nodes.common import LATCHED
 from nao_cpg.nodes.messages import parameter, paused_after
-from nao_cpg.walk.kinematics import yaw_of_quaternion
+from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.walk.runner import displacement
 
 

@@ -26,7 +26,7 @@ from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, StatePublisher, declare, number, run_node,
                                   spin_until_shutdown)
 from nao_cpg.walk.engine import WalkEngine
-from nao_cpg.walk.kinematics import yaw_of_quaternion
+from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.walk.params import WalkParameters
 
 

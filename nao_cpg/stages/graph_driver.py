@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.walk.kinematics import yaw_of_quaternion
+from nao_cpg.geometry import yaw_of_quaternion
 
 if TYPE_CHECKING:
     from nav_msgs.msg import Odometry

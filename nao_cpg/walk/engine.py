@@ -1,22 +1,28 @@
-"""The reference walking engine: ALMotion.moveTo / move for the simulated NAO (pure numpy/scipy)."""
+"""The reference walking engine: ALMotion.moveTo / move for the simulated NAO (pure numpy/scipy).
+
+``WalkEngine`` holds the phases, the commands and the tick; its parts: the footstep plan and its ZMP
+reference (``plan``), the posture solve (``posture``), the multibody ZMP correction (``multibody``), the
+arm swing (``arms``) and the odometry feedback (``feedback``).
+"""
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from nao_cpg import model
-from nao_cpg.walk import kinematics as kin
-from nao_cpg.walk.footsteps import (SIDES, Footstep, Pose2D, first_swing_side, mid_pose, other_side,
-                                    plan_to_goal, robot_frame, side_sign, step_for_velocity, wrap_angle)
+from nao_cpg.geometry import wrap_angle
+from nao_cpg.walk.arms import ArmSwing
+from nao_cpg.walk.feedback import OdometryFeedback
+from nao_cpg.walk.footsteps import Footstep, Pose2D, other_side
+from nao_cpg.walk.goals import Goal, MoveTo, Stop, Velocity
+from nao_cpg.walk.multibody import ZmpCorrection
 from nao_cpg.walk.params import WalkParameters
-from nao_cpg.walk.preview import GRAVITY, PreviewController
-from nao_cpg.walk.trajectory import ZmpReference, minimum_jerk, swing_foot, yaw_matrix
-
-LEG_NAMES = kin.LEG_JOINTS["L"] + kin.LEG_JOINTS["R"]
-Foot = tuple  # (x, y, z lift of the sole, yaw) of one foot on the plan frame
+from nao_cpg.walk.plan import FootstepPlan
+from nao_cpg.walk.posture import PostureSolver
+from nao_cpg.walk.preview import PreviewController
+from nao_cpg.walk.trajectory import minimum_jerk
 
 
 @dataclass(frozen=True)
@@ -36,15 +42,6 @@ class WalkState:
     torso: tuple
     feet: dict
     support: str
-
-
-@dataclass
-class _Posture:
-    angles: np.ndarray  # 26, engine.names order
-    com: np.ndarray  # whole-body CoM (3,) of the last evaluation
-    torso: tuple  # (x, y, z, yaw)
-    offset: np.ndarray  # torso x/y minus the CoM target
-    q_legs: tuple  # (left 6, right 6)
 
 
 class WalkEngine:
@@ -122,36 +119,22 @@ class WalkEngine:
         self.control_hz = float(control_hz)
         self.dt = 1.0 / self.control_hz
         self.names = model.joint_names()
-        self._index = {n: i for i, n in enumerate(self.names)}
         self._lower, self._upper, _, _ = model.limits_arrays(self.names)
-        self._leg_idx = np.array([self._index[n] for n in LEG_NAMES])
         self._initial = self._posture_from(initial_angles)
-        self._stand_init = model.posture("StandInit")
-        self._upper_body = {n: v for n, v in self._stand_init.items() if n not in LEG_NAMES}
-        self._body_com = kin.BodyCom(self._upper_body)
-        self._kin = kin.kinematics()
-        leg = [self._kin.masses[n] for side in SIDES for n, _, _ in kin.leg_link_frames(side, np.zeros(6))]
-        self._part_masses = np.array(leg + [self._kin.total_mass - sum(leg)])  # legs' links, the rest
-        self._foot_height = kin.leg_geometry().foot_height
-        self.odometry_feedback = bool(odometry_feedback)
-        self.feedback_deadband_m = float(feedback_deadband_m)
-        self.feedback_deadband_rad = float(feedback_deadband_rad)
-
-        half = p.foot_separation / 2
-        self._home_feet = {"L": Pose2D(0.0, half, 0.0), "R": Pose2D(0.0, -half, 0.0)}
-        ready_point = self._stand_zmp(self._home_feet)
-        home = self._loaded_feet({s: (f.x, f.y, 0.0, f.theta) for s, f in self._home_feet.items()},
-                                 ready_point)
-        self._com_gain = 1.0
-        self._com_gain = self._com_sensitivity(home, ready_point)
-        ready = self._posture(home, ready_point, np.zeros(2), iterations=20)
+        self.feedback = OdometryFeedback(odometry_feedback, feedback_deadband_m, feedback_deadband_rad)
+        self._plan = FootstepPlan(p)
+        ready_point = self._plan.stand_zmp(self._plan.home)
+        home = self._plan.loaded_feet({s: (f.x, f.y, 0.0, f.theta) for s, f in self._plan.home.items()},
+                                      ready_point)
+        self._solver = PostureSolver(self.names, p, home, ready_point)
+        ready = self._solver.solve(home, ready_point, np.zeros(2), iterations=20)
         self._ready_angles = ready.angles
         self._ready_offset = ready.offset
         self._ready_torso = ready.torso
         self.com_height = float(p.com_height if p.com_height is not None else ready.com[2])
         self.preview = PreviewController(self.dt, self.com_height, p.preview_s, p.qe, 0.0, p.r)
-        self._window = np.arange(-1, self.preview.n_preview)  # ticks k, k+1, ..., k+N
-        self.footstep_log: list[Footstep] = []
+        self._correction = ZmpCorrection(self.dt, self.preview, self._solver, self.com_height)
+        self._arms = ArmSwing(p, self.names, self.dt)
         self._reset_walk_state()
 
     def _posture_from(self, angles: dict[str, float] | None) -> np.ndarray:
@@ -164,13 +147,27 @@ class WalkEngine:
             start.update(angles)
         return np.array([start[n] for n in self.names], float)
 
+    def _reset_walk_state(self) -> None:
+        self.time = 0.0
+        self._phase = "idle"
+        self._angles = self._initial.copy()
+        self._pending: Goal | None = None  # a command waiting for the walk posture
+        self._goal: Goal | None = None  # the active goal (MoveTo in the plan frame)
+        self.feedback.reset()
+        self._plan.reset()
+        self._offset = self._ready_offset.copy()  # torso x/y minus the CoM target of the last posture
+        self._torso_pose = self._ready_torso
+        self._arms.reset()
+        self._solver.set_upper_body()  # the arms back in StandInit (the swing moves them)
+        self._correction.reset()
+        self.state: WalkState | None = None
+
     # ------------------------------------------------------------------ public API
     def reset(self, angles: dict[str, float] | None = None) -> None:
         """Forget any walk: idle, feet at home, the joints at ``angles`` (the measured posture;
         joints not given: StandInit), for when the robot was put somewhere else (a sim reset, another
         controller). The next command starts with moveInit from there."""
         self._initial = self._posture_from(angles)
-        self.footstep_log = []
         self._reset_walk_state()
 
     @property
@@ -179,12 +176,12 @@ class WalkEngine:
             return True
         if self._phase != "ready":
             return False
-        if self._steps or self.time < self._walk_end - 1e-9:
+        if self._plan.steps or self.time < self._plan.walk_end - 1e-9:
             return True
         c = self.preview.state
-        settled = (np.linalg.norm(c[0] - self._zmp(np.array([self.time]))[0]) < 1e-3
+        settled = (np.linalg.norm(c[0] - self._plan.zmp(np.array([self.time]))[0]) < 1e-3
                    and np.linalg.norm(c[1]) < 5e-3)
-        return not settled and self.time < self._walk_end + 1.0
+        return not settled and self.time < self._plan.walk_end + 1.0
 
     @property
     def phase(self) -> str:
@@ -204,7 +201,12 @@ class WalkEngine:
     @property
     def steps(self) -> list[Footstep]:
         """The planned footsteps not landed yet (the first may be in the air)."""
-        return list(self._steps)
+        return list(self._plan.steps)
+
+    @property
+    def footstep_log(self) -> list[Footstep]:
+        """The footsteps landed since the engine started or was reset, in order."""
+        return self._plan.log
 
     def move_init(self) -> None:
         """Go to the walk posture (ALMotion.moveInit), non-blocking; nothing if already there."""
@@ -217,7 +219,7 @@ class WalkEngine:
         """Walk to (x, y, theta) relative to the current robot frame; replaces the active goal."""
         if not all(math.isfinite(v) for v in (x, y, theta)):
             raise ValueError(f"move_to needs finite numbers, got {(x, y, theta)}")
-        self._command(("to", Pose2D(float(x), float(y), wrap_angle(float(theta)))))
+        self._command(MoveTo(Pose2D(float(x), float(y), wrap_angle(float(theta)))))
 
     def move(self, vx: float, vy: float, wz: float) -> None:
         """Walk at (vx, vy, wz) (m/s, m/s, rad/s) in the robot frame until another command; clamped to
@@ -229,33 +231,23 @@ class WalkEngine:
             return
         mx, my, mw = self.params.max_velocity()
         bx = self.params.min_step_x / self.params.step_period_s
-        v = (min(max(vx, bx), mx), min(max(vy, -my), my), min(max(wz, -mw), mw))
-        self._command(("velocity", v))
+        self._command(Velocity(min(max(vx, bx), mx), min(max(vy, -my), my), min(max(wz, -mw), mw)))
 
     def stop(self) -> None:
         """Finish the step in the air, bring the feet together and stand (ALMotion.stopMove)."""
         if self._phase == "idle" and self._pending is None:
             return
-        self._command(("stop", None))
+        self._command(Stop())
 
     def observe_torso(self, x: float, y: float, yaw: float, t: float | None = None) -> None:
         """Measured torso pose (m, m, rad) in a fixed world frame; used only with ``odometry_feedback``.
         ``t``: the engine time it was measured at, compared with the torso the engine planned for
         that time (a controller running ahead of the robot, ``nao_cpg.nodes.ahead``); None: now."""
-        self._measured = Pose2D(float(x), float(y), float(yaw))
-        self._measured_plan = self._planned_torso(t) if t is not None else None
-
-    def _planned_torso(self, t: float):
-        """The torso pose planned for the latest tick at or before ``t`` (None if none is kept)."""
-        for tk, torso in reversed(self._torso_log):
-            if tk <= t + 1e-9:
-                return torso
-        return None
+        self.feedback.observe(x, y, yaw, t)
 
     def robot_pose(self) -> Pose2D:
         """The robot frame now (plan frame): between the feet (the swing foot where it is), mean yaw."""
-        feet = self._feet_at(self.time)
-        return mid_pose(self._pose_of(feet["L"]), self._pose_of(feet["R"]))
+        return self._plan.robot_pose(self.time)
 
     def next_angles(self) -> dict[str, float]:
         """``step()`` as a dict {joint name: angle}."""
@@ -278,373 +270,74 @@ class WalkEngine:
         self._angles = np.clip(q, self._lower, self._upper)
         return self._angles.copy()
 
-    # ------------------------------------------------------------------ postures
-    def _reset_walk_state(self) -> None:
-        self.time = 0.0
-        self._phase = "idle"
-        self._angles = self._initial.copy()
-        self._pending = None
-        self._goal = None  # ('to', Pose2D plan frame) | ('velocity', (vx, vy, wz)) | ('stop', None)
-        self._goal_world = None
-        self._measured = None
-        self._measured_plan = None
-        self._torso_log: deque = deque(maxlen=200)  # (t, torso pose) of the last ticks walked
-        self._feet = dict(self._home_feet)
-        self._steps: list[Footstep] = []
-        self._last_side = None
-        self._last_land = None
-        self._walk_end = 0.0
-        self._zmp = ZmpReference(0.0, self._stand_zmp(self._feet))
-        self._offset = self._ready_offset.copy()
-        self._torso_pose = self._ready_torso
-        self._arm_lead = np.zeros(2)  # filtered foot lead (m) and its rate (m/s), for the arm swing
-        self._body_com.set_upper_body(self._upper_body)  # the arms back in StandInit (the swing moves them)
-        self._corr_t = np.zeros(0)
-        self._corr_v = np.zeros((0, 2))
-        self._corr_until = 0.0
-        self.state = None
-
-    def _zmp_point(self, side: str, pose: Pose2D) -> np.ndarray:
-        p = self.params
-        q = pose * Pose2D(p.zmp_offset_x, -side_sign(side) * p.zmp_offset_y, 0.0)
-        return np.array([q.x, q.y])
-
-    def _stand_zmp(self, feet: dict[str, Pose2D]) -> np.ndarray:
-        return 0.5 * (self._zmp_point("L", feet["L"]) + self._zmp_point("R", feet["R"]))
-
-    @staticmethod
-    def _pose_of(foot: Foot) -> Pose2D:
-        return Pose2D(foot[0], foot[1], foot[3])
-
-    def _posture(self, feet: dict[str, Foot], com_xy, offset: np.ndarray,
-                 iterations: int | None = None) -> _Posture:
-        """Joint angles for the feet (plan frame) with the torso upright at ``torso_height``, its yaw
-        midway between the feet, its x/y = ``com_xy + offset`` corrected by Newton steps so that the
-        whole-body CoM is at ``com_xy``."""
-        p = self.params
-        yaw = feet["R"][3] + 0.5 * wrap_angle(feet["L"][3] - feet["R"][3])
-        rz = yaw_matrix(yaw)
-        rel = {s: yaw_matrix(wrap_angle(feet[s][3] - yaw)) for s in SIDES}
-        com_xy = np.asarray(com_xy, float)
-        torso_xy = com_xy + offset
-        n = p.com_iterations if iterations is None else iterations
-        com = None
-        for k in range(n + 1):
-            torso = np.array([torso_xy[0], torso_xy[1], p.torso_height])
-            targets = {}
-            for s in SIDES:
-                ankle = np.array([feet[s][0], feet[s][1], feet[s][2] + self._foot_height])
-                targets[s] = (rel[s], rz.T @ (ankle - torso))
-            legs = kin.legs_ik(targets["L"], targets["R"])
-            ql = np.array([legs[j] for j in kin.LEG_JOINTS["L"]])
-            qr = np.array([legs[j] for j in kin.LEG_JOINTS["R"]])
-            if k < n or iterations is not None:
-                com = torso + rz @ self._body_com.com(ql, qr)
-            if k < n:
-                torso_xy = torso_xy + (com_xy - com[:2]) / self._com_gain
-        q = np.array([self._upper_body.get(nm, 0.0) for nm in self.names])
-        q[self._leg_idx] = np.concatenate([ql, qr])
-        return _Posture(q, com, (float(torso_xy[0]), float(torso_xy[1]), p.torso_height, yaw),
-                        torso_xy - com_xy, (ql, qr))
-
-    def _com_sensitivity(self, feet: dict[str, Foot], point) -> float:
-        """How far the whole-body CoM moves per metre of torso shift with the feet fixed (~0.76): the
-        Newton gain of the torso correction."""
-        c0 = self._posture(feet, point, np.zeros(2), iterations=0).com
-        c1 = self._posture(feet, point, np.array([0.01, 0.0]), iterations=0).com
-        return float((c1[0] - c0[0]) / 0.01)
-
-    def _link_masses_world(self, posture: _Posture) -> np.ndarray:
-        """CoM positions (world, (K, 3)) of the body parts: the 12 leg links and the rest of the body
-        lumped at its CoM (it moves rigidly with the upright torso)."""
-        tx, ty, tz, yaw = posture.torso
-        rz = yaw_matrix(yaw)
-        origin = np.array([tx, ty, tz])
-        pts = []
-        for side, q in zip(SIDES, posture.q_legs):
-            for name, r, pos in kin.leg_link_frames(side, q):
-                pts.append(r @ self._kin.coms[name] + pos)
-        pts.append(self._body_com.rest_com())
-        return origin + np.array(pts) @ rz.T
-
-    # ------------------------------------------------------------------ multibody ZMP correction
-    def _correction(self, times: np.ndarray) -> np.ndarray:
-        if not len(self._corr_t):
-            return np.zeros((len(times), 2))
-        return np.stack([np.interp(times, self._corr_t, self._corr_v[:, 0], 0.0, 0.0),
-                         np.interp(times, self._corr_t, self._corr_v[:, 1], 0.0, 0.0)], axis=1)
-
-    def _cut_correction(self, t: float) -> None:
-        keep = self._corr_t <= t + 1e-9
-        self._corr_t, self._corr_v = self._corr_t[keep], self._corr_v[keep]
-        self._corr_until = min(self._corr_until, t)
-
-    def _extend_correction(self, now: float) -> None:
-        """Predict the multibody ZMP one step period at a time until one preview horizon ahead."""
-        p = self.params
-        if not p.multibody_correction:
-            return
-        h = 2 * self.dt  # sample spacing of the prediction
-        # the first sample's neighbour (a - h) must be a predicted tick (>= now + dt)
-        self._corr_until = max(self._corr_until, now + h + self.dt)
-        horizon = now + p.preview_s
-        while self._corr_until < horizon - 1e-9:
-            a = self._corr_until
-            b = a + p.step_period_s
-            # the CoM the preview controller will produce (with the corrections known so far)
-            n = int(math.ceil((b + h - now) / self.dt)) + 1
-            ticks = now + self.dt * np.arange(n + self.preview.n_preview + 1)
-            refs = self._zmp(ticks) - self._correction(ticks)
-            states = self.preview.predict(refs, n)  # states at now + dt, ..., now + n dt
-            sample_t = a + h * np.arange(-1, int(round((b - a) / h)) + 2)
-            idx = np.clip(np.round((sample_t - now) / self.dt).astype(int) - 1, 0, n - 1)
-            com = states[idx, 0]  # (S, 2)
-            cart = com - (self.com_height / GRAVITY) * states[idx, 2]
-            offset = self._offset.copy()
-            pts = []
-            for tj, cj in zip(sample_t, com):
-                post = self._posture(self._loaded_feet(self._feet_at(tj), self._zmp(np.array([tj]))[0]),
-                                     cj, offset)
-                offset = post.offset
-                pts.append(self._link_masses_world(post))
-            pts = np.array(pts)  # (S, K, 3)
-            masses = self._part_masses
-            acc = (pts[2:] - 2 * pts[1:-1] + pts[:-2]) / (h * h)
-            pos = pts[1:-1]
-            load = masses * (acc[:, :, 2] + GRAVITY)
-            den = load.sum(axis=1)
-            zmp = np.stack([(load * pos[:, :, 0] - masses * pos[:, :, 2] * acc[:, :, 0]).sum(axis=1) / den,
-                            (load * pos[:, :, 1] - masses * pos[:, :, 2] * acc[:, :, 1]).sum(axis=1) / den],
-                           axis=1)
-            delta = zmp - cart[1:-1]
-            t_new = sample_t[1:-1]
-            keep = self._corr_t < t_new[0] - 1e-9
-            self._corr_t = np.concatenate([self._corr_t[keep], t_new])
-            self._corr_v = np.vstack([self._corr_v[keep], delta])
-            self._corr_until = float(t_new[-1])
-        old = self._corr_t < now - 1.0
-        if old.any():
-            self._corr_t, self._corr_v = self._corr_t[~old], self._corr_v[~old]
-
-    # ------------------------------------------------------------------ commands and planning
+    # ------------------------------------------------------------------ commands
     def _enter_ready(self, t: float) -> None:
         self._phase = "ready"
-        point = self._stand_zmp(self._feet)
-        self.preview.reset(point)
-        self._zmp = ZmpReference(t, point)
+        self.preview.reset(self._plan.start(t))
         self._offset = self._ready_offset.copy()
         self._torso_pose = self._ready_torso
-        self._walk_end = t
-        self._corr_until = t
+        self._correction.until = t
         pending, self._pending = self._pending, None
         if pending is not None:
             self._apply(pending, t)
 
-    def _command(self, goal) -> None:
+    def _command(self, goal: Goal) -> None:
         if self._phase != "ready":
             self._pending = goal
             self.move_init()
             return
         self._apply(goal, self.time)
 
-    def _apply(self, goal, now: float) -> None:
-        kind, value = goal
-        self._goal_world = None
-        if kind == "to":
-            plan_goal = self.robot_pose() * value
-            if self.odometry_feedback and self._measured is not None:
-                self._goal_world = self._plan_to_world() * plan_goal
-            self._goal = ("to", plan_goal)
-        elif kind == "velocity":
-            if self._goal is not None and self._goal[0] == "velocity" and self._goal[1] == value:
+    def _apply(self, goal: Goal, now: float) -> None:
+        self.feedback.goal_world = None
+        if isinstance(goal, MoveTo):
+            plan_goal = self.robot_pose() * goal.pose
+            self.feedback.fix_goal(plan_goal, self._torso_pose)
+            self._goal = MoveTo(plan_goal)
+        elif isinstance(goal, Velocity):
+            if self._goal == goal:
                 return
-            self._goal = ("velocity", value)
+            self._goal = goal
         else:
-            self._goal = ("stop", None)
+            self._goal = goal
         self._replan(now)
 
-    def _plan_to_world(self) -> Pose2D:
-        """Transform from the plan frame to the measured world frame (from the last observation)."""
-        tx, ty, _, tyaw = self._torso_pose if self._measured_plan is None else self._measured_plan
-        return self._measured * Pose2D(tx, ty, tyaw).inverse()
-
     def _replan(self, now: float) -> None:
-        """Keep the step in the air (if any), re-plan everything after it for the current goal."""
-        p = self.params
-        old_future = [st for st in self._steps if st.t_lift > now + 1e-9]
-        committed = [st for st in self._steps if st.t_lift <= now + 1e-9]
-        feet = dict(self._feet)
-        side = other_side(self._last_side) if self._last_side else None
-        for st in committed:
-            feet[st.side] = st.target
-            side = other_side(st.side)
-        if committed:
-            t_cut, continuing = committed[-1].t_land, True
-        elif old_future and self._last_land is not None and now < self._last_land + p.double_support_s:
-            t_cut, continuing = self._last_land, True  # between two steps: the next support is known
-        else:
-            t_cut, continuing = now, False
-        kind, value = self._goal
-        if kind == "to":
-            if not continuing:
-                side = first_swing_side(mid_pose(feet["L"], feet["R"]).relative(value))
-            plan = plan_to_goal(feet, side, value, p)
-        elif kind == "stop":
-            side = side or "L"
-            # the next swing foot closes beside the support foot (more steps only if out of reach)
-            plan = plan_to_goal(feet, side, robot_frame(feet[other_side(side)], side, p), p)
-        else:
-            if not continuing:
-                side = first_swing_side(Pose2D(*value))
-            plan = []
-        self._steps = committed
-        self._zmp.truncate(t_cut)
+        """Re-plan the footsteps after the one in the air for the active goal."""
+        t_cut = self._plan.replan(self._goal, now)
         # the next 3 ticks do not change (step in the air, or double support, or a held ZMP): keep
         # their correction, so that the new one starts from predicted ticks only
-        self._cut_correction(max(t_cut, now + 3 * self.dt))
-        if continuing:
-            t_lift = t_cut + p.double_support_s
-        else:  # hold the ZMP while the preview starts the CoM moving, then shift it to the support foot
-            self._zmp.add(t_cut + p.start_lead_s, self._zmp.points[-1])
-            t_lift = t_cut + p.start_lead_s + p.start_double_support_s
-        for s, support, target in plan:
-            self._append_step(s, support, target, t_lift, feet)
-            t_lift += p.step_period_s
-        if kind == "velocity":
-            self._extend_velocity(now, feet, side, t_lift)
-        else:
-            t_end = (self._steps[-1].t_land if self._steps else t_cut) + p.end_double_support_s
-            self._zmp.add(t_end, self._stand_zmp(feet))
-            self._walk_end = t_end
-
-    def _append_step(self, side: str, support: Pose2D, target: Pose2D, t_lift: float, feet) -> None:
-        st = Footstep(side, feet[side], target, support, t_lift, t_lift + self.params.single_support_s)
-        zp = self._zmp_point(other_side(side), support)
-        self._zmp.add(t_lift, zp)
-        self._zmp.add(st.t_land, zp)
-        self._steps.append(st)
-        feet[side] = target
-
-    def _extend_velocity(self, now: float, feet=None, side=None, t_lift=None) -> None:
-        """Keep footsteps planned for the velocity goal far enough ahead for the preview controller
-        and the multibody prediction (two horizons and two steps)."""
-        p = self.params
-        if feet is None:
-            feet = dict(self._feet)
-            for st in self._steps:
-                feet[st.side] = st.target
-        if self._steps:
-            side = other_side(self._steps[-1].side)
-            t_lift = self._steps[-1].t_land + p.double_support_s
-        horizon = now + 2 * (p.preview_s + p.step_period_s)
-        _, velocity = self._goal
-        while t_lift <= horizon:
-            support = feet[other_side(side)]
-            target = step_for_velocity(support, side, velocity, p)
-            self._append_step(side, support, target, t_lift, feet)
-            side = other_side(side)
-            t_lift += p.step_period_s
-        self._walk_end = math.inf
+        self._correction.cut(max(t_cut, now + 3 * self.dt))
 
     # ------------------------------------------------------------------ one tick of walking
-    def _feet_at(self, t: float) -> dict[str, Foot]:
-        """Both feet at time ``t`` according to the plan (the swing foot on its trajectory)."""
-        out = {s: (f.x, f.y, 0.0, f.theta) for s, f in self._feet.items()}
-        for st in self._steps:
-            if t >= st.t_land:
-                out[st.side] = (st.target.x, st.target.y, 0.0, st.target.theta)
-                continue
-            if t >= st.t_lift:
-                s = (t - st.t_lift) / (st.t_land - st.t_lift)
-                out[st.side] = swing_foot(st.start, st.target, s, self.params.step_height)
-            break
-        return out
-
-    def _loaded_feet(self, feet: dict[str, Foot], zmp: np.ndarray) -> dict[str, Foot]:
-        """The feet with their soles commanded ``sole_sink_m`` x (planned share of the weight) below
-        the ground: the loaded sole sinks that much into the (compliant) ground, so the other foot
-        keeps its planned height and the load moves between the feet as the ZMP reference does."""
-        d = self.params.sole_sink_m
-        if d <= 0.0:
-            return feet
-        down = [s for s in SIDES if feet[s][2] <= 0.0]
-        if len(down) == 1:
-            share = {down[0]: 1.0}
-        elif len(down) == 2:
-            a = self._zmp_point("L", self._pose_of(feet["L"]))
-            b = self._zmp_point("R", self._pose_of(feet["R"]))
-            ab = a - b
-            u = float(np.clip((zmp - b) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
-            share = {"L": u, "R": 1.0 - u}
-        else:
-            return feet
-        return {s: (f[0], f[1], f[2] - d * share.get(s, 0.0), f[3]) for s, f in feet.items()}
-
-    def _land_steps(self, t: float) -> bool:
-        landed = False
-        while self._steps and self._steps[0].t_land <= t + 1e-9:
-            st = self._steps.pop(0)
-            self._feet[st.side] = st.target
-            self._last_side = st.side
-            self._last_land = st.t_land
-            self.footstep_log.append(st)
-            landed = True
-        return landed
-
     def _walk_tick(self, t: float) -> np.ndarray:
         """Posture for time ``t`` (the end of this tick)."""
-        p = self.params
         now = t - self.dt
-        landed = self._land_steps(t)
-        if self._goal is not None and self._goal[0] == "velocity":
-            self._extend_velocity(t)
-        elif landed and self._goal_world is not None and self._measured is not None and self._steps:
-            goal = self._plan_to_world().inverse() * self._goal_world
-            old = self._goal[1]
-            if (goal.distance(old) > self.feedback_deadband_m
-                    or abs(wrap_angle(goal.theta - old.theta)) > self.feedback_deadband_rad):
-                self._goal = ("to", goal)
+        landed = self._plan.land(t)
+        if isinstance(self._goal, Velocity):
+            self._plan.extend_velocity(t, self._goal)
+        elif landed and self._plan.steps and isinstance(self._goal, MoveTo):
+            goal = self.feedback.corrected_goal(self._goal.pose, self._torso_pose)
+            if goal is not None:
+                self._goal = MoveTo(goal)
                 self._replan(t)
-        self._extend_correction(now)
+        self._correction.extend(now, self._plan, self._offset)
         ticks = now + self.dt * np.arange(self.preview.n_preview + 1)  # k, k+1, ..., k+N
-        refs = self._zmp(ticks)
-        corr = self._correction(ticks)
+        refs = self._plan.zmp(ticks)
+        corr = self._correction.values(ticks)
         cart_refs = refs - corr
         com = self.preview.update(cart_refs[1:], cart_refs[0])
-        feet = self._loaded_feet(self._feet_at(t), refs[1])
-        post = self._posture(feet, com, self._offset)
+        feet = self._plan.loaded_feet(self._plan.feet_at(t), refs[1])
+        post = self._solver.solve(feet, com, self._offset)
         self._offset = post.offset
         self._torso_pose = post.torso
-        self._torso_log.append((t, post.torso))
+        self.feedback.record(t, post.torso)
         q = post.angles
-        if p.arm_swing:
-            q = self._swing_arms(q, feet)
-        swing = next((st.side for st in self._steps[:1] if st.t_lift <= t < st.t_land), None)
+        if self.params.arm_swing:
+            q = self._arms.swing(q, feet, post.torso[3])
+            self._solver.follow_upper_body(q)
+        swing = self._plan.swing_side(t)
         self.state = WalkState(t, com.copy(), refs[1].copy(), corr[1].copy(), post.torso, feet,
                                "both" if swing is None else other_side(swing))
-        self._zmp.prune(t - 1.0)
-        return q
-
-    def _swing_arms(self, q: np.ndarray, feet: dict[str, Foot]) -> np.ndarray:
-        """ShoulderPitch opposite to the legs (the left arm forward when the right foot leads), the
-        elbow bending as its arm comes forward. The foot lead goes through a critically damped
-        second-order filter first: it moves only while a foot swings, and a pendulum-like arm keeps
-        swinging through double support instead of stopping with the feet."""
-        p = self.params
-        yaw = self._torso_pose[3]
-        c, s = math.cos(yaw), math.sin(yaw)
-        lead = {k: c * f[0] + s * f[1] for k, f in feet.items()}
-        w = 2.0 * math.pi * p.arm_swing_filter_hz
-        d, rate = self._arm_lead
-        rate += self.dt * (w * w * (lead["R"] - lead["L"] - d) - 2.0 * w * rate)  # semi-implicit Euler
-        d += self.dt * rate
-        self._arm_lead = np.array([d, rate])
-        q = q.copy()
-        for side, sign in (("L", -1.0), ("R", 1.0)):
-            swing = sign * p.arm_swing_rad_per_m * d  # < 0: this arm forward
-            q[self._index[f"{side}ShoulderPitch"]] = self._stand_init[f"{side}ShoulderPitch"] + swing
-            # ElbowRoll bends towards negative (left) / positive (right) angles
-            bend = p.elbow_swing_ratio * min(swing, 0.0)
-            q[self._index[f"{side}ElbowRoll"]] = self._stand_init[f"{side}ElbowRoll"] - sign * bend
-        self._body_com.set_upper_body({n: q[self._index[n]] for n in self._upper_body})
+        self._plan.zmp.prune(t - 1.0)
         return q

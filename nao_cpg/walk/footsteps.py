@@ -21,14 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from nao_cpg import model
+from nao_cpg.geometry import wrap_angle
 from nao_cpg.walk.params import WalkParameters
 
 SIDES = ("L", "R")
-
-
-def wrap_angle(a: float) -> float:
-    """Angle in [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from functools import lru_cache
 import numpy as np
 
 from nao_cpg import model
+from nao_cpg.geometry import wrap_angle
 
 LEG_JOINTS = {
     "L": ("LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch", "LAnkleRoll"),
@@ -51,11 +52,6 @@ def rot_x(a: float) -> np.ndarray:
 def rot_y(a: float) -> np.ndarray:
     c, s = math.cos(a), math.sin(a)
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
-    """The heading (rotation about z, rad) of the orientation quaternion (x, y, z, w)."""
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def rot_z(a: float) -> np.ndarray:
@@ -225,10 +221,6 @@ def leg_fk(side: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return r, p
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def _knee(dist: float, g: LegGeometry) -> float:
     c = (dist * dist - g.thigh ** 2 - g.tibia ** 2) / (2 * g.thigh * g.tibia)
     return math.acos(min(1.0, max(-1.0, c)))
@@ -244,7 +236,7 @@ def leg_ik_6dof(side: str, rotation: np.ndarray, position: np.ndarray) -> np.nda
     q5 = math.atan2(-d[1], -d[2])
     ux, uz = d[0], -math.hypot(d[1], d[2])
     wx, wz = g.thigh * math.sin(q3), -g.thigh * math.cos(q3) - g.tibia
-    q4 = _wrap(math.atan2(wx, wz) - math.atan2(ux, uz))
+    q4 = wrap_angle(math.atan2(wx, wz) - math.atan2(ux, uz))
     thigh = rotation @ rot_x(-q5) @ rot_y(-(q3 + q4))
     s = 1.0 if side == "L" else -1.0
     m = rot_x(s * _QUARTER) @ thigh  # = Ry(q0) Rx(q1 + s pi/4) Ry(q2)
@@ -269,7 +261,7 @@ def leg_ik_5dof(side: str, rotation: np.ndarray, position: np.ndarray, q0: float
     q1 = math.atan2(p[1], -p[2])
     x, z = p[0], -math.hypot(p[1], p[2])
     vx, vz = -g.tibia * math.sin(q3), -g.thigh - g.tibia * math.cos(q3)
-    q2 = _wrap(math.atan2(x, z) - math.atan2(vx, vz))
+    q2 = wrap_angle(math.atan2(x, z) - math.atan2(vx, vz))
     n = rot_y(-(q2 + q3)) @ rot_x(-q1) @ rr  # ~ Ry(q4) Rx(q5)
     q5 = math.atan2(-n[1, 2], math.hypot(n[0, 2], n[2, 2]))
     q4 = math.atan2(n[0, 2], n[2, 2])

@@ -1,11 +1,10 @@
 """Time profiles of the walk: ZMP reference through the footsteps and the swing-foot trajectory."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from nao_cpg.walk.footsteps import Pose2D, wrap_angle
+from nao_cpg.geometry import wrap_angle
+from nao_cpg.walk.footsteps import Pose2D
 
 
 def smoothstep(s):
@@ -94,8 +93,3 @@ class ZmpReference:
     @property
     def end_time(self) -> float:
         return self.times[-1]
-
-
-def yaw_matrix(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
