@@ -149,7 +149,7 @@ def test_center_of_mass_of_the_walk_posture_is_over_the_feet():
     # over the standing ZMP: between the soles, zmp_offset_x ahead of the ankles
     assert com[:2] - 0.5 * (frames["l_sole"][:2, 3] + frames["r_sole"][:2, 3]) == pytest.approx(
         [PARAMS.zmp_offset_x, 0], abs=1e-5)
-    assert 0.26 < com[2] - frames["l_sole"][2, 3] < 0.27  # WALKING.md: the CoM height, 0.26-0.27 m
+    assert 0.26 < com[2] - frames["l_sole"][2, 3] < 0.27  # docs/environment.md: the CoM height, 0.26-0.27 m
     assert engine.com_height == PARAMS.com_height == 0.25  # the LIPM's z_c, chosen a little lower
     for ankle in ("l_ankle", "r_ankle"):  # soles flat, torso upright
         assert np.allclose(frames[ankle][:3, :3], np.eye(3), atol=1e-6)

@@ -1,4 +1,4 @@
-"""recorder_node: records the graph's topics into rosbag2 bags (see DESIGN.md, "recorder_node").
+"""recorder_node: records the graph's topics into rosbag2 bags (see docs/contract.md, "recorder_node").
 
 Each topic is subscribed with ``raw=True`` (its type from ``nao_cpg.bag.MSGTYPES``) and the CDR bytes
 go to the bag unchanged, stamped with the time they were received (the node's clock: wall time, or

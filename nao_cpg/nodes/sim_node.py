@@ -1,4 +1,4 @@
-"""sim_node: the pybullet NAO as a ROS 2 node (topics, services and parameters: see DESIGN.md)."""
+"""sim_node: the pybullet NAO as a ROS 2 node (topics, services and parameters: see docs/contract.md)."""
 from __future__ import annotations
 
 import time
