@@ -26,7 +26,7 @@ REFERENCE_WALK = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
 
 
 def test_signal(t):
-    """ENVIRONMENT.md's test signal (rad)."""
+    """The synthetic test signal of the CPG measurements in docs/cpg.md (rad)."""
     return 0.2 + 0.3 * np.sin(OMEGA * t) + 0.1 * np.sin(2 * OMEGA * t + 0.5) + 0.05 * np.sin(3 * OMEGA * t + 1)
 
 

@@ -15,7 +15,7 @@ from nao_cpg.model import urdf
 REPO = Path(__file__).resolve().parents[1]
 URDF_FILE = REPO / "urdf" / "nao.urdf"
 
-#: NAOqi's joint names in ALMotion's "Body" order (DESIGN.md), written out independently of the facts.
+#: NAOqi's joint names in ALMotion's "Body" order (docs/contract.md), written out independently of the facts.
 NAOQI_BODY = (
     "HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll", "LWristYaw",
     "LHand", "LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch", "LAnkleRoll",

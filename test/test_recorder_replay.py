@@ -1,4 +1,4 @@
-"""Graph tests of recorder_node and replay_node with a real sim_node (see DESIGN.md).
+"""Graph tests of recorder_node and replay_node with a real sim_node (see docs/contract.md).
 
 One sim_node (real_time_factor 1, so that commands land at the tick they were sent for) and one
 recorder_node are shared by the module, all under the namespace /rr; the tests that need start-up

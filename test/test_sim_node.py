@@ -1,5 +1,5 @@
 """Graph tests of sim_node: the real executable in its own process, used from this process exactly
-as a ROS 2 user would (topics, services, parameters, logs). See DESIGN.md, "sim_node".
+as a ROS 2 user would (topics, services, parameters, logs). See docs/contract.md, "sim_node".
 
 Most tests share one sim_node (module scope, real_time_factor 0, reset before each test); the
 tests that need start-up parameters of their own (bad parameters, terrain, namespace, real time,

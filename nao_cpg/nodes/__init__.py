@@ -1,1 +1,1 @@
-"""Thin rclpy nodes, one module each, wrapping the pure modules (see DESIGN.md)."""
+"""Thin rclpy nodes, one module each, wrapping the pure modules (see docs/architecture.md)."""

@@ -1,4 +1,4 @@
-"""cpg_node: the CPG of adaptive Hopf oscillators as a ROS 2 node (see DESIGN.md, "cpg_node").
+"""cpg_node: the CPG of adaptive Hopf oscillators as a ROS 2 node (see docs/contract.md, "cpg_node").
 
 ``~/learn`` reads the teaching signal of ``joints`` from ``teach_bag`` (``nao_cpg.cpg.teach``),
 learns it with the current parameters (eqs. 3.21-3.25) and writes ``model_file``; ``~/start``

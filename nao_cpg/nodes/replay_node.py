@@ -1,4 +1,4 @@
-"""replay_node: plays a recorded bag into ``joint_trajectory`` on sim time (see DESIGN.md, "replay_node").
+"""replay_node: plays a recorded bag into ``joint_trajectory`` on sim time (see docs/contract.md, "replay_node").
 
 Every ``clock`` tick of the sim while playing, it sends what ``nao_cpg.bag.Replay`` schedules for that
 tick -- the recorded angles as a one-point trajectory (``source: joint_states``) or the recorded

@@ -18,7 +18,7 @@ from nao_cpg.ga import load_checkpoint, read_individuals
 from nao_cpg.stages import StageError, output_folder, per_cell
 from nao_cpg.stages.walk import read_params_file
 
-#: The thesis' results (DESIGN.md, "Thesis figures to beat"; thesis ch. 5.2): the best evolved gait
+#: The thesis' results (docs/architecture.md, "What the report compares with"; thesis ch. 5.2): the best evolved gait
 #: walked about 0.71 m ("15 steps") for the objective 1/(walkDistance + 0.01) = 1.39; a 30 x 20 GA
 #: run took 30 hours in C++ (5 days in Matlab); Webots ran at 0.6-0.7x real time.
 THESIS = {"best_distance_m": 0.71, "best_cost": 1.39, "ga_wall_h": 30.0, "ga_size": "30 x 20",
