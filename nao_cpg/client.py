@@ -68,12 +68,19 @@ class Listener:
 
 
 class GraphClient:
-    """An rclpy context + node + single-threaded executor; ``close()`` ends all three."""
+    """An rclpy node + executor, in a context of its own (or a given one); ``close()`` ends them (and
+    its own context)."""
 
-    def __init__(self, name: str = "nao_cpg_client", env: dict | None = None):
+    def __init__(self, name: str = "nao_cpg_client", env: dict | None = None, namespace: str = "",
+                 context=None, events: bool = False):
         """``env``: a graph's environment (``NodeGraph.env``) whose DDS settings (domain id, discovery,
         the loopback-only Fast DDS profile: ``graph.DDS_ENV_KEYS``) this process takes on (in
-        os.environ: rclpy and Fast DDS read them at init), so it joins that graph as one of it."""
+        os.environ: rclpy and Fast DDS read them at init), so it joins that graph as one of it.
+        ``namespace``: the node's, against which relative topic and service names resolve.
+        ``context``: an initialised rclpy context to make the node in (a node process's own, which
+        the client then leaves running at ``close()``); default: a context of the client's own.
+        ``events``: spin with rclpy's EventsExecutor where there is one (``nodes.common.make_executor``),
+        a third of the single-threaded executor's cost per message, for a client that takes every tick."""
         import os
 
         import rclpy
@@ -81,16 +88,20 @@ class GraphClient:
         from rclpy.signals import SignalHandlerOptions
 
         from nao_cpg.graph import DDS_ENV_KEYS
+        from nao_cpg.nodes.common import make_executor
 
         for key in DDS_ENV_KEYS if env is not None else ():
             if key in env:
                 os.environ[key] = env[key]
             else:
                 os.environ.pop(key, None)
-        self.context = rclpy.Context()
-        rclpy.init(args=[], context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self._own_context = context is None
+        if self._own_context:
+            context = rclpy.Context()
+            rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+        self.context = context
+        self.node = rclpy.create_node(name, namespace=namespace, context=context, start_parameter_services=False)
+        self.executor = make_executor(context) if events else SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self._entities: list = []
         self._clients: dict = {}  # service name -> client
@@ -126,8 +137,9 @@ class GraphClient:
             self.subscribe(msg_type, topic, listener, depth)
         return listener
 
-    def subscribe(self, msg_type, topic: str, callback, depth=1000):
-        sub = self.node.create_subscription(msg_type, topic, callback, depth)
+    def subscribe(self, msg_type, topic: str, callback, depth=1000, raw: bool = False):
+        """``raw``: the callback gets the message's serialized (CDR) bytes, not a message object."""
+        sub = self.node.create_subscription(msg_type, topic, callback, depth, raw=raw)
         self._entities.append(("sub", sub))
         return sub
 
@@ -140,11 +152,12 @@ class GraphClient:
         return self.spin_until(lambda: pub.get_subscription_count() > 0, timeout)
 
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0, retries: int = 0):
-        """Call service ``name`` and return its response; ClientError if it is not there or does not
+        """Call service ``name`` and return its response; ClientError if it is not there, does not
         answer within ``timeout`` wall seconds (shared by ``retries + 1`` tries: only for requests
-        that are safe to repeat). One client per service is kept. A new client waits a moment after
-        the service looks ready: Fast DDS drops the answers of a server that has not yet matched the
-        client's response reader ("failed to send response (timeout)"), which happens under load."""
+        that are safe to repeat) or its server leaves the graph while we wait. One client per
+        service is kept. A new client waits a moment after the service looks ready: Fast DDS drops
+        the answers of a server that has not yet matched the client's response reader ("failed to
+        send response (timeout)"), which happens under load."""
         deadline = time.monotonic() + timeout
         client = self._clients.get(name)
         if client is None:
@@ -158,9 +171,23 @@ class GraphClient:
         share = max(deadline - time.monotonic(), 0.5) / (retries + 1)
         for _ in range(retries + 1):
             future = client.call_async(request if request is not None else srv_type.Request())
-            if self.spin_until(future.done, share):
+            if self._answered(client, future, share):
                 return future.result()
+            client.remove_pending_request(future)
         raise ClientError(f"service {name} did not answer within {timeout} s ({retries + 1} tries)")
+
+    def _answered(self, client, future, timeout: float) -> bool:
+        """Spin until ``future`` is done (True) or ``timeout`` passes (False); ClientError once the
+        service has been gone from the graph for three checks a second apart (its server died)."""
+        deadline, gone = time.monotonic() + timeout, 0
+        while not self.spin_until(future.done, min(1.0, max(deadline - time.monotonic(), 0.0))):
+            gone = 0 if client.service_is_ready() else gone + 1
+            if gone >= 3:
+                client.remove_pending_request(future)
+                raise ClientError(f"service {client.srv_name}: its server left the graph")
+            if time.monotonic() >= deadline:
+                return False
+        return True
 
     def destroy(self, entity) -> None:
         for item in [e for e in self._entities if e[1] is entity]:
@@ -184,7 +211,7 @@ class GraphClient:
         self.release()
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
-        if self.context.ok():
+        if self._own_context and self.context.ok():
             self.context.shutdown()
 
     def __enter__(self) -> "GraphClient":

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import signal
 import sys
 import time
 from typing import Any, Callable
@@ -12,6 +13,7 @@ from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool
 
 #: state topics (fallen, walking, running, playing): sent on change, the last one kept for late subscribers
@@ -133,34 +135,46 @@ class LogThrottle:
         return skipped
 
 
-def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = None,
-             args: list[str] | None = None) -> int:
-    """Create the node, spin it (``spin(node)`` or ``rclpy.spin``) and end cleanly on Ctrl-C/SIGTERM.
+def run_node(factory: Callable[[], Node], spin: Callable[[Node], int | None] | None = None,
+             args: list[str] | None = None, signals: str = "rclpy") -> int:
+    """Create the node, run it (``spin(node)``, whose int answer is the exit code, or ``rclpy.spin``)
+    and end cleanly on Ctrl-C/SIGTERM; the node's ``close()`` (if it has one) runs before it is destroyed.
 
-    A ParameterError (or any ValueError/FileNotFoundError/KeyError while constructing) stops the
-    process with exit code 2 and a message that names the problem. Ctrl-C and SIGTERM end it with 0."""
+    A malformed --params-file or bad --ros-args, or a ParameterError (or any ValueError,
+    FileNotFoundError, KeyError) while constructing, stops the process with exit code 2 and a line
+    that names the problem. What Ctrl-C (SIGINT) and SIGTERM do, by ``signals``:
+
+    * ``"rclpy"``: rclpy's handlers shut rclpy down; the spin ends, exit 0.
+    * ``"shutdown"``: the same, but Ctrl-C raises no KeyboardInterrupt (which the EventsExecutor
+      would raise inside a callback, in the middle of a bag write, say).
+    * ``"interrupt"``: no rclpy handlers (they would shut the context down under the feet of
+      threads waiting for answers, which then never come); both signals raise KeyboardInterrupt in
+      the main thread and end the process with 130, the node left to the process exit (threads may
+      still be spinning parts of it)."""
+    if signals not in ("rclpy", "shutdown", "interrupt"):
+        raise ValueError(f"signals must be 'rclpy', 'shutdown' or 'interrupt', got {signals!r}")
+    if signals == "shutdown":  # installed before rclpy.init, whose handler then runs first and calls this one
+        signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
     try:
-        rclpy.init(args=args)
+        if signals == "interrupt":
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        else:
+            rclpy.init(args=args)
     except Exception as exc:  # RCLError: a malformed --params-file or bad --ros-args
         print(f"[FATAL] bad arguments: {_first_line(exc)}", file=sys.stderr, flush=True)
         return 2
+    if signals == "interrupt":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _raise_interrupt)
     node = None
     try:
-        try:
-            node = factory()
-        except (ParameterError, ParameterException, ValueError, FileNotFoundError, KeyError) as exc:
-            msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-            print(f"[FATAL] bad parameter: {msg}", file=sys.stderr, flush=True)
-            return 2
-        try:
-            (spin or rclpy.spin)(node)
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
-        except Exception:
-            # SIGINT/SIGTERM shut the context down while the loop was inside an rclpy call (spin_once,
-            # publish): that call raises RCLError "context is not valid". A clean end, not a crash.
-            if rclpy.ok():
-                raise
+        node = _construct(factory)
+        return 2 if node is None else _spin(node, spin)
+    except KeyboardInterrupt:
+        if signals != "interrupt":
+            return 0
+        node = None
+        return 130
     finally:
         if node is not None:
             close = getattr(node, "close", None)
@@ -169,7 +183,34 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], None] | None = 
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return 0
+
+
+def _construct(factory: Callable[[], Node]) -> Node | None:
+    """The node, or None after a line that names the bad parameter it cannot start with."""
+    try:
+        return factory()
+    except (ParameterError, ParameterException, ValueError, FileNotFoundError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"[FATAL] bad parameter: {msg}", file=sys.stderr, flush=True)
+        return None
+
+
+def _spin(node: Node, spin: Callable[[Node], int | None] | None) -> int:
+    try:
+        code = (spin or rclpy.spin)(node)
+    except ExternalShutdownException:
+        return 0
+    except Exception:
+        # SIGINT/SIGTERM shut the context down while the loop was inside an rclpy call (spin_once,
+        # publish): that call raises RCLError "context is not valid". A clean end, not a crash.
+        if rclpy.ok():
+            raise
+        return 0
+    return code if isinstance(code, int) else 0
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def _first_line(exc: BaseException) -> str:
@@ -177,14 +218,15 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def make_executor():
-    """rclpy's EventsExecutor (jazzy and newer) where it exists, else the single-threaded one: a
-    third of the single-threaded executor's cost per spin, which the sim pays every tick."""
+def make_executor(context: rclpy.Context | None = None):
+    """rclpy's EventsExecutor (jazzy and newer) where it exists, else the single-threaded one, on
+    ``context`` (default: the process's): a third of the single-threaded executor's cost per spin,
+    which the sim pays every tick."""
     try:
         from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
+        return EventsExecutor(context=context)
     except ImportError:
-        return rclpy.executors.SingleThreadedExecutor()
+        return rclpy.executors.SingleThreadedExecutor(context=context)
 
 
 def spin_until_shutdown(node: Node) -> None:

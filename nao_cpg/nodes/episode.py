@@ -1,15 +1,15 @@
-"""Walking episodes over ROS on worker namespaces, for ga_node (the shell around nao_cpg.ga).
+"""Walking episodes over ROS: one episode driver (``EpisodeDriver``) for ga_node's workers
+(``RosWorker``, the shell around nao_cpg.ga) and the ``walk`` stage.
 
-A worker is a namespace ``W`` holding a ``sim_node`` (lockstep) and a ``cpg_node``. An episode on it,
-with the physics paused so that nothing moves between the calls (repeatable, so the GA's caching is
-honest):
+An episode runs on a namespace ``W`` holding a ``sim_node`` (lockstep) and a ``cpg_node``, with the
+physics paused so that nothing moves between the calls (repeatable, so the GA's caching is honest):
 
     W/pause_physics, W/reset_simulation            the robot back in StandInit at the origin
     W/cpg_node/set_parameters                      the genes (+ joints, learning budget)
     W/cpg_node/learn                               from its teach_bag with those parameters
     W/cpg_node/start, W/unpause_physics            the CPG begins at the first state after the reset
     ... until episode_s of sim time (W/odom stamps) or W/fallen (the sim pauses itself at the fall:
-    W/sim_node's pause_on_fall, set once)
+    W/sim_node's pause_on_fall)
     W/pause_physics (its answer: the last tick), W/cpg_node/stop; the result from W/odom at the
     episode's last tick (and the min of W/support_margin up to it)
 
@@ -24,6 +24,8 @@ import math
 import queue
 import threading
 import time
+from dataclasses import dataclass
+from typing import Callable
 
 import rclpy
 from nav_msgs.msg import Odometry
@@ -31,63 +33,81 @@ from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Bool, Float32
 from std_srvs.srv import Trigger
 
-from nao_cpg.ga import EpisodeResult
 from nao_cpg import cdr
-from nao_cpg.nodes.common import make_executor
+from nao_cpg.client import ClientError, GraphClient
+from nao_cpg.ga import EpisodeResult
+from nao_cpg.geometry import displacement, yaw_of_quaternion
 from nao_cpg.nodes.common import LATCHED
 from nao_cpg.nodes.messages import parameter, paused_after
-from nao_cpg.geometry import yaw_of_quaternion
-from nao_cpg.walk.runner import displacement
+
+#: one odom message as ``cdr.read_odometry`` reads it: (stamp s, (x, y, z, qx, qy, qz, qw))
+Tick = tuple[float, tuple]
 
 
 class WorkerError(RuntimeError):
-    """The worker did not answer or stopped publishing: the episode did not happen."""
+    """The worker (the graph an episode runs on) did not answer or stopped publishing: the episode
+    did not happen."""
 
 
-class RosWorker:
-    """The episode API of one worker namespace ``W``, through a node of its own (``W/ga_episodes``,
-    no parameter services) that only the thread running the episode spins: nothing crosses threads,
-    and each wait set holds one worker's few entities (rclpy's per-callback cost grows with them)."""
+def tick_pose(tick: Tick) -> tuple[float, float, float]:
+    """(x, y, yaw) of the torso at ``tick``."""
+    _, (x, y, _, *q) = tick
+    return x, y, yaw_of_quaternion(*q)
 
-    def __init__(self, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
-                 stall_s: float = 30.0, cop_margin: bool = True):
-        """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m); without a subscriber the
-        sim does not compute it, a tenth of its work per tick."""
-        self.ns = "/" + namespace.strip("/")
-        self.call_timeout_s, self.learn_timeout_s, self.stall_s = call_timeout_s, learn_timeout_s, stall_s
-        self.node = rclpy.create_node("ga_episodes", namespace=self.ns,
-                                      start_parameter_services=False)
-        self.executor = make_executor()
-        self.executor.add_node(self.node)
-        node = self.node
-        self.clients = {s: node.create_client(Trigger, s)
-                        for s in ("pause_physics", "unpause_physics", "reset_simulation", "cpg_node/learn",
-                                  "cpg_node/start", "cpg_node/stop")}
-        self.set_params = {n: node.create_client(SetParameters, f"{n}/set_parameters")
-                           for n in ("cpg_node", "sim_node")}
-        self._settled: set = set()
-        # the sim publishes odom and support_margin once per tick: kept as lists since the unpause
-        # (one thread takes them in order), tick k of each is element k; fallen comes on change
+
+@dataclass
+class Episode:
+    """What the sim sent of one episode: ``odometry``, a ``Tick`` per tick from the first after the
+    unpause to the episode's last; ``margins``, support_margin of the same ticks (empty without
+    cop_margin); ``fell``: it ended at a fall."""
+    odometry: list
+    margins: list
+    fell: bool
+
+    @property
+    def t_start(self) -> float:
+        return self.odometry[0][0]
+
+    @property
+    def t_end(self) -> float:
+        return self.odometry[-1][0]
+
+    @property
+    def start(self) -> tuple[float, float, float]:
+        return tick_pose(self.odometry[0])
+
+    @property
+    def end(self) -> tuple[float, float, float]:
+        return tick_pose(self.odometry[-1])
+
+
+class EpisodeDriver:
+    """The ticks of episodes on one namespace, through a GraphClient ``ros`` in it: odom (and
+    support_margin) as the sim sends them once per tick, kept from an episode's start (tick k is
+    element k), fallen latched (it comes on change); and the episode's end, decided from
+    pause_physics' answer. Subscribed raw: at 100 ticks/s per worker, converting the messages to
+    Python objects would cost the GA process more than the rest of its work.
+
+    ``fail(why)`` makes the exception a failure raises (the graph did not do its part); ``alive()``
+    says whether the graph still runs (a stage's node processes), checked while waiting."""
+
+    def __init__(self, ros: GraphClient, stall_s: float = 30.0, cop_margin: bool = False,
+                 fail: Callable[[str], Exception] = WorkerError, alive: Callable[[], bool] = lambda: True):
+        """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m); without a subscriber
+        the sim does not compute it, a tenth of its work per tick."""
+        self.ros, self.stall_s, self.cop_margin, self.fail, self.alive = ros, stall_s, cop_margin, fail, alive
+        self.ns = ros.node.get_namespace().rstrip("/")  # "" for the root namespace
         self.recording = False
-        self.odoms: list = []
-        self.margins: list = []
+        self.odometry: list[Tick] = []
+        self.margins: list[float] = []
         self.fell = False
         self.last_wall = 0.0
-        # raw: at 100 ticks/s per worker, converting the messages to Python objects would cost the GA
-        # process more than the rest of its work
         self.subscriptions = [
-            node.create_subscription(Odometry, "odom", lambda d: self._on(self.odoms, cdr.read_odometry(d)),
-                                     1000, raw=True),
-            node.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)]
+            ros.subscribe(Odometry, "odom", lambda d: self._on(self.odometry, cdr.read_odometry(d)), raw=True),
+            ros.subscribe(Bool, "fallen", self._on_fallen, LATCHED)]
         if cop_margin:
-            self.subscriptions.append(node.create_subscription(
-                Float32, "support_margin", lambda d: self._on(self.margins, cdr.read_float32(d)), 1000, raw=True))
-        self.cop_margin = cop_margin
-        self._matched = False
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
+            self.subscriptions.append(ros.subscribe(
+                Float32, "support_margin", lambda d: self._on(self.margins, cdr.read_float32(d)), raw=True))
 
     def _on_fallen(self, msg: Bool) -> None:
         if self.recording and msg.data:
@@ -98,50 +118,135 @@ class RosWorker:
         if self.recording:
             into.append(value)
 
-    def _spin_until(self, condition, timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return False
-            self.executor.spin_once(timeout_sec=min(left, 0.05))
-        return True
+    def wait(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin until ``condition()``; ``fail`` with "``what`` within ``timeout`` s" if it does not
+        come in time or the graph ends."""
+        if not self.ros.spin_until(lambda: condition() or not self.alive(), timeout) or not self.alive():
+            raise self.fail(f"{what} within {timeout:.0f} s")
 
-    # ------------------------------------------------------------------ services
-    def _call(self, client, request, timeout: float):
-        if client not in self._settled:
-            if not self._spin_until(client.service_is_ready, timeout):
-                raise WorkerError(f"{client.srv_name} not available within {timeout:.0f} s")
-            self._spin_until(lambda: False, 0.3)  # Fast DDS drops answers to a client whose response reader is not matched yet
-            self._settled.add(client)
-        future = client.call_async(request)
-        deadline, gone = time.monotonic() + timeout, 0
-        while not self._spin_until(future.done, 1.0):
-            gone = 0 if client.service_is_ready() else gone + 1
-            if gone >= 3 or time.monotonic() > deadline:  # the server left the graph: the worker died
-                client.remove_pending_request(future)
-                why = "its server left the graph" if gone >= 3 else f"no answer within {timeout:.0f} s"
-                raise WorkerError(f"{client.srv_name}: {why}")
-        return future.result()
+    def wait_ready(self, timeout: float, joint_states_readers: int = 1) -> None:
+        """Every topic watched here matched with its publisher, and the namespace's sim and cpg_node
+        discovered by each other (``joint_states_readers``: cpg_node and any other reader of the
+        sim's state, a recorder), so no tick of an episode is lost to discovery (a sim that does not
+        yet see its controller steps without waiting: another distance for the same genes)."""
+        node, ns = self.ros.node, self.ns
+
+        def missing() -> list[str]:
+            out = [sub.topic_name for sub in self.subscriptions if sub.get_publisher_count() == 0]
+            # the sim runs in lockstep only once it sees cpg_node's commands
+            if node.count_publishers(f"{ns}/joint_trajectory") == 0:
+                out.append(f"{ns}/joint_trajectory (cpg_node)")
+            if node.count_subscribers(f"{ns}/joint_states") < joint_states_readers:
+                out.append(f"{ns}/joint_states (cpg_node)")
+            return out
+
+        if not self.ros.spin_until(lambda: not missing() or not self.alive(), timeout) or not self.alive():
+            raise self.fail(f"no {missing()} within {timeout:.0f} s")
+        self.ros.spin_for(1.0)  # the namespace's own processes see each other within moments of our seeing them
+
+    def run(self, episode_s: float, start: Callable[[], None], pause: Callable[[], str],
+            timeout: float | None = None, progress: Callable[[Tick, Tick], None] | None = None) -> Episode:
+        """One episode on a paused, reset sim: from ``start()`` (cpg_node/start, unpause_physics) to
+        the first tick ``episode_s`` after the first, or the fall, where the sim paused itself; then
+        ``pause()`` (pause_physics: its answer). ``timeout``: wall seconds it may take at most;
+        ``progress(first, last)`` every 2 s of sim time."""
+        self.odometry, self.margins, self.fell, self.recording = [], [], False, True
+        try:
+            start()
+            timed = self._until_timed_or_fell(episode_s, timeout, progress)
+            end, fell = self._last_tick(timed, pause())
+        finally:
+            self.recording = False
+        return Episode(self.odometry[:end + 1], self.margins[:end + 1], fell)
+
+    def _until_timed_or_fell(self, episode_s: float, timeout: float | None,
+                             progress: Callable[[Tick, Tick], None] | None) -> int | None:
+        """Spin until the first tick ``episode_s`` after the first (its index) or the fall (None).
+        A failure if the sim stops publishing for ``stall_s`` wall seconds, or after ``timeout``."""
+        since = time.monotonic()
+        timed, seen, reported = None, 0, None
+        while timed is None and not self.fell:
+            self.ros.spin_once(0.05)
+            odometry = self.odometry
+            for k in range(seen, len(odometry)):
+                if odometry[k][0] - odometry[0][0] >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
+                    timed = k
+                    break
+            seen = len(odometry)
+            if progress is not None and odometry:
+                reported = odometry[0][0] if reported is None else reported
+                if odometry[-1][0] - reported >= 2.0:
+                    reported = odometry[-1][0]
+                    progress(odometry[0], odometry[-1])
+            if not self.alive():
+                raise self.fail("a node ended during the episode")
+            if time.monotonic() - max(self.last_wall, since) > self.stall_s:
+                raise self.fail(f"{self.ns}/sim_node published nothing for {self.stall_s:.0f} s")
+            if timeout is not None and time.monotonic() - since > timeout:
+                raise self.fail(f"no {episode_s:g} s of sim time walked within {timeout:.0f} s")
+        return timed
+
+    def _last_tick(self, timed: int | None, paused: str) -> tuple[int, bool]:
+        """(index of the episode's last tick, fell): the timed tick or the one the physics stopped
+        after (``paused``: pause_physics' answer, which also says whether the robot had fallen in
+        it), whichever is earlier, once every topic up to it has arrived (the topics are not
+        ordered with each other)."""
+        t_paused, fell = paused_after(paused)
+        t_end = t_paused if timed is None else min(t_paused, self.odometry[timed][0])
+
+        def arrived() -> bool:
+            n = len(self.odometry)
+            return (n > 0 and self.odometry[-1][0] >= t_end - 1e-6
+                    and (not self.cop_margin or len(self.margins) >= n))
+        self.wait(arrived, self.stall_s, f"{self.ns}/odom of t={t_end:.3f} s did not arrive")
+        end = next(k for k, (t, _) in enumerate(self.odometry) if t >= t_end - 1e-6)
+        return end, fell and t_paused <= t_end + 1e-6
+
+
+class RosWorker:
+    """The episode API of one worker namespace ``W``, through a GraphClient of its own
+    (``W/ga_episodes``, in the process's rclpy context) that only the thread running the episode
+    spins: nothing crosses threads, and each wait set holds one worker's few entities (rclpy's
+    per-callback cost grows with them)."""
+
+    def __init__(self, namespace: str, call_timeout_s: float = 30.0, learn_timeout_s: float = 300.0,
+                 stall_s: float = 30.0, cop_margin: bool = True):
+        """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m)."""
+        self.ns = "/" + namespace.strip("/")
+        self.call_timeout_s, self.learn_timeout_s = call_timeout_s, learn_timeout_s
+        self.ros = GraphClient("ga_episodes", namespace=self.ns, context=rclpy.get_default_context(), events=True)
+        self.driver = EpisodeDriver(self.ros, stall_s, cop_margin)
+        self._matched = False
+
+    def close(self) -> None:
+        self.ros.close()
+
+    def _call(self, srv_type, service: str, request, timeout: float):
+        try:
+            return self.ros.call(srv_type, service, request, timeout=timeout)
+        except ClientError as exc:
+            raise WorkerError(f"{self.ns}: {exc}") from None
 
     def trigger(self, service: str, timeout: float | None = None, must_succeed: bool = True) -> Trigger.Response:
-        response = self._call(self.clients[service], Trigger.Request(), timeout or self.call_timeout_s)
+        response = self._call(Trigger, service, Trigger.Request(), timeout or self.call_timeout_s)
         if must_succeed and not response.success:
             raise WorkerError(f"{self.ns}/{service} failed: {response.message}")
         return response
 
     def configure(self, values: dict, node: str = "cpg_node") -> None:
         request = SetParameters.Request(parameters=[parameter(k, v) for k, v in values.items()])
-        response = self._call(self.set_params[node], request, self.call_timeout_s)
+        response = self._call(SetParameters, f"{node}/set_parameters", request, self.call_timeout_s)
         bad = [f"{k}: {r.reason}" for k, r in zip(values, response.results) if not r.successful]
         if bad:
             raise ValueError(f"{self.ns}/{node} refused parameters: {'; '.join(bad)}")
 
-    # ------------------------------------------------------------------ one episode
     def episode(self, genes: dict, episode_s: float, fixed: dict | None = None) -> EpisodeResult:
         """Run one episode with the CPG parameters ``genes`` (and ``fixed`` other cpg_node parameters)."""
         wall0 = time.monotonic()
-        self._match_topics()
+        if not self._matched:  # before the first episode: the sim pauses itself at a fall from now on
+            self.driver.wait_ready(self.call_timeout_s)
+            self.configure({"pause_on_fall": True}, "sim_node")
+            self._matched = True
         self.trigger("pause_physics")
         self.trigger("cpg_node/stop")
         self.trigger("reset_simulation")
@@ -151,76 +256,18 @@ class RosWorker:
             # a diverging or unlearnable setting: no walk; NaN distance costs +inf in every objective
             return EpisodeResult(float("nan"), worker=self.ns, wall_s=time.monotonic() - wall0,
                                  extra={"failed": learned.message[:300]})
-        self.odoms, self.margins, self.fell, self.recording = [], [], False, True
-        self.trigger("cpg_node/start")
-        self.trigger("unpause_physics")
-        end, fell = self._wait(episode_s)
+
+        def start() -> None:
+            self.trigger("cpg_node/start")
+            self.trigger("unpause_physics")
+        walked = self.driver.run(episode_s, start, lambda: self.trigger("pause_physics").message)
         self.trigger("cpg_node/stop")
-        self.recording = False
-        odoms, margins = self.odoms[:end + 1], self.margins[:end + 1]
-        (t0, (x0, y0, _, *q0)), (t1, (x1, y1, _, *q1)) = odoms[0], odoms[-1]
-        moved = displacement((x0, y0, yaw_of_quaternion(*q0)), (x1, y1, yaw_of_quaternion(*q1)))
-        finite = [m for m in margins if math.isfinite(m)]  # none without cop_margin
+        moved = displacement(walked.start, walked.end)
+        finite = [m for m in walked.margins if math.isfinite(m)]  # none without cop_margin
         return EpisodeResult(
             distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
-            heading_change_rad=moved.heading_change_rad, fell=fell, duration_s=t1 - t0,
+            heading_change_rad=moved.heading_change_rad, fell=walked.fell, duration_s=walked.t_end - walked.t_start,
             cop_margin_m=min(finite) if finite else None, worker=self.ns, wall_s=time.monotonic() - wall0)
-
-    def _match_topics(self) -> None:
-        """Before the first episode: every topic matched with its publisher, and the worker's sim and
-        cpg_node discovered by each other, so no tick of the episode is lost to discovery (a sim that
-        does not yet see its controller steps without waiting: another distance for the same genes)."""
-        if self._matched:
-            return
-        deadline = time.monotonic() + self.call_timeout_s
-        node, ns = self.node, self.ns
-
-        def missing() -> list[str]:
-            out = [sub.topic_name for sub in self.subscriptions if sub.get_publisher_count() == 0]
-            # the worker's own pair: the sim runs in lockstep only once it sees cpg_node's commands
-            if node.count_publishers(f"{ns}/joint_trajectory") == 0:
-                out.append(f"{ns}/joint_trajectory (cpg_node)")
-            if node.count_subscribers(f"{ns}/joint_states") == 0:
-                out.append(f"{ns}/joint_states (cpg_node)")
-            return out
-
-        while missing():
-            if time.monotonic() > deadline:
-                raise WorkerError(f"no {missing()} within {self.call_timeout_s:.0f} s")
-            self._spin_until(lambda: False, 0.05)
-        self._spin_until(lambda: False, 1.0)  # the worker's own processes see each other within moments of our seeing them
-        self.configure({"pause_on_fall": True}, "sim_node")
-        self._matched = True
-
-    def _wait(self, episode_s: float) -> tuple[int, bool]:
-        """(index of the episode's last tick, fell): the first tick whose odom is ``episode_s`` after
-        the first, or the fall, where the sim paused itself. Both are decided from pause_physics'
-        answer (the tick the physics stopped after, and whether the robot had fallen in it) once
-        every topic up to that tick has arrived (the topics are not ordered with each other).
-        WorkerError if the sim stops publishing for ``stall_s`` wall seconds."""
-        since = time.monotonic()
-        timed, seen = None, 0
-        while timed is None and not self.fell:
-            self.executor.spin_once(timeout_sec=0.05)
-            odoms = self.odoms
-            for k in range(seen, len(odoms)):
-                if odoms[k][0] - odoms[0][0] >= episode_s - 1e-6:  # stamps carry ~1e-9 s rounding
-                    timed = k
-                    break
-            seen = len(odoms)
-            if time.monotonic() - max(self.last_wall, since) > self.stall_s:
-                raise WorkerError(f"{self.ns}: the sim published nothing for {self.stall_s:.0f} s")
-        t_paused, fell = paused_after(self.trigger("pause_physics").message)
-        t_end = t_paused if timed is None else min(t_paused, self.odoms[timed][0])
-
-        def arrived() -> bool:
-            n = len(self.odoms)
-            return (n > 0 and self.odoms[-1][0] >= t_end - 1e-6
-                    and (not self.cop_margin or len(self.margins) >= n))
-        if not self._spin_until(arrived, self.stall_s):
-            raise WorkerError(f"{self.ns}: the odometry of t={t_end:.3f} s did not arrive within {self.stall_s:.0f} s")
-        end = next(k for k, (t, _) in enumerate(self.odoms) if t >= t_end - 1e-6)
-        return end, fell and t_paused <= t_end + 1e-6
 
 
 class WorkerPool:

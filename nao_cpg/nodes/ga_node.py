@@ -9,17 +9,14 @@ checkpoint.json, best.yaml, fitness.png) and exits 0 when the run is complete, 1
 """
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from nao_cpg import ga
-from nao_cpg.nodes.common import ParameterError, declare
+from nao_cpg.nodes.common import ParameterError, declare, run_node
 from nao_cpg.nodes.episode import RosWorker, WorkerPool
 
 
@@ -58,51 +55,37 @@ class GaNode(Node):
         return result
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt(f"signal {signum}")
+def spin_ga(node: GaNode) -> int:
+    """Run the GA, ga_node's own parameter services answered from a thread of their own (each
+    worker thread spins its RosWorker's node itself): 0 complete, 1 it cannot go on, 3 a checkpoint
+    it cannot resume. Interrupted, the workers are left to the process exit: their threads may still
+    be spinning their nodes."""
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    try:
+        node.run()
+        code = 0
+    except ga.CheckpointError as exc:
+        print(f"[FATAL] cannot resume: {exc}", file=sys.stderr, flush=True)
+        code = 3
+    except RuntimeError as exc:
+        node.get_logger().error(f"the GA stopped: {exc} (the output folder resumes it)")
+        code = 1
+    except KeyboardInterrupt:
+        print("[ga_node] interrupted: the output folder resumes the run", file=sys.stderr, flush=True)
+        raise
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=2.0)
+    for worker in node.episode_workers:
+        worker.close()
+    return code
 
 
 def main(args=None) -> int:
-    # our own handlers: rclpy's would shut the context down under the worker threads' feet, leaving
-    # them waiting for answers that never come; a KeyboardInterrupt in the main thread ends the run
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    try:
-        try:
-            node = GaNode()
-        except (ParameterError, ValueError) as exc:
-            print(f"[FATAL] bad parameter: {exc}", file=sys.stderr, flush=True)
-            return 2
-        # ga_node's own parameter services; each worker thread spins its RosWorker's node itself
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
-        try:
-            node.run()
-        except ga.CheckpointError as exc:
-            print(f"[FATAL] cannot resume: {exc}", file=sys.stderr, flush=True)
-            return 3
-        except RuntimeError as exc:
-            node.get_logger().error(f"the GA stopped: {exc} (the output folder resumes it)")
-            return 1
-        finally:
-            executor.shutdown(timeout_sec=2.0)
-            spinner.join(timeout=2.0)
-        return 0
-    except KeyboardInterrupt:
-        print("[ga_node] interrupted: the output folder resumes the run", file=sys.stderr, flush=True)
-        node = None  # worker threads may still be spinning their nodes: leave them to the process exit
-        return 130
-    finally:
-        if node is not None:
-            for worker in node.episode_workers:
-                worker.close()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node(GaNode, spin_ga, args, signals="interrupt")
 
 
 if __name__ == "__main__":

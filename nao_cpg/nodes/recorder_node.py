@@ -13,7 +13,6 @@ it on ``~/status`` and ``~/stop``, and lives on (``~/start`` again, e.g. with an
 """
 from __future__ import annotations
 
-import signal
 from functools import partial
 
 import rclpy
@@ -164,11 +163,9 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: the EventsExecutor would
-    # otherwise raise KeyboardInterrupt inside a callback, possibly in the middle of a bag write.
-    # (Installed before rclpy.init, whose own handler then runs first and calls this one.)
-    signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
-    return run_node(RecorderNode, spin_until_shutdown, args)
+    # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: no KeyboardInterrupt in the
+    # middle of a bag write
+    return run_node(RecorderNode, spin_until_shutdown, args, signals="shutdown")
 
 
 if __name__ == "__main__":

@@ -8,9 +8,10 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
+from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.geometry import yaw_of_quaternion
+from nao_cpg.stamps import stamp_seconds
 
 if TYPE_CHECKING:
     from nav_msgs.msg import Odometry
@@ -29,7 +30,7 @@ def pose(msg: Odometry) -> tuple[float, float, float]:
 
 def stamp(msg: Any) -> float:
     """A stamped message's header time, s."""
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp)
 
 
 class GraphDriver:

@@ -22,17 +22,16 @@ from __future__ import annotations
 
 import math
 import shutil
-import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import yaml
 
+from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
-from nao_cpg.walk.runner import displacement
+from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver
 
 if TYPE_CHECKING:
     from nao_cpg.client import GraphClient
@@ -114,98 +113,83 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
     """On a running graph (``start_walk_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with
     the physics paused, stop cpg_node, reset the sim, (``learn``: cpg_node/learn,) start the
     recorder and cpg_node; unpause; watch odom and fallen for ``seconds`` of sim time or to the
-    first fallen tick; pause, stop cpg_node and the recorder."""
-    from nav_msgs.msg import Odometry
+    first fallen tick (``nodes.episode.EpisodeDriver``); pause, stop cpg_node and the recorder."""
     from std_msgs.msg import Bool
 
     from nao_cpg.client import ClientError
-    from nao_cpg.nodes.common import LATCHED
-    from nao_cpg.nodes.messages import paused_after
+    from nao_cpg.nodes.episode import EpisodeDriver, tick_pose
 
     drive = GraphDriver(graph, ros, tag, log)
-    # odom comes once per tick: from the unpause on, element k is tick k; fallen comes on change
-    odoms: list = []
-    last = {"odom": None, "fallen": None, "wall": time.monotonic()}
-    recording, fell = [False], [False]
-
-    def on_odom(msg) -> None:
-        last["odom"], last["wall"] = msg, time.monotonic()
-        if recording[0]:
-            odoms.append(msg)
-
-    def on_fallen(msg) -> None:
-        last["fallen"] = msg
-        if recording[0] and msg.data:
-            fell[0] = True
-
-    ros.subscribe(Odometry, "odom", on_odom)
-    ros.subscribe(Bool, "fallen", on_fallen, LATCHED)
+    episode = EpisodeDriver(ros, STALL_S, fail=drive.failed, alive=drive.alive)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
-    node = ros.node
     try:
-        drive.wait(lambda: last["odom"] is not None and last["fallen"] is not None and running.last is not None,
-                   START_TIMEOUT, "no odometry from sim_node or no cpg_node")
+        drive.wait(lambda: running.last is not None, START_TIMEOUT, "no cpg_node")
         drive.wait_recorder_matched()
-        # the sim steps in lockstep only once it sees cpg_node's commands, and cpg_node must hear the
-        # first state after the unpause: both discovered (recorder_node is the other joint_states reader)
-        def paired() -> bool:
-            return node.count_publishers("joint_trajectory") > 0 and node.count_subscribers("joint_states") >= 2
-
-        drive.wait(paired, START_TIMEOUT, "cpg_node and sim_node did not discover each other")
-        ros.spin_for(1.0)  # they see each other within moments of our seeing them
+        episode.wait_ready(START_TIMEOUT, joint_states_readers=2)  # cpg_node and recorder_node
         drive.trigger("pause_physics")
         ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
         drive.trigger("cpg_node/stop")
         drive.trigger("reset_simulation")
         learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
         message = drive.trigger("recorder_node/start")
-        drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
-        drive.set_parameter("sim_node", "pause_on_fall", True)  # the bag and the walk end at a fall
-        odoms.clear()
-        fell[0] = False
-        recording[0] = True
-        drive.trigger("unpause_physics")
-        drive.wait(lambda: odoms, CALL_TIMEOUT, "no odometry after unpause_physics")
-        t0, (x0, y0, _) = stamp(odoms[0]), pose(odoms[0])
-        # the sim pauses itself at t0 + seconds, so the bag ends there however far behind we read
-        drive.set_parameter("sim_node", "pause_at_s", t0 + seconds)
-        log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
-        timed, seen = None, 0
-        last_print = t0
-        deadline = time.monotonic() + 120.0 + 20.0 * seconds
-        while timed is None and not fell[0]:
-            ros.spin_once(0.05)
-            for k in range(seen, len(odoms)):
-                if stamp(odoms[k]) - t0 >= seconds - 1e-6:  # stamps carry ~1e-9 s rounding
-                    timed = k
-                    break
-            seen = len(odoms)
-            if odoms and stamp(odoms[-1]) - last_print >= 2.0:
-                last_print = stamp(odoms[-1])
-                x, y, _ = pose(odoms[-1])
-                log(f"[{tag}] t={last_print - t0:6.2f} s  x={x - x0:+.3f} m  y={y - y0:+.3f} m")
-            if not drive.alive():
-                raise drive.failed("a node ended during the walk")
-            if time.monotonic() - last["wall"] > STALL_S:
-                raise drive.failed(f"sim_node published no odometry for {STALL_S:.0f} s during the walk")
-            if time.monotonic() > deadline:
-                raise drive.failed(f"no {seconds:g} s of sim time walked within {120.0 + 20.0 * seconds:.0f} s")
+
+        def start() -> None:
+            drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
+            drive.set_parameter("sim_node", "pause_on_fall", True)  # the bag and the walk end at a fall
+            drive.trigger("unpause_physics")
+            drive.wait(lambda: episode.odometry, CALL_TIMEOUT, "no odometry after unpause_physics")
+            t0 = episode.odometry[0][0]
+            # the sim pauses itself at t0 + seconds, so the bag ends there however far behind we read
+            drive.set_parameter("sim_node", "pause_at_s", t0 + seconds)
+            log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
+
+        def progress(first, last) -> None:
+            (x0, y0, _), (x, y, _) = tick_pose(first), tick_pose(last)
+            log(f"[{tag}] t={last[0] - first[0]:6.2f} s  x={x - x0:+.3f} m  y={y - y0:+.3f} m")
+
         # the last tick: where the physics stopped (pause_at_s, the fall, or this call if later)
-        t_paused, fell_paused = paused_after(drive.trigger("pause_physics"))
-        t_end = t_paused if timed is None else min(t_paused, stamp(odoms[timed]))
-        drive.wait(lambda: odoms and stamp(odoms[-1]) >= t_end - 1e-6, CALL_TIMEOUT,
-                   f"no odometry of t={t_end:.3f} s after the pause")
-        end = next(k for k, msg in enumerate(odoms) if stamp(msg) >= t_end - 1e-6)
+        walked = episode.run(seconds, start, lambda: drive.trigger("pause_physics"),
+                             timeout=120.0 + 20.0 * seconds, progress=progress)
         drive.set_parameter("sim_node", "pause_at_s", 0.0)
         drive.set_parameter("sim_node", "pause_on_fall", False)
-        recording[0] = False
         drive.trigger("cpg_node/stop")
         ros.spin_for(0.3)  # the last ticks reach the recorder
         drive.trigger("recorder_node/stop")
     except ClientError as exc:
         raise drive.failed(str(exc)) from None
-    return RecordedCpgWalk(Path(message.removeprefix("recording to ")), pose(odoms[0]), pose(odoms[end]), t0,
-                           stamp(odoms[end]), fell_paused and t_paused <= t_end + 1e-6, learned)
+    return RecordedCpgWalk(Path(message.removeprefix("recording to ")), walked.start, walked.end, walked.t_start,
+                           walked.t_end, walked.fell, learned)
+
+
+def _cpg_to_walk(out: Path, model_file: str | Path | None, params_file: str | Path | None,
+                 joints: list | tuple | None, log) -> tuple[Path, dict, Path | None]:
+    """(the CPG file cpg_node walks with, cpg_node's parameters, the params file it learns with or
+    None): a params file learns the teaching bag into ``<out>/cpg_tuned.yaml``; else the model
+    file (default ``<out>/cpg.yaml``) is loaded as is. StageError if neither can be had."""
+    from nao_cpg import cpg
+    from nao_cpg.stages.learn import MODEL_FILE, default_teach_bag
+
+    if params_file is not None:
+        params_file = Path(params_file).resolve()
+        given = read_params_file(params_file)
+        model = out / "cpg_tuned.yaml"
+        cpg_params = {"teach_bag": str(default_teach_bag(out)), "model_file": str(model)}
+        if joints:
+            cpg_params["joints"] = list(joints)
+        log(f"[walk] cpg_node learns with {params_file} ({', '.join(f'{k} {v}' for k, v in given.items())})")
+        return model, cpg_params, params_file
+    model = Path(model_file) if model_file else out / MODEL_FILE
+    if not model.exists():
+        raise StageError(f"no learned CPG {model}: run `nao-cpg learn --output {out}` first "
+                         "(or give a model file, or a params file to learn with)")
+    try:
+        net = cpg.load(model)
+    except (ValueError, OSError) as exc:
+        raise StageError(f"cannot load the CPG: {exc}") from None
+    if joints and tuple(joints) != tuple(net.joints):
+        raise StageError(f"{model} drives {list(net.joints)}, not {list(joints)}: learn those joints "
+                         "(or walk with a params file, which learns them here)")
+    return model, {"model_file": str(model.resolve())}, None
 
 
 def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path | None = None,
@@ -214,34 +198,13 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
     """The CPG walks ``seconds`` of sim time, bagged and measured (see the module doc)."""
     from nao_cpg import bag, cpg
     from nao_cpg.client import GraphClient
-    from nao_cpg.stages.learn import MODEL_FILE, default_teach_bag
 
     out = Path(output)
     if not seconds > 0:
         raise StageError(f"seconds must be > 0, got {seconds}")
+    model, cpg_params, params_file = _cpg_to_walk(out, model_file, params_file, joints, log)
     tuned = params_file is not None
     suffix = "_tuned" if tuned else ""
-    if tuned:
-        params_file = Path(params_file).resolve()
-        given = read_params_file(params_file)
-        model = out / "cpg_tuned.yaml"
-        cpg_params = {"teach_bag": str(default_teach_bag(out)), "model_file": str(model)}
-        if joints:
-            cpg_params["joints"] = list(joints)
-        log(f"[walk] cpg_node learns with {params_file} ({', '.join(f'{k} {v}' for k, v in given.items())})")
-    else:
-        model = Path(model_file) if model_file else out / MODEL_FILE
-        if not model.exists():
-            raise StageError(f"no learned CPG {model}: run `nao-cpg learn --output {out}` first "
-                             "(or give a model file, or a params file to learn with)")
-        try:
-            net = cpg.load(model)
-        except (ValueError, OSError) as exc:
-            raise StageError(f"cannot load the CPG: {exc}") from None
-        if joints and tuple(joints) != tuple(net.joints):
-            raise StageError(f"{model} drives {list(net.joints)}, not {list(joints)}: learn those joints "
-                             "(or walk with a params file, which learns them here)")
-        cpg_params = {"model_file": str(model.resolve())}
     out.mkdir(parents=True, exist_ok=True)
     target = out / f"cpg_walk{suffix}"
     if target.exists():
@@ -249,7 +212,7 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
     workdir = out / f"graph_walk{suffix}"
     with NodeGraph(domain_id=domain_id, workdir=workdir) as graph:
         log(f"[walk] sim_node, cpg_node, recorder_node on ROS_DOMAIN_ID={graph.domain_id} (localhost only)")
-        start_walk_nodes(graph, workdir / "bags", cpg_params, params_file if tuned else None)
+        start_walk_nodes(graph, workdir / "bags", cpg_params, params_file)
         with GraphClient("nao_cpg_walk", env=graph.env) as ros:
             walked = walk_and_record_cpg(graph, ros, float(seconds), learn=tuned, log=log)
     shutil.move(str(walked.bag), target)
@@ -268,6 +231,7 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
         fell=walked.fell, t_start=walked.t_start, t_end=walked.t_end, start=list(walked.start),
         end=list(walked.end), messages={t.name: t.count for t in bag.info(target).topics.values()})
     (out / f"walk{suffix}.yaml").write_text(result.to_yaml())
-    log(f"[walk] the {'tuned' if tuned else 'learned'} CPG walked {distance:.3f} m in {walk_s:.2f} s of sim time ({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m "
-        f"sideways, heading {result.heading_deg:+.1f} deg){', FELL' if walked.fell else ', no fall'}; bag {target}")
+    log(f"[walk] the {'tuned' if tuned else 'learned'} CPG walked {distance:.3f} m in {walk_s:.2f} s of sim time "
+        f"({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m sideways, heading "
+        f"{result.heading_deg:+.1f} deg){', FELL' if walked.fell else ', no fall'}; bag {target}")
     return result
