@@ -13,8 +13,8 @@ meta:
     0 = standing, straight legs, arms pointing forward). Roll=X, Pitch=Y, Yaw=Z. Torso origin is 126.5 mm below
     HeadYaw, between the hips in x/y, 85 mm above the HipYawPitch joints.
   inertia_convention: inertia_com = tensor about the link CoM, axes of the link frame (URDF <inertia>)
-  provenance: Numbers copied from the project facts table shared/nao/nao_h25_v4.yaml (compiled from the sources
-    below); only the fields the model generator and the sim use are kept. Edit here, then regenerate urdf/nao.urdf
+  provenance: Numbers compiled from the sources below (from the project's facts table); only the
+    fields the model generator and the sim use are kept. Edit here, then regenerate urdf/nao.urdf
     with `python -m nao_cpg.model.urdf`.
 sources:
   S1_doc114: 'Aldebaran NAO Software 1.14.5 documentation, V4.0 pages family/robots/{links,joints,masses,motors,fsr,inertial,dimensions}_robot.html
