@@ -404,8 +404,8 @@ def lockstep_sim_proc(module_graph):
 def lockstep_sim(lockstep_sim_proc, module_graph, ros):
     """A lockstep sim_node (lockstep_timeout_s 2.0) shared by the lockstep tests, running."""
     sim = Sim(ros, "/lockstep", lockstep_sim_proc, module_graph, log="lockstep")
+    sim.trigger("unpause_physics", timeout=START_TIMEOUT)  # the last test's run ended paused
     sim.wait_first()
-    sim.trigger("unpause_physics")
     yield sim
     sim.alive()
 
