@@ -40,7 +40,8 @@ def walk_forward(step_x: float, period_s: float, extra: dict, distance_m: float)
     """One moveTo(distance, 0, 0) in a fresh NaoSim; returns the measured numbers."""
     from nao_cpg.sim import NaoSim
     from nao_cpg.walk import WalkEngine, WalkParameters
-    from nao_cpg.walk.runner import drive, torso_pose
+    from nao_cpg.episode import torso_pose
+    from nao_cpg.walk.runner import drive
 
     params = WalkParameters(max_step_x=step_x, step_period_s=period_s, **extra)
     limit_s = 3.0 + 3.0 * distance_m / (0.8 * step_x) * period_s  # three times the planned duration
@@ -55,13 +56,13 @@ def walk_forward(step_x: float, period_s: float, extra: dict, distance_m: float)
     wall = time.perf_counter() - w0
     log = engine.footstep_log
     t0 = log[0].t_lift if log else math.nan
-    t1 = run.times[-1] if run.fallen else (log[-1].t_land if log else math.nan)
+    t1 = run.times[-1] if run.fell else (log[-1].t_land if log else math.nan)
     c, s = math.cos(start[2]), math.sin(start[2])
     forward = c * (end[0] - start[0]) + s * (end[1] - start[1])
     return {"step_x": step_x, "period_s": period_s, "extra": extra, "forward_m": forward,
             "walk_s": t1 - t0, "speed": forward / (t1 - t0) if t1 > t0 else math.nan,
-            "heading_deg": math.degrees(end[2] - start[2]), "fallen": run.fallen,
-            "fell_at_s": run.times[-1] if run.fallen else None, "steps": len(log),
+            "heading_deg": math.degrees(end[2] - start[2]), "fallen": run.fell,
+            "fell_at_s": run.times[-1] if run.fell else None, "steps": len(log),
             "done": not engine.walking, "sim_s": sim_s, "wall_s": wall}
 
 

@@ -11,7 +11,7 @@ from nao_cpg import cpg, model
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.sim import NaoSim
-from nao_cpg.walk.runner import send, torso_pose
+from nao_cpg.episode import StepController, run, torso_pose
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
 
@@ -44,13 +44,8 @@ def test_the_cpg_alone_walks_a_metre_in_20_s_from_standinit(learned):
     try:
         start = torso_pose(sim)
         player = CpgPlayer(net.copy(), [stand[j] for j in signal.joints], 1.0 / sim.control_hz)
-        for _ in range(int(20.0 * sim.control_hz)):
-            send(sim, signal.joints, player.step(), player.dt)
-            sim.tick()
-            if sim.fallen:
-                break
-        end, z = torso_pose(sim), float(sim.torso().position[2])
-        fallen = sim.fallen
+        walked = run(sim, StepController(signal.joints, player.dt, player.step), int(20.0 * sim.control_hz))
+        end, z, fallen = walked.torso[-1], walked.torso_z[-1], walked.fell
     finally:
         sim.close()
     walked = math.hypot(end[0] - start[0], end[1] - start[1])

@@ -205,7 +205,8 @@ def test_nao_cpg_push_ends_at_once_on_sigterm_and_leaves_no_worker(learned_dir):
 
 def _parent(proc_dir) -> int:
     try:
-        return int(next(ln for ln in (proc_dir / "status").read_text().splitlines() if ln.startswith("PPid:")).split()[1])
+        status = (proc_dir / "status").read_text().splitlines()
+        return int(next(ln for ln in status if ln.startswith("PPid:")).split()[1])
     except (OSError, StopIteration, ValueError):
         return -1
 

@@ -28,7 +28,9 @@ from nao_cpg.walk.feedback import OdometryFeedback
 from nao_cpg.walk.goals import MoveTo, Stop, Velocity
 from nao_cpg.walk.multibody import multibody_zmp
 from nao_cpg.walk.plan import FootstepPlan
-from nao_cpg.walk.runner import drive, replay, torso_pose
+from nao_cpg import episode
+from nao_cpg.episode import torso_pose
+from nao_cpg.walk.runner import drive
 from nao_cpg.walk.trajectory import ZmpReference, swing_foot
 
 REPO = Path(__file__).resolve().parents[1]
@@ -434,7 +436,7 @@ def test_move_to_1m_forward_reaches_the_goal_without_a_fall(forward_1m):
     x, y, yaw = r["rel"]
     print(f"moveTo(1, 0, 0): end {x:.3f} {y:.3f} m {math.degrees(yaw):.1f} deg, error "
           f"{math.hypot(x - 1.0, y):.3f} m")
-    assert not r["run"].fallen and not r["engine"].walking
+    assert not r["run"].fell and not r["engine"].walking
     assert math.hypot(x - 1.0, y) <= 0.10
     assert abs(math.degrees(yaw)) <= 10.0
     assert min(r["run"].torso_z) > 0.29
@@ -458,13 +460,14 @@ def test_recorded_commands_walk_open_loop_in_a_fresh_sim(forward_1m):
     sim = NaoSim()
     try:
         start = torso_pose(sim)
-        run = replay(sim, r["run"].names, r["run"].commands, r["run"].dt)
+        commands = episode.RecordedCommands(r["run"].names, r["run"].commands, r["run"].dt)
+        run = episode.run(sim, commands, commands.ticks)
         x, y, _ = relative(start, torso_pose(sim))
     finally:
         sim.close()
     ratio = x / r["rel"][0]
     print(f"replay: {x:.3f} m of {r['rel'][0]:.3f} m ({ratio:.1%})")
-    assert not run.fallen
+    assert not run.fell
     assert ratio >= 0.8
 
 
@@ -474,7 +477,7 @@ def test_move_to_sideways_and_turning_reach_the_goal(goal):
     x, y, yaw = r["rel"]
     err_m, err_deg = math.hypot(x - goal[0], y - goal[1]), abs(math.degrees(wrap_angle(yaw - goal[2])))
     print(f"moveTo{goal}: end {x:.3f} {y:.3f} m {math.degrees(yaw):.1f} deg; error {err_m:.3f} m {err_deg:.1f} deg")
-    assert not r["run"].fallen and not r["engine"].walking
+    assert not r["run"].fell and not r["engine"].walking
     assert err_m <= 0.10 and err_deg <= 15.0
 
 
@@ -482,7 +485,7 @@ def test_velocity_walk_60s_does_not_fall_and_advances():
     r = walk(("move", 0.08, 0.0, 0.0), seconds=60.0)
     x, y, yaw = r["rel"]
     print(f"move(0.08, 0, 0) 60 s: {x:.3f} m forward, {y:.3f} m sideways, {math.degrees(yaw):.1f} deg")
-    assert not r["run"].fallen
+    assert not r["run"].fell
     assert 0.6 * 0.08 * 60 <= x <= 1.1 * 0.08 * 60
     assert r["engine"].walking  # a velocity command walks until told otherwise
 
@@ -510,7 +513,7 @@ def test_stop_mid_walk_ends_standing_with_the_feet_together():
     dx, dy, dyaw = stopped_feet_together(feet)
     print(f"stop: {len(after)} step(s) after stop(), feet dx {dx * 1000:.1f} mm dy {dy * 1000:.1f} mm "
           f"dyaw {dyaw:.2f} deg, stood at {run.times[-1] - t_stop:.2f} s after stop()")
-    assert not run.fallen and not engine.walking and len(after) <= 2
+    assert not run.fell and not engine.walking and len(after) <= 2
     assert abs(dx) < 0.01 and abs(dy - PARAMS.foot_separation) < 0.01 and abs(dyaw) < 2.0
     assert abs(z - PARAMS.torso_height) < 0.01
 
@@ -528,12 +531,12 @@ def test_a_new_goal_replaces_the_active_one():
     finally:
         sim.close()
     print(f"new goal (0, 0.2, 0) given at {at_call[0]:.3f} m: moved {x:.3f} {y:.3f} m {math.degrees(yaw):.1f} deg")
-    assert not run.fallen and not engine.walking
+    assert not run.fell and not engine.walking
     assert math.hypot(x, y - 0.2) <= 0.10 and abs(math.degrees(yaw)) <= 10.0
 
 
 def test_odometry_feedback_walks_to_the_goal():
     r = walk(("move_to", 0.5, 0.0, 0.5), odometry_feedback=True)
     x, y, yaw = r["rel"]
-    assert not r["run"].fallen and not r["engine"].walking
+    assert not r["run"].fell and not r["engine"].walking
     assert math.hypot(x - 0.5, y) <= 0.10 and abs(math.degrees(wrap_angle(yaw - 0.5))) <= 10.0

@@ -6,14 +6,13 @@ here it acts at once, so the distances differ a little.
 """
 from __future__ import annotations
 
-import math
 import time
 
 from nao_cpg import cpg
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import TeachingSignal
+from nao_cpg.episode import StepController, run
 from nao_cpg.sim import NaoSim
-from nao_cpg.walk.runner import displacement, send, torso_pose
 
 from .objectives import EpisodeResult
 
@@ -21,7 +20,8 @@ from .objectives import EpisodeResult
 def run_episode(sim: NaoSim, signal: TeachingSignal, genes: dict, episode_s: float = 20.0,
                 max_learning_s: float = 150.0) -> EpisodeResult:
     """Learn ``signal`` with the CpgParameters ``genes`` (at most ``max_learning_s``), reset ``sim`` and
-    walk the CPG from the reset posture for ``episode_s`` or until it falls."""
+    walk the CPG from the reset posture until ``episode_s`` of sim time have passed (within 1e-9 s)
+    or it falls."""
     wall0 = time.monotonic()
     try:
         net, _ = cpg.learn(signal.t, signal.q, cpg.CpgParameters(**genes), fundamental_hz=signal.fundamental_hz,
@@ -30,16 +30,15 @@ def run_episode(sim: NaoSim, signal: TeachingSignal, genes: dict, episode_s: flo
         return EpisodeResult(float("nan"), wall_s=time.monotonic() - wall0, extra={"failed": str(exc)[:300]})
     sim.reset()
     player = CpgPlayer.from_sim(net, sim)
-    start = torso_pose(sim)
-    t0, margin = sim.time, math.inf
-    while sim.time - t0 < episode_s - 1e-9 and not sim.fallen:
-        send(sim, signal.joints, player.step(), player.dt)
-        sim.tick()
-        m = sim.support_margin()
-        margin = min(margin, m) if math.isfinite(m) else margin
-    moved = displacement(start, torso_pose(sim))
+    t0 = sim.time
+
+    def time_is_up(_) -> str | None:
+        return "time" if sim.time - t0 >= episode_s - 1e-9 else None
+
+    walked = run(sim, StepController(signal.joints, player.dt, player.step), None, until=time_is_up,
+                 support_margin=True)
+    moved = walked.moved
     return EpisodeResult(
         distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
-        heading_change_rad=moved.heading_change_rad, fell=bool(sim.fallen), duration_s=sim.time - t0, cop_margin_m=margin if math.isfinite(margin) else None,
-        wall_s=time.monotonic() - wall0)
-
+        heading_change_rad=moved.heading_change_rad, fell=walked.fell, duration_s=walked.duration_s,
+        cop_margin_m=walked.min_support_margin_m, wall_s=time.monotonic() - wall0)

@@ -180,7 +180,7 @@ def _init_worker(cpg_doc: dict, cpg_where: str) -> None:
 
 def _trial(spec: tuple) -> PushTrial:
     from nao_cpg.cpg.player import CpgPlayer
-    from nao_cpg.walk.runner import send, torso_pose
+    from nao_cpg.episode import StepController, run, torso_pose
 
     direction, impulse, trial, seed, push_s, settle_s, observe_s, period_s = spec
     sim, net = _WORKER["sim"], _WORKER["net"].copy()
@@ -190,30 +190,26 @@ def _trial(spec: tuple) -> PushTrial:
     push_tick = int(round(settle_s * hz)) + delay_ticks
     end_tick = push_tick + int(round(observe_s * hz))
     ref = net.joints.index(PHASE_JOINT) if PHASE_JOINT in net.joints else 0
+    at_push = dict(phase=math.nan, heading=math.nan, time=math.nan)
+
+    def push_at_its_tick(k: int) -> None:
+        if k != push_tick:
+            return
+        _, _, at_push["heading"] = torso_pose(sim)
+        a = at_push["heading"] + DIRECTIONS[direction]
+        at_push["time"] = sim.time
+        at_push["phase"] = float((net.theta0[ref] / (2 * math.pi)) % 1.0)
+        sim.push([impulse / push_s * math.cos(a), impulse / push_s * math.sin(a), 0.0], push_s)
 
     sim.reset()
     player = CpgPlayer.from_sim(net, sim)
-    phase = heading = push_time = math.nan
-    fall_after = None
-    fell_before = False
-    for k in range(end_tick):
-        if k == push_tick:
-            _, _, heading = torso_pose(sim)
-            a = heading + DIRECTIONS[direction]
-            push_time = sim.time
-            phase = float((net.theta0[ref] / (2 * math.pi)) % 1.0)
-            sim.push([impulse / push_s * math.cos(a), impulse / push_s * math.sin(a), 0.0], push_s)
-        send(sim, net.joints, player.step(), player.dt)
-        sim.tick()
-        if sim.fallen:
-            if k < push_tick:
-                fell_before = True
-            else:
-                fall_after = (k + 1 - push_tick) / hz  # the push began with tick push_tick
-            break
-    return PushTrial(trial=trial, seed=seed, delay_s=delay_ticks / hz, phase=phase, push_time_s=push_time,
-                     heading_rad=heading, survived=not sim.fallen, fall_after_s=fall_after,
-                     fell_before_push=fell_before)
+    walked = run(sim, StepController(net.joints, player.dt, player.step), end_tick, before_tick=push_at_its_tick)
+    fell_at = walked.ticks - 1 if walked.fell else None  # the index of the tick it fell in
+    before = fell_at is not None and fell_at < push_tick
+    after = None if fell_at is None or before else (fell_at + 1 - push_tick) / hz  # the push began with push_tick
+    return PushTrial(trial=trial, seed=seed, delay_s=delay_ticks / hz, phase=at_push["phase"],
+                     push_time_s=at_push["time"], heading_rad=at_push["heading"], survived=not sim.fallen,
+                     fall_after_s=after, fell_before_push=before)
 
 
 # ------------------------------------------------------------------ the study
@@ -259,17 +255,7 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     log(f"[push] {path}: {len(directions)} directions x {len(impulses)} impulses x {trials} trials = "
         f"{len(specs)} walks of {settle_s + period / 2 + observe_s:.1f} s on {workers} worker(s)")
     wall0 = time.monotonic()
-    doc = cpg.to_dict(net)
-    if workers == 1:
-        _init_worker(doc, str(path))
-        try:
-            results = [_trial(s) for s in specs]
-        finally:
-            _WORKER.pop("sim").close()
-            _WORKER.clear()
-    else:
-        with process_pool(workers, _init_worker, (doc, str(path))) as pool:
-            results = list(pool.map(_trial, specs))  # one walk per task: an interrupt waits for none
+    results = _run_trials(specs, workers, cpg.to_dict(net), str(path))
     wall = time.monotonic() - wall0
     it = iter(results)
     levels = {d: [PushLevel(d, imp, imp / push_s, [next(it) for _ in range(trials)]) for imp in impulses]
@@ -277,18 +263,35 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     study = PushStudy(cpg_file=path, impulses_ns=impulses, directions=directions, trials=trials, seed=int(seed),
                       push_s=push_s, settle_s=float(settle_s), observe_s=float(observe_s), period_s=period,
                       robot_mass_kg=mass, wall_s=wall, workers=workers, levels=levels)
-    before = sum(r.fell_before_push for r in results)
-    if before:
-        log(f"[push] WARNING: {before} of {len(results)} walks fell before their push (counted as not survived)")
-    falls = [r.fall_after_s for r in results if r.fall_after_s is not None]
-    log(f"[push] {len(results)} walks in {wall:.1f} s wall; falls {min(falls, default=math.nan):.2f}-"
-        f"{max(falls, default=math.nan):.2f} s after the push")
+    _log_falls(results, wall, log)
     study.figure = survival_figure(study, out / "figures" / FIGURE_FILE)
     study.yaml_file = out / YAML_FILE
     study.yaml_file.write_text(yaml.safe_dump(study.to_dict(), sort_keys=False))
     for line in study.table_markdown().splitlines():
         log(f"[push] {line}")
     return study
+
+
+def _run_trials(specs: list, workers: int, cpg_doc: dict, cpg_where: str) -> list:
+    """Every trial of ``specs`` (in order), in this process or in a pool of ``workers`` processes."""
+    if workers == 1:
+        _init_worker(cpg_doc, cpg_where)
+        try:
+            return [_trial(s) for s in specs]
+        finally:
+            _WORKER.pop("sim").close()
+            _WORKER.clear()
+    with process_pool(workers, _init_worker, (cpg_doc, cpg_where)) as pool:
+        return list(pool.map(_trial, specs))  # one walk per task: an interrupt waits for none
+
+
+def _log_falls(results: list, wall: float, log: Callable[[str], Any]) -> None:
+    before = sum(r.fell_before_push for r in results)
+    if before:
+        log(f"[push] WARNING: {before} of {len(results)} walks fell before their push (counted as not survived)")
+    falls = [r.fall_after_s for r in results if r.fall_after_s is not None]
+    log(f"[push] {len(results)} walks in {wall:.1f} s wall; falls {min(falls, default=math.nan):.2f}-"
+        f"{max(falls, default=math.nan):.2f} s after the push")
 
 
 def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:

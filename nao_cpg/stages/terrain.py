@@ -194,82 +194,106 @@ def success_table(study: dict) -> str:
 def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | None = None) -> dict:
     """Walk ``gait`` on ``terrain`` (a ``Terrain``) until 1 m ahead, a fall, the reference engine
     standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``)."""
+    from nao_cpg.episode import run
+    from nao_cpg.geometry import displacement
     from nao_cpg.sim import NaoSim
-    from nao_cpg.walk.runner import displacement, send, torso_pose
 
     wall0 = time.monotonic()
     sim = NaoSim(terrain=terrain)
     try:
-        start = torso_pose(sim)
-        if gait == "reference":
-            from nao_cpg.walk import WalkEngine, WalkParameters
-            engine = WalkEngine(WalkParameters(arm_swing=True), control_hz=sim.control_hz)
-            engine.move_to(REFERENCE_GOAL_M, 0.0, 0.0)
-            names, dt, step = engine.names, engine.dt, engine.step
-            done = lambda: not engine.walking  # noqa: E731
-        elif gait == "cpg":
-            from nao_cpg.cpg.player import CpgPlayer
-            from nao_cpg.cpg.state import from_dict
-            net = from_dict(cpg_doc, "the CPG file")
-            player = CpgPlayer.from_sim(net, sim)
-            names, dt, step = list(net.joints), player.dt, player.step
-            done = lambda: False  # noqa: E731
-        else:
-            raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
-        n = int(round(timeout_s * sim.control_hz))
-        reached = best = 0.0
-        outcome = "timeout"
-        for _ in range(n):
-            send(sim, names, step(), dt)
-            sim.tick()
-            reached = displacement(start, torso_pose(sim)).forward_m
-            best = max(best, reached)
-            if sim.fallen:
-                outcome = "fell"
-                break
-            if reached >= SUCCESS_M:
-                outcome = "reached"
-                break
-            if done():
-                outcome = "stopped"
-                break
-        return dict(reached_m=reached, max_reached_m=best, fell=bool(sim.fallen), sim_s=sim.time,
-                    outcome=outcome, wall_s=time.monotonic() - wall0)
+        controller, stopped = _gait_controller(gait, sim, cpg_doc)
+
+        def reached_or_stopped(walked) -> str | None:
+            if walked.moved.forward_m >= SUCCESS_M:
+                return "reached"
+            return "stopped" if stopped() else None
+
+        walked = run(sim, controller, int(round(timeout_s * sim.control_hz)), until=reached_or_stopped)
+        forward = [displacement(walked.start, pose).forward_m for pose in walked.torso]
+        return dict(reached_m=forward[-1] if forward else 0.0, max_reached_m=max([0.0, *forward]),
+                    fell=bool(sim.fallen), sim_s=sim.time, outcome=walked.terminated or "timeout",
+                    wall_s=time.monotonic() - wall0)
     finally:
         sim.close()
 
 
+def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callable[[], bool]]:
+    """The controller of ``gait`` on ``sim`` (started as the module doc says) and whether it has stopped
+    walking (only the reference engine stops by itself)."""
+    if gait == "reference":
+        from nao_cpg.walk import WalkEngine, WalkParameters
+        engine = WalkEngine(WalkParameters(arm_swing=True), control_hz=sim.control_hz)
+        engine.move_to(REFERENCE_GOAL_M, 0.0, 0.0)
+        return engine, lambda: not engine.walking
+    if gait == "cpg":
+        from nao_cpg.cpg.player import CpgPlayer
+        from nao_cpg.cpg.state import from_dict
+        from nao_cpg.episode import StepController
+        net = from_dict(cpg_doc, "the CPG file")
+        player = CpgPlayer.from_sim(net, sim)
+        return StepController(list(net.joints), player.dt, player.step), lambda: False
+    raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
+
+
 # ---------------------------------------------------------------- the study
-def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = GAITS, cpg_file: str | Path | None = None,
-                      seed: int = 0, workers: int | None = None, timeout_s: float = TIMEOUT_S,
-                      terrains: Sequence[str] = TERRAIN_NAMES, log: Callable[[str], Any] = print) -> TerrainStudy:
+def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = GAITS,
+                      cpg_file: str | Path | None = None, seed: int = 0, workers: int | None = None,
+                      timeout_s: float = TIMEOUT_S, terrains: Sequence[str] = TERRAIN_NAMES,
+                      log: Callable[[str], Any] = print) -> TerrainStudy:
     """Walk every gait ``trials`` times on every terrain (see the module doc); writes
     ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all)."""
-    from nao_cpg.cpg.state import to_dict
-
     wall0 = time.monotonic()
     out = output_folder(output)
-    gaits = tuple(gaits)
-    terrains = tuple(terrains)
+    gaits, terrains, trials = _check_study_args(gaits, terrains, trials, timeout_s)
+    cpg_path, cpg_doc, cpg_joints = _study_cpg(out, cpg_file, log) if "cpg" in gaits else (None, None, None)
+    plan, jobs = _plan(gaits, terrains, trials, seed)
+    workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
+    log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
+        f"{workers} processes, up to {timeout_s:g} s of sim time each")
+    results = _simulate(jobs, workers, timeout_s, cpg_doc, log)
+    cells = {(g, name): Cell(g, name) for g in gaits for name in terrains}
+    for g, name, setup, key in plan:
+        cells[(g, name)].trials.append(Trial(seed=setup["seed"], feature_start_m=setup["feature_start_m"],
+                                             rough_seed=setup["rough_seed"], **results[key]))
+    study = TerrainStudy(output=out, gaits=gaits, terrains=terrains, trials=trials, seed=int(seed),
+                         timeout_s=float(timeout_s), cpg_file=str(cpg_path) if cpg_path else None,
+                         cpg_joints=cpg_joints, cells=cells, wall_s=time.monotonic() - wall0,
+                         simulated=len(jobs))
+    (out / "terrain.yaml").write_text(study.to_yaml())
+    log(f"[terrain] {study.wall_s:.0f} s wall; {out / 'terrain.yaml'}\n" + study.table_markdown())
+    return study
+
+
+def _check_study_args(gaits: Sequence[str], terrains: Sequence[str], trials: int,
+                      timeout_s: float) -> tuple[tuple, tuple, int]:
+    """The gaits and terrains as tuples and ``trials`` as an int; StageError naming a bad argument."""
+    gaits, terrains = tuple(gaits), tuple(terrains)
     if not gaits or any(g not in GAITS for g in gaits) or len(set(gaits)) != len(gaits):
         raise StageError(f"gaits must be distinct names from {', '.join(GAITS)}, got {list(gaits)}")
-    by_name = {t.name: t for t in TERRAINS}
-    unknown = [t for t in terrains if t not in by_name]
+    unknown = [t for t in terrains if t not in TERRAIN_NAMES]
     if not terrains or unknown or len(set(terrains)) != len(terrains):
         raise StageError(f"terrains must be distinct names from {', '.join(TERRAIN_NAMES)}, got {list(terrains)}")
     if int(trials) != trials or trials < 1:
         raise StageError(f"trials must be a positive integer, got {trials}")
     if not timeout_s > 0:
         raise StageError(f"timeout_s must be > 0, got {timeout_s}")
-    trials = int(trials)
+    return gaits, terrains, int(trials)
 
-    cpg_doc = cpg_path = cpg_joints = None
-    if "cpg" in gaits:
-        cpg_path, net = load_study_cpg(out, cpg_file)
-        cpg_doc, cpg_joints = to_dict(net), list(net.joints)
-        log(f"[terrain] cpg: {cpg_path} ({len(cpg_joints)} joints: {', '.join(cpg_joints)})")
 
-    # every (gait, terrain, trial); identical runs (flat ground) simulated once
+def _study_cpg(out: Path, cpg_file: str | Path | None, log: Callable[[str], Any]) -> tuple[Path, dict, list]:
+    """The CPG the ``cpg`` gait walks: its path, document (what the workers rebuild it from) and joints."""
+    from nao_cpg.cpg.state import to_dict
+
+    cpg_path, net = load_study_cpg(out, cpg_file)
+    cpg_doc, cpg_joints = to_dict(net), list(net.joints)
+    log(f"[terrain] cpg: {cpg_path} ({len(cpg_joints)} joints: {', '.join(cpg_joints)})")
+    return cpg_path, cpg_doc, cpg_joints
+
+
+def _plan(gaits: tuple, terrains: tuple, trials: int, seed: int) -> tuple[list, dict]:
+    """Every (gait, terrain name, trial setup, job key) in table order, and the distinct jobs to
+    simulate, keyed (gait, Terrain): identical runs (flat ground) are simulated once."""
+    by_name = {t.name: t for t in TERRAINS}
     plan, jobs = [], {}
     for g in gaits:
         for name in terrains:
@@ -280,9 +304,12 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
                 key = (g, ground)
                 jobs.setdefault(key, None)
                 plan.append((g, name, setup, key))
-    workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
-    log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
-        f"{workers} processes, up to {timeout_s:g} s of sim time each")
+    return plan, jobs
+
+
+def _simulate(jobs: dict, workers: int, timeout_s: float, cpg_doc: dict | None,
+              log: Callable[[str], Any]) -> dict:
+    """Run every job's trial in ``workers`` processes; (gait, Terrain) -> ``run_trial``'s result."""
     results = {}
     with process_pool(workers) as pool:
         futures = {pool.submit(run_trial, g, ground, timeout_s, cpg_doc if g == "cpg" else None): (g, ground)
@@ -296,19 +323,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
             r = results[key]
             log(f"[terrain] {key[0]:9s} {key[1].kind:7s} {_describe(key[1])}: {r['outcome']} at "
                 f"{r['reached_m']:.2f} m after {r['sim_s']:.1f} s ({r['wall_s']:.0f} s wall)")
-
-    cells = {(g, name): Cell(g, name) for g in gaits for name in terrains}
-    for g, name, setup, key in plan:
-        r = results[key]
-        cells[(g, name)].trials.append(Trial(seed=setup["seed"], feature_start_m=setup["feature_start_m"],
-                                             rough_seed=setup["rough_seed"], **r))
-    study = TerrainStudy(output=out, gaits=gaits, terrains=terrains, trials=trials, seed=int(seed),
-                         timeout_s=float(timeout_s), cpg_file=str(cpg_path) if cpg_path else None,
-                         cpg_joints=cpg_joints, cells=cells, wall_s=time.monotonic() - wall0,
-                         simulated=len(jobs))
-    (out / "terrain.yaml").write_text(study.to_yaml())
-    log(f"[terrain] {study.wall_s:.0f} s wall; {out / 'terrain.yaml'}\n" + study.table_markdown())
-    return study
+    return results
 
 
 def _describe(t) -> str:

@@ -13,8 +13,8 @@ Pure numpy/scipy (no ROS, no pybullet): goals in, joint angles out, one control 
   swing-foot trajectory (zero velocity at lift-off and touch-down).
 * ``kinematics`` - forward kinematics and CoM from the facts table, closed-form leg IK with the
   shared HipYawPitch.
-* ``runner`` - drive an in-process ``NaoSim`` with an engine (one-point timed trajectories reaching the
-  angles in one control tick), record the commands, replay them open loop.
+* ``runner`` - drive an in-process ``NaoSim`` with an engine through ``nao_cpg.episode.run`` (odometry
+  feedback, ending when the engine stands again); replays of recorded commands are ``nao_cpg.episode``'s.
 """
 from nao_cpg.walk.engine import WalkEngine, WalkState
 from nao_cpg.walk.footsteps import Footstep, Pose2D
