@@ -105,7 +105,8 @@ def test_thesis_settings_stay_reachable():
     t, q = teaching()
     p = cpg.CpgParameters(epsilon=0.08, eta=0.02, **cpg.THESIS_FORM)
     omega0, f0 = cpg.initial_omega(t, q, p)
-    np.testing.assert_allclose(omega0[0, [0, -1]] / (2 * math.pi), [F_HZ, 3 * F_HZ], rtol=0.01)  # the 3 components' band
+    # the band of the 3 components
+    np.testing.assert_allclose(omega0[0, [0, -1]] / (2 * math.pi), [F_HZ, 3 * F_HZ], rtol=0.01)
     start = cpg.initial_network(t, q, p)
     assert (start.x == 1.0).all() and (start.y == 0.0).all() and (start.alpha == 0).all()
     net, log = cpg.learn(t, q, p, stop=cpg.StopRule(max_time_s=10.0))
@@ -350,6 +351,44 @@ def test_no_rclpy_in_the_cpg_library():
         assert "rclpy" not in f.read_text(), f
 
 
+def test_the_learn_stage_finds_its_bag_without_rclpy(tmp_path):
+    """`nao-cpg learn` finds the shipped bag (or the record stage's) without loading ROS."""
+    code = ("import sys; from pathlib import Path; from nao_cpg.stages.learn import default_teach_bag; "
+            f"bag = default_teach_bag(Path({str(tmp_path)!r})); "
+            "assert 'rclpy' not in sys.modules, 'rclpy imported'; print(bag)")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    assert Path(out.strip()) == REFERENCE_WALK
+    own = tmp_path / "reference_walk"
+    own.mkdir()
+    (own / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    from nao_cpg.stages.learn import default_teach_bag
+    assert default_teach_bag(tmp_path) == own
+
+
+def test_the_learn_stage_says_when_there_is_no_bag(tmp_path, monkeypatch):
+    from nao_cpg.stages import StageError, learn as stage
+
+    def nowhere(relative):
+        raise FileNotFoundError(f"{relative} not found")
+    monkeypatch.setattr(stage, "package_file", nowhere)
+    with pytest.raises(StageError, match="no bag to learn from: neither .*reference_walk .*nor a shipped"):
+        stage.default_teach_bag(tmp_path)
+
+
+def test_the_stop_rule_needs_the_time_and_both_bands():
+    rule = cpg.StopRule(window_s=2.0, error_tol=1e-3, omega_tol=0.02, min_time_s=20.0)
+    assert rule.loops(1.5) == (200, 2)
+    flat_err, flat_om = np.full((3, 2), 0.01), np.full((3, 2, 4), 5.0)
+    assert rule.converged(flat_err, flat_om, 20.0)
+    assert not rule.converged(flat_err, flat_om, 19.0)  # not learned long enough
+    moving_om = flat_om.copy()
+    moving_om[1, 1, 3] += 0.03
+    assert not rule.converged(flat_err, moving_om, 30.0)  # one ω's band (0.03 rad/s) is wider than omega_tol
+    moving_err = flat_err.copy()
+    moving_err[0, 0] -= 0.002
+    assert not rule.converged(moving_err, flat_om, 30.0)
+
+
 # ------------------------------------------------------------------------------ (9) the integrator
 def _substep(st: dict, p: cpg.CpgParameters, h: float, pteach=None) -> dict:
     """One sub-step of the module docstring's equations, written out in numpy (the oracle for the
@@ -446,9 +485,10 @@ def test_learns_a_realistic_18_joint_walk_to_the_stop_rule():
     for _ in range(n):
         net.reproduce_step(0.01)
     rep_us = (time.perf_counter() - t0) / n * 1e6
-    print(f"\n[timing] 18 joints x 9 oscillators, realistic 5-harmonic walk: {log.stopped} after {log.learning_s:.1f} s "
-          f"of learning in {log.wall_s:.2f} s wall, {cpu:.2f} s CPU ({per:.1f} us per 1 kHz sub-step); reproduction vs mean cycle "
-          f"worst joint {err:.4f} rad; reproduce_step(0.01) = 10 sub-steps: {rep_us:.0f} us")
+    print(f"\n[timing] 18 joints x 9 oscillators, realistic 5-harmonic walk: {log.stopped} after "
+          f"{log.learning_s:.1f} s of learning in {log.wall_s:.2f} s wall, {cpu:.2f} s CPU ({per:.1f} us per 1 kHz "
+          f"sub-step); reproduction vs mean cycle worst joint {err:.4f} rad; reproduce_step(0.01) = 10 sub-steps: "
+          f"{rep_us:.0f} us")
     assert log.stopped == "converged"
     assert err <= 0.01  # (the wall time against the issue's 10 s target: bench/bench_cpg.py)
 
@@ -468,8 +508,9 @@ def test_learns_the_recorded_reference_walk():
     tt, Q = cpg.reproduce(net, 10 * period, ts[1] - ts[0])
     err = rms(Q, cycles.mean_cycle[np.arange(len(tt)) % S])
     floor = rms(qs, np.tile(cycles.mean_cycle, (cycles.count, 1)))
-    print(f"\n[walk] {cycles.count} cycles of {period:.3f} s: {log.stopped} after {log.learning_s:.1f} s in {log.wall_s:.2f} s "
-          f"wall; reproduction vs mean cycle worst {err.max():.4f} rad ({WALK_JOINTS[int(err.argmax())]}), "
+    print(f"\n[walk] {cycles.count} cycles of {period:.3f} s: {log.stopped} after {log.learning_s:.1f} s in "
+          f"{log.wall_s:.2f} s wall; reproduction vs mean cycle worst {err.max():.4f} rad "
+          f"({WALK_JOINTS[int(err.argmax())]}), "
           f"mean {err.mean():.4f}; cycle-to-cycle spread (error floor) up to {floor.max():.4f}")
     assert log.stopped == "converged"
     assert err.max() <= 0.01

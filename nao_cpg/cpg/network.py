@@ -28,9 +28,9 @@ network keeps θ₀ *unwrapped* (``HopfCpg.theta0``, continued across the ±π c
 otherwise Rᵢθ₀ would jump by 2π(Rᵢ − 1) whenever θ₀ wraps.
 
 The reference phase ψᵢ (``CpgParameters.phase_reference``). Literally ψᵢ = Rᵢθ₀ (``"product"``). But
-θ₀ grows without bound (hundreds of rad after a minute of gait), so while learning every change of
-Rᵢ is multiplied by it: a small wobble of ω₀ moves Rᵢθ₀ by radians, faster than φᵢ (|φ̇| ≤ 1 rad/s)
-can follow, and the coupling τCᵢ then shakes the oscillators at their own frequency. ``"integral"``
+θ₀ grows without bound (2π·1.2 Hz·100 s ≈ 750 rad after 100 s of a 1.2 Hz gait), so while learning
+every change of Rᵢ is multiplied by it: a 0.1 % wobble of ω₀ moves Rᵢθ₀ by radians, faster than φᵢ
+(|φ̇| ≤ 1 rad/s) can follow, and the coupling τCᵢ then shakes the oscillators at their own frequency. ``"integral"``
 (the default) integrates ψ̇ᵢ = Rᵢθ̇₀ instead, ψᵢ = ∫ Rᵢ dθ₀: the same as Rᵢθ₀ plus a constant
 whenever Rᵢ is constant (so reproduction, where ω is fixed, is eq. 3.28 with that constant absorbed
 by φ), without the Ṙᵢθ₀ kicks while learning. What each choice costs in reproduction error:

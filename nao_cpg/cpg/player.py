@@ -1,8 +1,7 @@
 """From standing into the CPG's gait: the commands a CPG sends, tick by tick (no ROS).
 
 A learned network (``HopfCpg``, reproduction: F = 0, eqs. 3.26-3.28) would make the robot jump
-from StandInit into the middle of a gait cycle. The player starts it the way it was measured to walk
-(issue 4, a study of start-ups with the exact periodic signal and with 0.01-0.02 rad errors):
+from StandInit into the middle of a gait cycle. The player starts it gently instead:
 
 1. ``move_s`` (1 s): a minimum-jerk move from the robot's posture S to the learned means c, the
    oscillators held (the gait's phase does not run yet);
@@ -11,8 +10,8 @@ from StandInit into the middle of a gait cycle. The player starts it the way it 
    Σ αᵢ xᵢ);
 3. then q = Q.
 
-Measured with the exact 9-harmonic signal: 1.65 m in 20 s, no fall; jumping straight in walks
-1.81 m but fell in 2 of 5 runs with 0.01 rad of white noise on the signal, the ramp in none.
+Jumping straight into the gait walks too, but a small error in the learned signal can then make the
+robot fall at the start; the ramp lets it settle into the gait first.
 """
 from __future__ import annotations
 

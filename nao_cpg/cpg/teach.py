@@ -5,9 +5,9 @@ Two sources, both in the bag the ``record`` stage writes:
 
 - ``joint_trajectory`` (default): the commands the reference walk sent, each at the sim time of the
   state it answered. A CPG that reproduces them and answers the sim's states the same way sends what
-  the walk sent -- and those commands replayed open loop walk 100 % of the recorded distance.
+  the walk sent.
 - ``joint_states``: the measured angles, as the thesis taught its CPG. They lag the commands
-  (servo lag, sag under load); replayed as commands they walk ~86 % (issue 3).
+  (servo lag, sag under load), so replayed as commands they walk less far than the walk did.
 
 Only whole steady cycles are kept (``nao_cpg.bag.steady_cycles``: the start and stop of the walk
 dropped), so the signal can be looped periodically for as long as learning runs.
