@@ -7,7 +7,7 @@ when the torso gets 1.0 m ahead (along the start heading, horizontally) without 
 6° inclines 50 %; ``TerrainStudy.table_markdown()`` puts those next to the simulated success rates.
 
 Each gait is run as it is elsewhere in the package, in this process's library (``NaoSim`` stepped
-directly, as ``ga.episode`` does):
+by ``nao_cpg.episode.run``, as ``ga.episode`` does):
 
 * ``reference``: ``WalkEngine`` (arm swing on, no odometry feedback: how ``record`` recorded the
   walk the CPG learned) from StandInit, ``move_to(REFERENCE_GOAL_M, 0, 0)``. The engine plans open
