@@ -57,7 +57,8 @@ def _ga(args) -> int:
     from nao_cpg.stages.ga import run_ga_stage
     out = run_ga_stage(args.output, **_ga_options(args), domain_id=args.domain_id)
     best = load_checkpoint(out)["history"][-1]
-    print(f"[ga] done: best cost {best['best_cost']:.4g}; log {out / 'individuals.csv'}, best params {out / 'best.yaml'}, "
+    print(f"[ga] done: best cost {best['best_cost']:.4g}; log {out / 'individuals.csv'}, "
+          f"best params {out / 'best.yaml'}, "
           f"plot {out / 'fitness.png'}")
     return 0
 
@@ -222,7 +223,8 @@ def _add_demo_and_record(sub) -> None:
     """``demo`` and ``record``: the demo records first, so it takes record's arguments and its own."""
     for name, func, text in (("demo", _demo, "the whole pipeline: picture, record, learn, walk, GA (a small budget), "
                                               "walk tuned, terrain, push, report"),
-                             ("record", _record, "record the reference gait (moveTo straight ahead) to a bag, with figures")):
+                             ("record", _record,
+                              "record the reference gait (moveTo straight ahead) to a bag, with figures")):
         p = sub.add_parser(name, help=text)
         _add_output(p)
         p.add_argument("--distance", type=float, default=1.0, help="moveTo distance straight ahead (m, default 1.0)")
@@ -278,7 +280,8 @@ def _add_report(sub) -> None:
 def _add_learn(sub) -> None:
     le = sub.add_parser("learn", help="learn the CPG from the recorded gait, with the thesis' figures")
     _add_output(le)
-    le.add_argument("--bag", default=None, help="bag to learn from (default: <output>/reference_walk, else the shipped one)")
+    le.add_argument("--bag", default=None,
+                    help="bag to learn from (default: <output>/reference_walk, else the shipped one)")
     le.add_argument("--source", default="joint_trajectory", choices=("joint_trajectory", "joint_states"),
                     help="the walk's commands (default) or the measured angles (as the thesis)")
     le.add_argument("--no-rates", action="store_true", help="skip the thesis' low/high learning-rate comparison")

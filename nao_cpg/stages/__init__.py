@@ -105,7 +105,8 @@ def _start_worker(initializer: Callable | None, initargs: tuple) -> None:
 
 
 @contextmanager
-def process_pool(workers: int, initializer: Callable | None = None, initargs: tuple = ()) -> Iterator[ProcessPoolExecutor]:
+def process_pool(workers: int, initializer: Callable | None = None,
+                 initargs: tuple = ()) -> Iterator[ProcessPoolExecutor]:
     """A ProcessPoolExecutor whose workers leave signals to the parent and that, when the block raises
     (Ctrl-C, SIGTERM, a failed trial), drops its queued work and ends its worker processes at once
     instead of waiting for them (the executor has no public way to do that: its ``_processes``)."""
