@@ -26,6 +26,36 @@ class SimNode(Node):
     def __init__(self):
         super().__init__("sim_node")
         self.params = ParameterTable(self)
+        self.sim = self._make_sim()
+        self.add_on_set_parameters_callback(self.params.refuse)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
+        self.pub_odom = self.create_publisher(Odometry, "odom", 10)
+        self.pub_imu = self.create_publisher(Imu, "imu", 10)
+        self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", 10)
+        self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
+        self.pub_com = self.create_publisher(PointStamped, "com", 10)
+        self.pub_margin = self.create_publisher(Float32, "support_margin", 10)
+        self.fallen = StatePublisher(self, "fallen")
+        self.fell_now = False  # fallen turned true in the last state published
+        self.pub_clock = self.create_publisher(Clock, "clock", 10)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_service(Trigger, "reset_simulation", self._on_reset)
+        self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
+        self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
+        self.state_stamp = 0.0
+        self.paused = False
+        self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
+        self.reset_stamp = 0.0  # ROS time of the last reset_simulation
+        self.answered = False
+        self.rejections = LogThrottle()
+        self.get_logger().info(
+            f"NAO in pybullet: {self.sim.physics_hz} Hz physics, {self.sim.control_hz} Hz control, terrain "
+            f"{self.sim.terrain.kind}, lockstep {self.lockstep}, real_time_factor {self.real_time_factor}, "
+            f"robot {self.sim.urdf}")
+
+    def _make_sim(self) -> NaoSim:
+        """The parameters (each with its check), and the NaoSim they describe."""
         d = self.params.declare
         urdf = d("urdf", "", "robot URDF file ('' = the package's urdf/nao.urdf)")
         gui = d("gui", False, "open pybullet's GUI (needs a display)")
@@ -58,34 +88,8 @@ class SimNode(Node):
             model.posture(posture)
         except KeyError as exc:
             raise ParameterError(f"initial_posture: {exc.args[0]}") from None
-        self.sim = NaoSim(urdf=urdf or None, physics_hz=physics_hz, control_hz=control_hz,
-                          fraction_max_speed=fraction, initial_posture=posture, terrain=terrain,
-                          solver_iterations=solver_iterations, gui=gui)
-        self.state_stamp = 0.0
-        self.add_on_set_parameters_callback(self.params.refuse)
-        self.add_post_set_parameters_callback(self._apply_parameters)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
-        self.pub_odom = self.create_publisher(Odometry, "odom", 10)
-        self.pub_imu = self.create_publisher(Imu, "imu", 10)
-        self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", 10)
-        self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
-        self.pub_com = self.create_publisher(PointStamped, "com", 10)
-        self.pub_margin = self.create_publisher(Float32, "support_margin", 10)
-        self.fallen = StatePublisher(self, "fallen")
-        self.fell_now = False  # fallen turned true in the last state published
-        self.pub_clock = self.create_publisher(Clock, "clock", 10)
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
-        self.create_service(Trigger, "reset_simulation", self._on_reset)
-        self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
-        self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
-        self.paused = False
-        self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
-        self.reset_stamp = 0.0  # ROS time of the last reset_simulation
-        self.answered = False
-        self.rejections = LogThrottle()
-        self.get_logger().info(
-            f"NAO in pybullet: {physics_hz} Hz physics, {control_hz} Hz control, terrain {terrain.kind}, "
-            f"lockstep {self.lockstep}, real_time_factor {self.real_time_factor}, robot {self.sim.urdf}")
+        return NaoSim(urdf=urdf or None, physics_hz=physics_hz, control_hz=control_hz, fraction_max_speed=fraction,
+                      initial_posture=posture, terrain=terrain, solver_iterations=solver_iterations, gui=gui)
 
     def now_s(self) -> float:
         return self.time_offset + self.sim.time
