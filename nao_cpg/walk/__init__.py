@@ -5,6 +5,15 @@ Pure numpy/scipy (no ROS, no pybullet): goals in, joint angles out, one control 
 * ``engine.WalkEngine`` - the API: ``move_to(x, y, theta)``, ``move(vx, vy, wz)``, ``stop()``,
   ``move_init()``, ``step()`` (the 26 joint angles for the next tick), ``walking``.
 * ``params.WalkParameters`` - every tunable number, with NAOqi's gait-parameter names and defaults.
+* ``goals`` - what the engine walks toward: ``MoveTo``, ``Velocity``, ``Stop``.
+* ``plan.FootstepPlan`` - the feet, the footsteps ahead, the ZMP reference through them, re-planning
+  for a new goal (the step in the air is kept).
+* ``posture.PostureSolver`` - joint angles for the feet and a CoM target (upright torso, Newton steps
+  on its position, closed-form leg IK).
+* ``multibody.ZmpCorrection`` - the multibody ZMP predicted along the plan minus the cart-table's,
+  subtracted from the reference the preview controller tracks.
+* ``arms.ArmSwing`` - the arms swinging opposite to the legs (``arm_swing``).
+* ``feedback.OdometryFeedback`` - a ``moveTo`` goal fixed in the measured world frame (``odometry_feedback``).
 * ``preview.PreviewController`` - ZMP preview control of the cart-table model (Kajita et al. 2003):
   jerk input, ZMP-error integral, gains from the discrete Riccati equation.
 * ``footsteps`` - ground-plane poses, ALMotion's footstep clipping, the planners for a goal pose and

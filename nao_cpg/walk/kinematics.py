@@ -112,8 +112,8 @@ class Kinematics:
     def __init__(self):
         self.joints = model.joints()
         self._by_child = {j.child: j for j in self.joints}
-        self.masses = {l.name: l.mass for l in model.links()}
-        self.coms = {l.name: np.array(l.com) for l in model.links()}
+        self.masses = {link.name: link.mass for link in model.links()}
+        self.coms = {link.name: np.array(link.com) for link in model.links()}
         self.total_mass = float(sum(self.masses.values()))
         self.frames = {n: (f["parent"], np.array(f["xyz"])) for n, f in model.facts()["frames"].items()}
         self._order = self._topological()
