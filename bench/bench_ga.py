@@ -112,7 +112,8 @@ def main() -> None:
     print("best genes: " + ", ".join(f"{n} {float(best[n]):.4g}" for n in names) +
           f"; distance {dist(best):.3f} m (fell {best['fell']}) in {args.episode_s:g} s")
     print(f"best / initial population's best ({dist(initial):.3f} m) = {dist(best) / max(dist(initial), 1e-9):.2f} "
-          f"(target >= 1.5); best / untuned CPG ({ros.distance_m:.3f} m) = {dist(best) / max(ros.distance_m, 1e-9):.2f}")
+          f"(target >= 1.5); best / untuned CPG ({ros.distance_m:.3f} m) = "
+          f"{dist(best) / max(ros.distance_m, 1e-9):.2f}")
     print(f"log {ga_dir / 'individuals.csv'}; plot {ga_dir / 'fitness.png'}; best params {ga_dir / 'best.yaml'}")
 
 

@@ -68,7 +68,8 @@ def test_finds_the_optimum_with_the_thesis_settings(straight):
     print(f"\nbest {res.best_genes}, cost {res.best_cost:.5f}, {res.evaluations} episodes "
           f"({ev.calls} evaluate calls) for {s.population * (s.generations + 1)} population slots")
     assert abs(res.best_genes["epsilon"] - 0.3) < 0.05 and abs(res.best_genes["eta"] - 0.6) < 0.05
-    assert res.best_result.distance_m > 1.497 and res.best_cost == pytest.approx(1 / (res.best_result.distance_m + 0.01))
+    assert res.best_result.distance_m > 1.497
+    assert res.best_cost == pytest.approx(1 / (res.best_result.distance_m + 0.01))
     # best per generation never worsens (elitism) and the history has generations 0..20
     best = [h.best_cost for h in res.history]
     assert [h.generation for h in res.history] == list(range(21))

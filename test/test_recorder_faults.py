@@ -153,7 +153,8 @@ def test_full_disk_closes_the_bag_and_the_node_lives_on(graph, ros, tmp_path, re
         status = _status(ros, n)
         if not status.success:
             break
-    print(f"{disk} {storage}: after {sent} joint_states of {joints} joints, ~/status: {status.success}, {status.message}")
+    print(f"{disk} {storage}: after {sent} joint_states of {joints} joints, "
+          f"~/status: {status.success}, {status.message}")
     log = graph.log(n)
     assert proc.poll() is None, f"recorder_node died:\n{log[-3000:]}"
     assert not status.success and "recording stopped" in status.message and reason in status.message, status.message

@@ -430,7 +430,8 @@ def replay(procs, module_graph, ros):
     def start(path, source):
         state["proc"] = module_graph.start("replay_node", namespace=NS, log="replay_node",
                                            params={"bag": path, "source": source})
-        return ros.listen(JointTrajectory, name("joint_trajectory")), ros.listen(Bool, name("replay_node/playing"), latched=True)
+        commands = ros.listen(JointTrajectory, name("joint_trajectory"))
+        return commands, ros.listen(Bool, name("replay_node/playing"), latched=True)
     yield start
     if "proc" in state:
         assert state["proc"].poll() is None, module_graph.log("replay_node")[-3000:]

@@ -29,8 +29,8 @@ from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes.ahead import Ahead
-from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare, number, run_node,
-                                  spin_until_shutdown)
+from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare,
+                                  number, run_node, spin_until_shutdown)
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
