@@ -23,12 +23,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the source tree'
 
 from nao_cpg.client import GraphClient  # noqa: E402
 from nao_cpg.graph import NodeGraph  # noqa: E402
+from nao_cpg.stamps import stamp_seconds
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _t(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp)
 
 
 def one_run(kind: str, workdir: Path) -> dict:

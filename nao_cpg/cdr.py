@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from nao_cpg.stamps import to_sec_nanosec
+from nao_cpg.stamps import seconds, to_sec_nanosec
 
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE
 _ZEROS9 = (0.0,) * 9
@@ -215,7 +215,7 @@ def read_odometry(data: bytes) -> tuple[float, tuple]:
     sec, nanosec = r.stamp()
     r.string()
     r.string()
-    return sec + nanosec * 1e-9, r.f64(7)
+    return seconds(sec, nanosec), r.f64(7)
 
 
 def read_float32(data: bytes) -> float:

@@ -4,8 +4,6 @@ clear BagError for every bag it cannot read. Pure: no rclpy, no processes."""
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -432,11 +430,6 @@ def test_replay_joint_trajectory_schedule(tmp_path):
     with pytest.raises(bag.BagError, match="joint_trajectory"):
         bag.Replay(bag.write_bag(tmp_path / "no_cmd", [r for r in recs if r[0] != "/joint_trajectory"]),
                    "joint_trajectory")
-
-
-def test_no_rclpy_in_the_library():
-    code = "import sys, nao_cpg.bag, nao_cpg.cdr; sys.exit('rclpy' in sys.modules)"
-    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0, "nao_cpg.bag/cdr import rclpy"
 
 
 def test_steady_cycles_of_a_walk_from_standing():

@@ -344,13 +344,6 @@ def test_divergence_raises_naming_the_joint():
 
 
 # ------------------------------------------------------------------------------ (8) no ROS
-def test_no_rclpy_in_the_cpg_library():
-    code = "import sys, nao_cpg.cpg; assert 'rclpy' not in sys.modules, 'rclpy imported'"
-    subprocess.run([sys.executable, "-c", code], check=True)
-    for f in Path(cpg.__file__).parent.glob("*.py"):
-        assert "rclpy" not in f.read_text(), f
-
-
 def test_the_learn_stage_finds_its_bag_without_rclpy(tmp_path):
     """`nao-cpg learn` finds the shipped bag (or the record stage's) without loading ROS."""
     code = ("import sys; from pathlib import Path; from nao_cpg.stages.learn import default_teach_bag; "

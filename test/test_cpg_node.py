@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.model import WALK_JOINTS
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 WALK_TIMEOUT = 300.0  # wall s for 20 s of sim time
@@ -142,8 +143,8 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     response = ros.call(Trigger, "cpg_node/start", timeout=30.0)
     assert response.success, response.message
     assert ros.spin_until(lambda: running.last is not None and running.last.data, 30.0)
-    start, t0 = odom.last.pose.pose.position, odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9
-    assert ros.spin_until(lambda: (odom.last.header.stamp.sec + odom.last.header.stamp.nanosec * 1e-9) - t0 >= 20.0
+    start, t0 = odom.last.pose.pose.position, stamp_seconds(odom.last.header.stamp)
+    assert ros.spin_until(lambda: (stamp_seconds(odom.last.header.stamp)) - t0 >= 20.0
                           or fallen.last.data, WALK_TIMEOUT)
     end = odom.last.pose.pose.position
     walked = math.hypot(end.x - start.x, end.y - start.y)

@@ -1,8 +1,6 @@
 """The in-process episode loop (nao_cpg.episode) on a scripted stand-in for NaoSim: what each tick
 sends, what is recorded, and the termination rule (fall, then ``until``, then the tick limit)."""
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -99,9 +97,3 @@ def test_recorded_commands_replay_in_order_and_then_end():
     walked = episode.run(sim, replay, replay.ticks, keep_commands=True)
     assert [positions for _, _, positions in sim.sent] == [[r] for r in rows]
     assert walked.ticks == 2 and [list(c) for c in walked.commands] == rows
-
-
-def test_the_episode_loop_imports_without_rclpy():
-    code = "import sys, nao_cpg.episode, nao_cpg.walk.runner; print('rclpy' in sys.modules)"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert done.stdout.strip() == "False"

@@ -7,6 +7,7 @@ from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 STEP = {"terrain": "step", "terrain_step_height_m": 0.03, "terrain_distance_m": 0.15}
@@ -14,7 +15,7 @@ WALL_TIMEOUT = 120.0
 
 
 def _t(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp)
 
 
 def _graph_with(graph, ros, controller: str, params: dict):

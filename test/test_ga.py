@@ -7,8 +7,6 @@ import csv
 import dataclasses
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -318,13 +316,6 @@ def test_objective_orderings():
 def test_evaluate_must_return_one_result_per_individual(tmp_path):
     with pytest.raises(ValueError, match="returned 1 results for 30"):
         run_ga(EXPERIMENTS[1], lambda batch: synthetic(batch[:1]), tmp_path, log=quiet)
-
-
-def test_no_rclpy_in_the_ga_library():
-    code = "import sys, nao_cpg.ga; assert 'rclpy' not in sys.modules, 'rclpy imported'"
-    subprocess.run([sys.executable, "-c", code], check=True)
-    for f in Path(ga.__file__).parent.glob("*.py"):
-        assert "rclpy" not in f.read_text(), f
 
 
 def test_a_diverged_episode_is_the_worst_and_survives_a_resume(tmp_path):

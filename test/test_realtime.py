@@ -10,6 +10,7 @@ from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 SIM_PARAMS = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
@@ -17,7 +18,7 @@ WALL_TIMEOUT = 120.0  # wall s for walks of 15-20 s of sim time in real time
 
 
 def _t(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp)
 
 
 @pytest.fixture

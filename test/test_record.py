@@ -17,6 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import bag
 from nao_cpg.figures.gait import reference_gait_figures
 from nao_cpg.stages.record import start_nodes, walk_and_record
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
@@ -24,7 +25,7 @@ WALK_TIMEOUT = 300.0  # wall s for a 1 m walk (~15 s of sim time at 2-10x real t
 
 
 def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return stamp_seconds(msg.header.stamp)
 
 
 def _forward(start, end) -> float:

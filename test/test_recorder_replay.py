@@ -24,6 +24,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import bag, cdr, model
 from nao_cpg.nodes.messages import set_angles_msg
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 
@@ -51,7 +52,7 @@ RECORD_S = 3.6
 
 def t_of(msg) -> float:
     s = msg.header.stamp
-    return s.sec + s.nanosec * 1e-9
+    return stamp_seconds(s)
 
 
 def name(rel: str) -> str:

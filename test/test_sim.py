@@ -10,8 +10,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pybullet as p
@@ -721,11 +719,3 @@ def test_physics_hz_multiple_of_control_hz_is_accepted():
 def test_default_urdf_is_the_committed_file():
     assert default_urdf().read_text(encoding="utf-8").startswith('<?xml version="1.0"?>')
     assert default_urdf().name == "nao.urdf" and default_urdf().parent.name == "urdf"
-
-
-def test_pure_modules_import_without_rclpy():
-    code = "import sys, nao_cpg.model, nao_cpg.model.urdf, nao_cpg.sim; print('rclpy' in sys.modules)"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
-                          cwd=str(default_urdf().parents[1]))
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "False"

@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from nao_cpg import model
+from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
 
@@ -43,7 +44,7 @@ START_TIMEOUT = 60.0  # wall s for a sim_node to come up (2 shared cores: be gen
 # ------------------------------------------------------------------------------------ helpers
 def t_of(msg) -> float:
     stamp = msg.header.stamp if hasattr(msg, "header") else msg.clock
-    return stamp.sec + stamp.nanosec * 1e-9
+    return stamp_seconds(stamp)
 
 
 def trajectory(names, points, stamp=None) -> JointTrajectory:

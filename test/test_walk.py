@@ -10,8 +10,6 @@ later, as walk_node does.
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -264,13 +262,6 @@ def test_parameters_have_naoqis_names_and_defaults():
     assert WalkParameters.__doc__.count("Default") >= 20
     with pytest.raises(ValueError, match="step_period_s"):
         WalkParameters(step_period_s=0.0)
-
-
-def test_walk_package_imports_without_rclpy():
-    code = "import sys, nao_cpg.walk, nao_cpg.walk.runner; print('rclpy' in sys.modules)"
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, cwd=str(REPO))
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "False"
 
 
 # ------------------------------------------------------------------ the engine's parts

@@ -29,6 +29,7 @@ from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes.ahead import Ahead
+from nao_cpg.stamps import seconds
 from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare,
                                   number, run_node, spin_until_shutdown)
 
@@ -219,7 +220,7 @@ class CpgNode(Node):
                                     throttle_duration_sec=5.0)
             return
         self.measured = dict(zip(names, position.tolist()))
-        t = sec + nanosec * 1e-9
+        t = seconds(sec, nanosec)
         if self.start_pending:
             self.start_pending = False
             self.report(*self.begin(t))

@@ -4,22 +4,16 @@ from __future__ import annotations
 import re
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from nao_cpg.stamps import stamp_seconds, to_sec_nanosec
+
 
 def stamp(t: float) -> Time:
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def seconds(t: Time) -> float:
-    return t.sec + t.nanosec * 1e-9
-
-
-def duration_s(d) -> float:
-    return d.sec + d.nanosec * 1e-9
+    sec, nanosec = to_sec_nanosec(t)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def set_angles_msg(t: float, names, positions) -> JointTrajectory:
@@ -57,7 +51,7 @@ def parse_trajectory(msg: JointTrajectory):
             given = len(getattr(pt, field))
             if given and given != len(names):
                 raise TrajectoryError(f"point {k} has {given} {field} for {len(names)} joint_names")
-    times = np.array([duration_s(pt.time_from_start) for pt in msg.points])
+    times = np.array([stamp_seconds(pt.time_from_start) for pt in msg.points])
     positions = np.array([list(pt.positions) for pt in msg.points], float)
     bad = np.argwhere(~np.isfinite(positions))
     if bad.size:
@@ -95,10 +89,9 @@ def message_class(msgtype: str):
         raise ValueError(f"message type {msgtype!r} is not installed") from None
 
 
-def duration(t: float):
-    from builtin_interfaces.msg import Duration
-    ns = int(round(t * 1e9))
-    return Duration(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+def duration(t: float) -> Duration:
+    sec, nanosec = to_sec_nanosec(t)
+    return Duration(sec=sec, nanosec=nanosec)
 
 
 def trajectory_msg(t: float, names, points, frame_id: str = "") -> JointTrajectory:

@@ -17,6 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import bag
 from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import ParameterError, StatePublisher, declare, run_node, spin_until_shutdown
+from nao_cpg.stamps import stamp_seconds
 
 
 class ReplayNode(Node):
@@ -76,7 +77,7 @@ class ReplayNode(Node):
         return True, f"playing {replay.bag} ({replay.source}, {replay.duration_s:.2f} s) from the next clock tick"
 
     def _on_clock(self, msg: Clock) -> None:
-        t = m.seconds(msg.clock)
+        t = stamp_seconds(msg.clock)
         if not self.playing:  # an empty trajectory answers the tick: a lockstep sim steps on at once
             idle = JointTrajectory()
             idle.header.stamp = msg.clock

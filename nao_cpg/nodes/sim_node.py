@@ -18,6 +18,7 @@ from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import (LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor, number,
                                   run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
+from nao_cpg.stamps import stamp_seconds
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
 
@@ -102,7 +103,7 @@ class SimNode(Node):
                 setattr(self, prm.name, prm.value)
 
     def _on_trajectory(self, msg: JointTrajectory) -> None:
-        stamp = m.seconds(msg.header.stamp)
+        stamp = stamp_seconds(msg.header.stamp)
         if self.lockstep and 0.0 < stamp < self.reset_stamp - 1e-9:
             # A lockstep answer to a state from before the last reset_simulation that was still in
             # flight when the reset came (topics and services are not ordered with each other):

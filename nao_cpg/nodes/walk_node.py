@@ -25,8 +25,9 @@ from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, StatePublisher, declare, number, run_node,
                                   spin_until_shutdown)
-from nao_cpg.walk.engine import WalkEngine
 from nao_cpg.geometry import yaw_of_quaternion
+from nao_cpg.stamps import stamp_seconds
+from nao_cpg.walk.engine import WalkEngine
 from nao_cpg.walk.params import WalkParameters
 
 
@@ -92,7 +93,7 @@ class WalkNode(Node):
         q = msg.pose.pose.orientation
         self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y,
                                   yaw_of_quaternion(q.x, q.y, q.z, q.w),
-                                  self.ahead.controller_time(m.seconds(msg.header.stamp)))
+                                  self.ahead.controller_time(stamp_seconds(msg.header.stamp)))
 
     def _on_fallen(self, msg: Bool) -> None:
         was, self.fallen = self.fallen, msg.data
@@ -110,7 +111,7 @@ class WalkNode(Node):
         return response
 
     def _on_state(self, msg: JointState) -> None:
-        t = m.seconds(msg.header.stamp)
+        t = stamp_seconds(msg.header.stamp)
         cmd = JointTrajectory()
         cmd.header.stamp = msg.header.stamp
         if self.goal is not None and self.fallen:  # decided now: a reset's word may arrive just after the goal
