@@ -106,6 +106,19 @@ if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
+# The files that take longest go first: ``./run test`` hands whole files to its two processes in
+# collection order, and a long file started last would leave one process working alone at the end.
+LONGEST_FIRST = ("test_cli.py", "test_sim_node.py", "test_ga_node.py", "test_walk_stage.py", "test_record.py",
+                 "test_recorder_replay.py", "test_walk.py", "test_network.py", "test_realtime.py", "test_push.py",
+                 "test_terrain.py", "test_falls.py", "test_cpg_node.py", "test_recorder_faults.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    order = {id(item): k for k, item in enumerate(items)}
+    items.sort(key=lambda item: (rank.get(item.path.name, len(rank)), order[id(item)]))
+
+
 _STARTED = pytest.StashKey[float]()
 
 

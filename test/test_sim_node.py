@@ -409,6 +409,7 @@ def lockstep_sim(lockstep_sim_proc, module_graph, ros):
     sim.wait_first()
     yield sim
     sim.alive()
+    sim.trigger("pause_physics")  # between tests: without a controller it would run flat out, a core's worth
 
 
 @pytest.fixture
@@ -525,14 +526,17 @@ def sim(shared_sim_proc, module_graph, ros):
     """The shared sim_node (no namespace), reset to StandInit at the origin and settled."""
     s = Sim(ros, "", shared_sim_proc, module_graph)
     s.wait_first()
-    s.trigger("unpause_physics")  # in case a failed test left it paused
+    s.trigger("unpause_physics")  # paused between tests (it runs as fast as it can: a core's worth)
     s.reset()
     yield s
     s.alive()
+    s.trigger("pause_physics")
 
 
 def test_joint_states_all_joints_stamped_with_sim_time(sim, ros):
     clock = sim.listen(Clock, "clock")
+    assert ros.spin_until(lambda: clock.last is not None, 10.0), "no clock"  # published once subscribed
+    sim.js.clear()
     sim.run_for(0.5)
     msgs = list(sim.js.msgs)
     last = msgs[-1]
@@ -577,8 +581,10 @@ def test_standing_sensors(sim, ros):
     assert math.sqrt(tw.x ** 2 + tw.y ** 2 + tw.z ** 2) < 0.05
 
     imu = ls["imu"].last
-    a = imu.linear_acceleration
-    assert abs(a.z - 9.81) < 0.5 and abs(a.x) < 1.0 and abs(a.y) < 1.0, (a.x, a.y, a.z)
+    # the accelerometer of a standing robot: +g up, on average over the last 0.2 s (a tick's reading jitters)
+    a = np.mean([[m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z]
+                 for m in list(ls["imu"].msgs)[-20:]], axis=0)
+    assert abs(a[2] - 9.81) < 0.5 and abs(a[0]) < 1.0 and abs(a[1]) < 1.0, a
     g = imu.angular_velocity
     assert max(abs(g.x), abs(g.y), abs(g.z)) < 0.2
     assert abs(imu.orientation.w) > 0.99
@@ -602,7 +608,7 @@ def test_standing_sensors(sim, ros):
 
     assert 0.04 < ls["support_margin"].last.data < 0.12, "the CoP several cm inside the support polygon"
     assert not any(mm.data for mm in ls["fallen"].msgs), "fallen while standing"
-    print(f"standing: torso z {p.z:.4f} m, imu a_z {a.z:.3f} m/s2, fsr sum {sum(fsr.data):.2f} N "
+    print(f"standing: torso z {p.z:.4f} m, imu a_z {a[2]:.3f} m/s2, fsr sum {sum(fsr.data):.2f} N "
           f"(weight {weight:.2f} N), cop ({cop.point.x:.4f}, {cop.point.y:.4f}), "
           f"com ({com.point.x:.4f}, {com.point.y:.4f}, {com.point.z:.4f})")
     for k in ("odom", "imu", "cop", "com"):
