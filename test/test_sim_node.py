@@ -525,8 +525,8 @@ def shared_sim_proc(module_graph):
 def sim(shared_sim_proc, module_graph, ros):
     """The shared sim_node (no namespace), reset to StandInit at the origin and settled."""
     s = Sim(ros, "", shared_sim_proc, module_graph)
+    s.trigger("unpause_physics", timeout=START_TIMEOUT)  # paused between tests (flat out, it burns a core)
     s.wait_first()
-    s.trigger("unpause_physics")  # paused between tests (it runs as fast as it can: a core's worth)
     s.reset()
     yield s
     s.alive()
