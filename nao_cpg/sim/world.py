@@ -1,35 +1,27 @@
-"""The NAO in a pybullet world: load, reset, step, command, sense (no ROS import)."""
+"""The NAO in a pybullet world: load, reset, step, command, and read its sensors (sim/sensors.py computes
+what they sense); no ROS import."""
 from __future__ import annotations
 
 import contextlib
 import math
 import os
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pybullet as p
 
 from nao_cpg import model
+from nao_cpg.files import package_file
 from nao_cpg.model.urdf import SELF_COLLISION_LINKS
 from nao_cpg.sim.commands import JointCommander
+from nao_cpg.sim.sensors import (GRAVITY, IMU_OFFSET, ImuReading, TorsoState, centre_of_pressure, cross, fsr_forces,
+                                 imu_reading)
 from nao_cpg.sim.terrain import Terrain
-
-GRAVITY = 9.81
 
 
 def default_urdf() -> Path:
     """The package's nao.urdf: the source tree's, else the installed share/nao_cpg/urdf one."""
-    here = Path(__file__).resolve().parents[2] / "urdf" / "nao.urdf"
-    if here.exists():
-        return here
-    prefixes = os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-    import sys
-    for prefix in [*prefixes, sys.prefix]:
-        cand = Path(prefix) / "share" / "nao_cpg" / "urdf" / "nao.urdf"
-        if prefix and cand.exists():
-            return cand
-    raise FileNotFoundError("nao.urdf not found in the source tree nor in <prefix>/share/nao_cpg/urdf")
+    return package_file("urdf/nao.urdf")
 
 
 def display_problem() -> str | None:
@@ -42,11 +34,6 @@ def display_problem() -> str | None:
     if host in ("", "unix") and not os.path.exists(f"/tmp/.X11-unix/X{number.split('.')[0]}"):
         return f"no X server for DISPLAY={display}"
     return None
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for 3-vectors (np.cross costs ~40x more for one pair)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @contextlib.contextmanager
@@ -64,34 +51,6 @@ def _quiet_stdout():
         finally:
             os.dup2(fd, 1)
             os.close(fd)
-
-
-@dataclass(frozen=True)
-class TorsoState:
-    """Torso link frame in the world: position (m), orientation quaternion (x, y, z, w), linear
-    velocity of the frame origin (m/s, world), angular velocity (rad/s, world)."""
-
-    position: np.ndarray
-    orientation: np.ndarray
-    linear_velocity: np.ndarray
-    angular_velocity: np.ndarray
-
-    def rotation(self) -> np.ndarray:
-        return np.array(p.getMatrixFromQuaternion(self.orientation.tolist())).reshape(3, 3)
-
-    def tilt(self) -> float:
-        """Angle (rad) between the torso's z axis and the world vertical."""
-        return float(math.acos(np.clip(self.rotation()[2, 2], -1.0, 1.0)))
-
-
-@dataclass(frozen=True)
-class ImuReading:
-    """Torso IMU: orientation (x, y, z, w, world), gyro (rad/s) and accelerometer (m/s^2, includes
-    gravity: +9.81 on z at rest) in the torso frame."""
-
-    orientation: np.ndarray
-    angular_velocity: np.ndarray
-    linear_acceleration: np.ndarray
 
 
 class NaoSim:
@@ -408,8 +367,8 @@ class NaoSim:
         pos, orn = p.multiplyTransforms(com_pos, com_orn, *self._inertial_to_link)
         pos, com_pos = np.array(pos), np.array(com_pos)
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        self._torso = TorsoState(pos, np.array(orn), lin + _cross(ang, pos - com_pos), ang)
-        self._imu_velocity = lin + _cross(ang, pos + rot @ IMU_OFFSET - com_pos)
+        self._torso = TorsoState(pos, np.array(orn), lin + cross(ang, pos - com_pos), ang)
+        self._imu_velocity = lin + cross(ang, pos + rot @ IMU_OFFSET - com_pos)
         self._contacts = None
         if not self.fallen:
             ground = float(self.terrain.height(pos[0], pos[1]))
@@ -423,10 +382,7 @@ class NaoSim:
         return self._torso
 
     def imu(self) -> ImuReading:
-        rot = self._torso.rotation()
-        gyro = rot.T @ self._torso.angular_velocity
-        accel = rot.T @ (self._accel + np.array([0.0, 0.0, GRAVITY]))
-        return ImuReading(self._torso.orientation.copy(), gyro, accel)
+        return imu_reading(self._torso, self._accel)
 
     def _foot_contacts(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
         """Per foot: (foot link, contact points on the sole (K, 3) world, normal forces (K,)); read
@@ -440,35 +396,13 @@ class NaoSim:
         return self._contacts
 
     def fsr(self) -> np.ndarray:
-        """The 8 FSR forces (N) in the order LFsrFL, LFsrFR, LFsrRL, LFsrRR, RFsrFL, RFsrFR, RFsrRL, RFsrRR.
-
-        Each contact force is split onto the four sensors of its foot by bilinear weights of where it
-        acts (points outside the sensors' rectangle go to its nearest edge), so a foot's four readings
-        add up to the normal force it carries."""
-        out = [0.0] * 8
-        for k, (foot, points, forces) in enumerate(self._foot_contacts()):
-            if not len(forces):
-                continue
-            (ox, oy, oz), orn = self._link_pose(foot)
-            r = p.getMatrixFromQuaternion(orn)  # row-major R; local = R^T (point - origin)
-            (x0, x1), (y0, y1) = self._fsr_box[foot]
-            for (px, py, pz), f in zip(points.tolist(), forces.tolist()):
-                dx, dy, dz = px - ox, py - oy, pz - oz
-                u = min(max((r[0] * dx + r[3] * dy + r[6] * dz - x0) / (x1 - x0), 0.0), 1.0)
-                v = min(max((r[1] * dx + r[4] * dy + r[7] * dz - y0) / (y1 - y0), 0.0), 1.0)
-                out[4 * k] += f * u * v  # FL
-                out[4 * k + 1] += f * u * (1 - v)  # FR
-                out[4 * k + 2] += f * (1 - u) * v  # RL
-                out[4 * k + 3] += f * (1 - u) * (1 - v)  # RR
-        return np.array(out)
+        """The 8 FSR forces (N) in the order LFsrFL, LFsrFR, LFsrRL, LFsrRR, RFsrFL, RFsrFR, RFsrRL, RFsrRR
+        (``sensors.fsr_forces``)."""
+        return fsr_forces(self._foot_contacts(), self._link_pose, self._fsr_box)
 
     def cop(self) -> np.ndarray:
         """Centre of pressure of both feet (world, m); NaN when no foot touches the ground."""
-        points = np.vstack([pts for _, pts, _ in self._foot_contacts()])
-        forces = np.concatenate([f for _, _, f in self._foot_contacts()])
-        if forces.sum() <= 1e-9:
-            return np.full(3, np.nan)
-        return forces @ points / forces.sum()
+        return centre_of_pressure(self._foot_contacts())
 
     def support_margin(self, min_force_n: float = 1.0) -> float:
         """Signed distance (m) of the CoP to the edge of the support polygon (the convex hull of the soles
@@ -500,5 +434,3 @@ class NaoSim:
                                lightDirection=[1, 1, 2], shadow=1, physicsClientId=c)
         return np.asarray(img[2], dtype=np.uint8).reshape(height, width, 4)[:, :, :3]
 
-
-IMU_OFFSET = np.array(model.facts()["frames"]["ImuTorsoAccelerometer_frame"]["xyz"])
