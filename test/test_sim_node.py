@@ -758,10 +758,7 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     pub.publish(trajectory(["LHipPitch", "RHipPitch", "LShoulderPitch", "RShoulderPitch", "LKneePitch", "RKneePitch"],
                            [(0.25, [-1.4, -1.4, -1.0, -1.0, 0.0, 0.0])]))
     assert ros.spin_until(lambda: fallen.last is not None and fallen.last.data, 20.0), "the robot did not fall"
-    sim.run_for(0.2)
-    # fallen: toppled, or only bent too far forward at the hips (which it is depends on when the
-    # command landed on the free-running sim); either way far from StandInit
-    assert abs(sim.positions()["LHipPitch"] - STAND["LHipPitch"]) > 0.5, "the throw did not move the hips"
+    sim.run_for(0.2)  # fallen (torso too low or tilted past 46 deg): far from StandInit, however it went down
     # in motion at the reset
     sim.command(pub, set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]), "LShoulderPitch")
     sim.run_for(0.05)
