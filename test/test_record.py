@@ -39,8 +39,6 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     cmds = ros.listen(JointTrajectory, "joint_trajectory")
     assert ros.spin_until(lambda: js.last and odom.last and cmds.last, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
-    ros.spin_for(1.0)  # what was still on its way to this node when the recorder stopped
-
     assert not walked.fallen
     forward = _forward(walked.start, walked.end)
     assert abs(forward - 0.6) < 0.10, forward
@@ -48,6 +46,8 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
 
     states = bag.joint_states(walked.bag)
     t0, t1 = states.t[0], states.t[-1]
+    # what was still on its way to this node when the recorder stopped
+    assert ros.spin_until(lambda: _stamp(js.last) >= t1 and _stamp(odom.last) >= t1, 60.0)
     assert t1 - t0 >= walked.t_end - walked.t_goal + 0.5  # the walk and the standing around it
     assert np.allclose(np.diff(states.t), 0.01, atol=1e-6), "one joint_states per 10 ms tick, none lost"
 

@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from nao_cpg import model
+from nao_cpg.nodes.messages import reset_at
 from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
@@ -109,9 +110,13 @@ class Sim:
     def run_for(self, sim_s: float, timeout: float = 60.0) -> float:
         """Spin until ``sim_s`` more seconds of sim time have been seen on joint_states."""
         self.wait_first()
-        end = self.now + sim_s - 1e-6
-        assert self.ros.spin_until(lambda: self.now >= end, timeout), \
-            f"sim time did not advance {sim_s} s within {timeout} s wall (at {self.now:.3f}, wanted {end:.3f})"
+        return self.run_until(self.now + sim_s, timeout)
+
+    def run_until(self, t: float, timeout: float = 60.0) -> float:
+        """Spin until joint_states stamped ``t`` or later has come; the sim time reached."""
+        self.wait_first()
+        assert self.ros.spin_until(lambda: self.now >= t - 1e-6, timeout), \
+            f"sim time did not reach {t:.3f} within {timeout} s wall (at {self.now:.3f})"
         return self.now
 
     def command(self, pub, msg, joint: str, timeout: float = 10.0) -> float:
@@ -133,9 +138,14 @@ class Sim:
         k = list(msgs[0].name).index(joint)
         return np.array([t_of(mm) for mm in msgs]), np.array([mm.position[k] for mm in msgs])
 
-    def reset(self) -> None:
-        self.trigger("reset_simulation")
-        self.settle()
+    def reset(self, settle_s: float = 0.3) -> float:
+        """reset_simulation, then ``settle_s`` of states after it (older ones may still be on their
+        way); forget the joint_states seen so far. The ROS time of the reset."""
+        t = reset_at(self.trigger("reset_simulation").message)
+        self.run_until(t + settle_s)
+        self.js.clear()
+        self.ros.spin_until(lambda: self.js.last is not None, 10.0)
+        return t
 
     def settle(self, sim_s: float = 0.3) -> None:
         """Let the robot come to rest; then forget the joint_states seen so far."""
@@ -536,8 +546,11 @@ def sim(shared_sim_proc, module_graph, ros):
 def test_joint_states_all_joints_stamped_with_sim_time(sim, ros):
     clock = sim.listen(Clock, "clock")
     assert ros.spin_until(lambda: clock.last is not None, 10.0), "no clock"  # published once subscribed
+    first_clock = t_of(clock.msgs[0])
     sim.js.clear()
-    sim.run_for(0.5)
+    # joint_states still queued from before the clock was heard can come first on a loaded machine:
+    # run until half a second of them follows the first clock
+    sim.run_until(first_clock + 0.5)
     msgs = list(sim.js.msgs)
     last = msgs[-1]
     assert tuple(last.name) == NAMES, "joint_states must list the 26 NAOqi joints in NAOqi's Body order"
@@ -554,9 +567,11 @@ def test_joint_states_all_joints_stamped_with_sim_time(sim, ros):
     stamps = np.array([t_of(mm) for mm in msgs])
     assert np.allclose(np.diff(stamps), TICK, atol=1e-6), "joint_states skipped or repeated a tick"
     assert ros.spin_until(lambda: clock.last is not None and t_of(clock.last) >= stamps[-1], 10.0)
-    clocks = {round(t_of(c), 6) for c in clock.msgs}
-    common = [t for t in np.round(stamps, 6) if t >= min(clocks)]
-    assert common and all(t in clocks for t in common), "clock does not carry the joint_states stamps"
+    clocks = [round(t_of(c), 6) for c in clock.msgs]
+    ticks = set(np.round(stamps, 6))
+    heard = [t for t in clocks if stamps[0] - 1e-6 <= t <= stamps[-1] + 1e-6]
+    assert len(heard) >= 10, f"{len(heard)} clock messages within the joint_states' half second"
+    assert all(t in ticks for t in heard), "clock does not carry the joint_states stamps"
     ct = np.array([t_of(c) for c in clock.msgs])
     assert np.all(np.diff(ct) > 0), "clock must advance"
 
@@ -762,9 +777,8 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
     # in motion at the reset
     sim.command(pub, set_angles(["LShoulderPitch", "RShoulderPitch"], [1.8, 1.8]), "LShoulderPitch")
     sim.run_for(0.05)
-    sim.trigger("reset_simulation")
-    t_reset = sim.now
-    sim.run_for(0.6)
+    t_reset = reset_at(sim.trigger("reset_simulation").message)
+    sim.run_until(t_reset + 0.6)  # states from before the reset may still be on their way
     q = sim.positions()
     off = {n: round(q[n] - STAND[n], 4) for n in NAMES if abs(q[n] - STAND[n]) > 0.02}
     assert not off, f"not back in StandInit after reset: {off}"

@@ -21,6 +21,11 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, relia
 #: what a controller subscribes the sim's state with: only the newest is kept, stale ones are dropped
 NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
+#: what a per-tick topic is published with: a DDS writer keeping the last N drops the oldest sample even
+#: when a reliable reader has not got it yet, so N is 10 s of ticks, for a reader (a recorder on a
+#: loaded machine) that falls behind for a while
+STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
 #: a parameter check: the value -> None if acceptable, else what it must be ("must be > 0")
 Check = Callable[[Any], "str | None"]
 

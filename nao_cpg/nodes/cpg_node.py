@@ -30,7 +30,7 @@ from nao_cpg.files import package_file
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.stamps import seconds
-from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, ParameterTable, StatePublisher, declare,
+from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, ParameterTable, StatePublisher, declare,
                                   number, run_node, spin_until_shutdown)
 
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
@@ -73,8 +73,8 @@ class CpgNode(Node):
         self._signal = None  # (key, TeachingSignal) of the last learn
         self.player: CpgPlayer | None = None
         self.measured: dict[str, float] = {}
-        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
-        self.pub_output = self.create_publisher(JointState, "~/output", 10)
+        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
+        self.pub_output = self.create_publisher(JointState, "~/output", STREAM)
         self.running = StatePublisher(self, "~/running")
         self.fallen = False
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)

@@ -79,6 +79,23 @@ def paused_after(message: str) -> tuple[float, bool]:
     return float(found.group(1)), found.group(2) == "true"
 
 
+def reset_message(posture: str, t: float) -> str:
+    """reset_simulation's answer: the posture and the sim (ROS) time the reset happened at: the
+    states published after it are stamped later; ``reset_at`` reads it."""
+    return f"robot reset to {posture} at the origin at t={t:.9f} s"
+
+
+_RESET = re.compile(r"reset to \S+ at the origin at t=([0-9.eE+-]+) s")
+
+
+def reset_at(message: str) -> float:
+    """The time of a ``reset_message``; ValueError for any other text."""
+    found = _RESET.search(message)
+    if not found:
+        raise ValueError(f"not an answer of reset_simulation: {message!r}")
+    return float(found.group(1))
+
+
 def message_class(msgtype: str):
     """The rclpy message class of ``pkg/msg/Type`` (``sensor_msgs/msg/JointState``)."""
     import importlib

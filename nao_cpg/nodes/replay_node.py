@@ -16,7 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import bag
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.common import ParameterError, StatePublisher, declare, run_node, spin_until_shutdown
+from nao_cpg.nodes.common import STREAM, ParameterError, StatePublisher, declare, run_node, spin_until_shutdown
 from nao_cpg.stamps import stamp_seconds
 
 
@@ -38,7 +38,7 @@ class ReplayNode(Node):
                 self.load()
             except bag.BagError as exc:
                 raise ParameterError(f"bag: {exc}") from None
-        self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.state = StatePublisher(self, "~/playing")
         self.create_subscription(Clock, "clock", self._on_clock, 10)
         self.create_service(Trigger, "~/start", self._on_start)

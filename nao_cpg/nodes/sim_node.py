@@ -15,8 +15,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, model
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.common import (LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor, number,
-                                  run_node)
+from nao_cpg.nodes.common import (STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor,
+                                  number, run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
 from nao_cpg.stamps import stamp_seconds
 
@@ -30,16 +30,16 @@ class SimNode(Node):
         self.sim = self._make_sim()
         self.add_on_set_parameters_callback(self.params.refuse)
         self.add_post_set_parameters_callback(self._apply_parameters)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", 10)
-        self.pub_odom = self.create_publisher(Odometry, "odom", 10)
-        self.pub_imu = self.create_publisher(Imu, "imu", 10)
-        self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", 10)
-        self.pub_cop = self.create_publisher(PointStamped, "cop", 10)
-        self.pub_com = self.create_publisher(PointStamped, "com", 10)
-        self.pub_margin = self.create_publisher(Float32, "support_margin", 10)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM)
+        self.pub_odom = self.create_publisher(Odometry, "odom", STREAM)
+        self.pub_imu = self.create_publisher(Imu, "imu", STREAM)
+        self.pub_fsr = self.create_publisher(Float32MultiArray, "fsr", STREAM)
+        self.pub_cop = self.create_publisher(PointStamped, "cop", STREAM)
+        self.pub_com = self.create_publisher(PointStamped, "com", STREAM)
+        self.pub_margin = self.create_publisher(Float32, "support_margin", STREAM)
         self.fallen = StatePublisher(self, "fallen")
         self.fell_now = False  # fallen turned true in the last state published
-        self.pub_clock = self.create_publisher(Clock, "clock", 10)
+        self.pub_clock = self.create_publisher(Clock, "clock", STREAM)
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
@@ -141,7 +141,7 @@ class SimNode(Node):
         self.sim.reset()
         self.fallen.set(self.sim.fallen)  # now, not at the next tick: the physics may be paused
         self.answered = True
-        response.success, response.message = True, f"robot reset to {self.sim.initial_posture} at the origin"
+        response.success, response.message = True, m.reset_message(self.sim.initial_posture, self.reset_stamp)
         return response
 
     def _on_pause(self, response, paused: bool):

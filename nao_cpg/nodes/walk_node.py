@@ -23,7 +23,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.ahead import Ahead
-from nao_cpg.nodes.common import (LATCHED, NEWEST, ParameterError, StatePublisher, declare, number, run_node,
+from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, StatePublisher, declare, number, run_node,
                                   spin_until_shutdown)
 from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.stamps import stamp_seconds
@@ -51,7 +51,7 @@ class WalkNode(Node):
             raise ParameterError(f"walk parameters: {exc}") from None
         self.engine = WalkEngine(params, control_hz=control_hz, odometry_feedback=feedback)
         self.ahead = Ahead(self.engine.step, 1.0 / control_hz, lookahead, lambda: self.engine.walking)
-        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", 10)
+        self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.walking = StatePublisher(self, "~/walking")
         self.fallen = False
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST)

@@ -2,7 +2,6 @@
 what they sense); no ROS import."""
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from pathlib import Path
@@ -12,7 +11,7 @@ import pybullet as p
 
 from nao_cpg import model
 from nao_cpg.files import package_file
-from nao_cpg.model.urdf import SELF_COLLISION_LINKS
+from nao_cpg.sim.body import load_body
 from nao_cpg.sim.commands import JointCommander
 from nao_cpg.sim.sensors import (GRAVITY, IMU_OFFSET, ImuReading, TorsoState, centre_of_pressure, cross, fsr_forces,
                                  imu_reading)
@@ -34,23 +33,6 @@ def display_problem() -> str | None:
     if host in ("", "unix") and not os.path.exists(f"/tmp/.X11-unix/X{number.split('.')[0]}"):
         return f"no X server for DISPLAY={display}"
     return None
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """pybullet's URDF loader prints every fixed-link merge to C stdout; keep our stdout clean."""
-    try:
-        fd = os.dup(1)
-    except OSError:
-        yield
-        return
-    with open(os.devnull, "w") as null:
-        os.dup2(null.fileno(), 1)
-        try:
-            yield
-        finally:
-            os.dup2(fd, 1)
-            os.close(fd)
 
 
 class NaoSim:
@@ -141,51 +123,12 @@ class NaoSim:
                                     numSubSteps=0, deterministicOverlappingPairs=1, enableConeFriction=0,
                                     physicsClientId=c)
         self.ground = self.terrain.build(c)
-        flags = p.URDF_USE_INERTIA_FROM_FILE | p.URDF_MERGE_FIXED_LINKS | p.URDF_USE_SELF_COLLISION
-        with _quiet_stdout():
-            self.robot = p.loadURDF(str(self.urdf), [0, 0, 0.5], flags=flags, useFixedBase=self.fixed_base,
-                                    physicsClientId=c)
-        by_name = {}
-        link_index = {p.getBodyInfo(self.robot, physicsClientId=c)[0].decode(): -1}
-        for i in range(p.getNumJoints(self.robot, physicsClientId=c)):
-            info = p.getJointInfo(self.robot, i, physicsClientId=c)
-            by_name[info[1].decode()] = i
-            link_index[info[12].decode()] = i
-        missing = [n for n in self.joint_names if n not in by_name]
-        if missing:
-            raise ValueError(f"{self.urdf} lacks joints {missing}")
-        self.link_index = link_index
-        self.joint_index = np.array([by_name[n] for n in self.joint_names])
-        self.joint_list = self.joint_index.tolist()
-        self.feet = (link_index["l_ankle"], link_index["r_ankle"])
-        for i in range(-1, p.getNumJoints(self.robot, physicsClientId=c)):
-            p.changeDynamics(self.robot, i, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                             physicsClientId=c)
-        for foot in self.feet:
-            p.changeDynamics(self.robot, foot, lateralFriction=self.foot_friction, physicsClientId=c)
-        keep = {link_index[n] for n in SELF_COLLISION_LINKS}
-        left = {link_index["LTibia"], link_index["l_ankle"]}
-        ids = list(link_index.values())
-        for a in ids:
-            for b in ids:
-                if a < b and not (a in keep and b in keep and ((a in left) != (b in left))):
-                    p.setCollisionFilterPair(self.robot, self.robot, a, b, 0, physicsClientId=c)
-        # velocity motors that pybullet enables by default would act as joint friction: switch them off
-        p.setJointMotorControlArray(self.robot, self.joint_list, p.VELOCITY_CONTROL,
-                                    forces=[0.0] * len(self.joint_list), physicsClientId=c)
-        self.link_masses = np.array([p.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
-                                     for i in range(-1, p.getNumJoints(self.robot, physicsClientId=c))])
-        base_info = p.getDynamicsInfo(self.robot, -1, physicsClientId=c)
-        self._base_inertial_pos = np.array(base_info[3])
-        self._base_inertial_orn = np.array(base_info[4])
-        self._inertial_to_link = p.invertTransform(base_info[3], base_info[4])
-        self._fsr_box = {foot: self._fsr_rectangle(side) for foot, side in zip(self.feet, "LR")}
-
-    @staticmethod
-    def _fsr_rectangle(side: str) -> tuple[tuple[float, float], tuple[float, float]]:
-        """((rear x, front x), (right y, left y)) of one foot's four FSRs in its ankle frame."""
-        xyz = {n[4:]: s["xyz"] for n, s in model.fsr_sensors().items() if n.startswith(side)}
-        return (xyz["RL"][0], xyz["FL"][0]), (xyz["FR"][1], xyz["FL"][1])
+        body = load_body(c, self.urdf, self.joint_names, self.fixed_base, self.foot_friction)
+        self.robot, self.link_index, self.feet = body.robot, body.link_index, body.feet
+        self.joint_index, self.joint_list = body.joint_index, body.joint_index.tolist()
+        self.link_masses = body.link_masses
+        self._base_inertial_pos, self._base_inertial_orn = body.base_inertial_pos, body.base_inertial_orn
+        self._inertial_to_link, self._fsr_box = body.inertial_to_link, body.fsr_box
 
     def _posture_array(self, name: str) -> np.ndarray:
         table = model.posture(name)
