@@ -12,7 +12,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from nao_cpg.stamps import stamp_seconds
 
-pytestmark = pytest.mark.graph
+pytestmark = [pytest.mark.graph, pytest.mark.realtime]  # ./run test: beside no other graph
 SIM_PARAMS = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
 WALL_TIMEOUT = 120.0  # wall s for walks of 15-20 s of sim time in real time
 
