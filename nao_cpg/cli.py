@@ -88,8 +88,9 @@ def _report(args) -> int:
 
 def _terrain(args) -> int:
     from nao_cpg.stages.terrain import run_terrain_study
+    from nao_cpg.stages.terrain import TERRAIN_NAMES
     run_terrain_study(args.output, trials=args.trials, gaits=args.gaits, cpg_file=args.cpg_file, seed=args.seed,
-                      workers=args.workers)  # it prints the table
+                      workers=args.workers, terrains=args.terrains or TERRAIN_NAMES)  # it prints the table
     return 0
 
 
@@ -114,11 +115,13 @@ def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Na
     from nao_cpg.stages import per_cell
 
     ga_flags = ("population", "generations", "episode_s")
-    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command", "trials", *ga_flags)}
+    demo = {k: v for k, v in vars(args).items() if k not in ("func", "command", "trials", "terrains", *ga_flags)}
     ga = {**(THESIS_GA if args.thesis_ga else DEMO_GA),
           **{k: getattr(args, k) for k in ga_flags if getattr(args, k) is not None}}
     trials = {} if args.trials is None else {"trials": args.trials}
     terrain, push = {**DEMO_TERRAIN, **trials}, {**DEMO_PUSH, **trials}
+    if args.terrains:
+        terrain["terrains"] = args.terrains
 
     def stage(name: str, what: str, **budget) -> tuple[str, object, argparse.Namespace]:
         defaults = vars(parser().parse_args([name]))
@@ -210,6 +213,12 @@ def _add_domain_id(p: argparse.ArgumentParser) -> None:
                         "= NAO_CPG_ALLOW_NETWORK=1). Default: loopback and shared memory only")
 
 
+def _add_terrains(p: argparse.ArgumentParser, default=None) -> None:
+    from nao_cpg.stages.terrain import TERRAIN_NAMES
+    p.add_argument("--terrains", nargs="+", default=default, choices=TERRAIN_NAMES, metavar="TERRAIN",
+                   help=f"the terrains of the terrain study (default: all: {', '.join(TERRAIN_NAMES)})")
+
+
 def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> None:
     """The arguments terrain and push share."""
     _add_output(p, ": reads cpg_tuned.yaml or cpg.yaml")
@@ -247,6 +256,7 @@ def _add_demo_budget(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=None,
                    help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
                         f"and {DEMO_PUSH['trials']})")
+    _add_terrains(p)
 
 
 def _add_walk(sub) -> None:
@@ -263,6 +273,7 @@ def _add_studies(sub) -> None:
     te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
     _add_study(te, 3, "trials per gait and terrain")
     te.add_argument("--gaits", nargs="+", default=["reference", "cpg"], help="reference and/or cpg")
+    _add_terrains(te)
     te.set_defaults(func=_terrain)
     pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
     _add_study(pu, 20, "pushes per impulse and direction")

@@ -26,7 +26,8 @@ from nao_cpg.stages.report import write_report
 from checks import check_walk_bag
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
-TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1"]  # the e2e test's budget
+TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1",  # the e2e test's budget
+        "--terrains", "flat"]
 pytestmark = pytest.mark.graph
 
 
@@ -140,6 +141,7 @@ def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(f
     assert (ga.experiment, ga.population, ga.generations, ga.episode_s) == (2, *size)
     by_name = {f.__name__.strip("_"): a for _, f, a in stages}
     assert (by_name["terrain"].trials, by_name["push"].trials) == trials
+    assert by_name["terrain"].terrains == (["flat"] if "--terrains" in flag else None)  # None: all
     assert [a.tuned for _, f, a in stages if f.__name__ == "_walk"] == [False, True]
 
 
