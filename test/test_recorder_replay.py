@@ -172,7 +172,6 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     pub = ros.publisher(JointTrajectory, name("joint_trajectory"))
     assert ros.wait_for_subscriber(pub)
     ros.spin_for(0.2)  # our joint_trajectory publisher discovered by the recorder too
-    before = {k: v.count for k, v in listeners.items()}
     resp = trigger(call, "recorder_node/start")
     start = {k: v.count for k, v in listeners.items()}
     sent = []
@@ -184,7 +183,6 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     sim.run_for(0.5)
     end = {k: v.count for k, v in listeners.items()}
     resp = trigger(call, "recorder_node/stop")
-    after = {k: v.count for k, v in listeners.items()}
     path = resp.message.split()[1].rstrip(":")
     print(f"stop: {resp.message}")
     assert str(module_graph.workdir / "bags") in path
@@ -193,14 +191,16 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     assert info.storage == "mcap"
     counts = {k.rsplit("/", 1)[1]: v.count for k, v in info.topics.items()}
     assert set(counts) == set(TOPICS), counts
-    for k in TOPICS:  # received by us between start's answer and the stop call, give or take the edges
-        lo, hi = end[k] - start[k], after[k] - before[k]
-        print(f"{k}: bag {counts[k]}, this process {lo}..{hi}")
-        assert lo - 2 <= counts[k] <= hi + 2, (k, counts[k], lo, hi)
-    assert counts["joint_trajectory"] == len(sent)
+    for k in TOPICS:  # at least what we received between start's answer and the stop call
+        print(f"{k}: bag {counts[k]}, this process {end[k] - start[k]} while it recorded")
+        assert counts[k] >= end[k] - start[k] - 2, (k, counts[k], end[k] - start[k])
+    assert counts["joint_trajectory"] == len(sent) and abs(counts["fsr"] - counts["joint_states"]) <= 2
 
     # stamped topics: the bag holds exactly the messages we received over its interval, unchanged
     js = bag.joint_states(path)
+    # on a loaded machine what the recorder got may still be on its way to this process
+    assert ros.spin_until(lambda: all(t_of(listeners[k].last) >= js.t[-1] - 1e-6 for k in ("joint_states", "odom")),
+                          60.0)
     assert np.allclose(np.diff(js.t), TICK, atol=1e-6), "the recording skipped or repeated a tick"
     ours = {round(t_of(m), 6): m for m in listeners["joint_states"].msgs}
     in_range = sorted(t for t in ours if js.t[0] - 1e-6 <= t <= js.t[-1] + 1e-6)

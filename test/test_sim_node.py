@@ -1,7 +1,7 @@
 """Graph tests of sim_node: the real executable in its own process, used from this process exactly
 as a ROS 2 user would (topics, services, parameters, logs). See docs/contract.md, "sim_node".
 
-Most tests share one sim_node (module scope, real_time_factor 0, reset before each test); the
+Most tests share one sim_node (module scope, real_time_factor 4, reset before each test); the
 tests that need start-up parameters of their own (bad parameters, terrain, namespace, real time,
 lockstep) start their own processes, each under a namespace of its own so that no two sims on the
 run's domain share a topic. Every wait is bounded by a wall-clock timeout.
@@ -528,7 +528,8 @@ def test_lockstep_without_a_controller_free_runs(lockstep_sim, ros):
 # =========================================================== tests on one shared sim_node
 @pytest.fixture(scope="module")
 def shared_sim_proc(module_graph):
-    return module_graph.start("sim_node", params={"real_time_factor": 0.0}, log="sim_node")
+    # 4x real time, not flat out: a flat-out sim burns a core and floods this process on a loaded machine
+    return module_graph.start("sim_node", params={"real_time_factor": 4.0}, log="sim_node")
 
 
 @pytest.fixture

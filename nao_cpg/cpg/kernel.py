@@ -49,12 +49,14 @@ def _continue_theta0(w, om, th0u, psi, j, th_0, integral):
 
 @njit(cache=True, error_model="numpy")
 def substeps_kernel(w, S, c, th0u, psi, teach, n, h, gamma, mu, epsilon, eta, tau, offset_rate, printed,
-                    integral, mode, record_every, record):
+                    integral, mode, record_every, record, cadence, body_tau, body_phase, body_omega, lag):
     """n sub-steps of h, updating the state (w, S, c, θ₀, ψ: the module docstring) in place.
     ``printed``/``integral`` select the coupling and the reference phase, ``mode`` one of LEARN,
     REPRODUCE_THESIS, REPRODUCE_LOCKED. teach (n, J) is read only when learning; record
     ((n // record_every, J), or (0, J): nothing recorded) gets Q at every record_every-th sub-step
-    start."""
+    start. Reproducing, every ω turns ``cadence`` times as fast, and with ``body_tau`` > 0 each
+    joint's oscillator 0 is pulled to the body rhythm: θ̇₀ += body_tau·sin(Θ + lagⱼ − θ₀), Θ starting
+    at ``body_phase`` and turning at cadence·``body_omega``."""
     J, N = w.shape
     om, al, ph = S[0], S[1], S[2]
     E = math.exp(-2.0 * gamma * mu * h)
@@ -64,6 +66,8 @@ def substeps_kernel(w, S, c, th0u, psi, teach, n, h, gamma, mu, epsilon, eta, ta
     learning = mode == LEARN
     locked = mode == REPRODUCE_LOCKED
     recording = learning and record.shape[0] > 0
+    body = not learning and body_tau > 0.0
+    h_body, hb_tau = h * cadence * body_omega, h * body_tau
     for j in range(J):  # the joints are independent: each one's sub-steps in turn
         th_0 = math.atan2(w[j, 0].imag, w[j, 0].real)
         for k in range(n):
@@ -93,7 +97,9 @@ def substeps_kernel(w, S, c, th0u, psi, teach, n, h, gamma, mu, epsilon, eta, ta
                 # the terms above): radial r² ← μr²/(r² + (μ − r²)e^{−2γμh}), i.e. r scaled by
                 # 1/sqrt(r²(1 − e^{−2γμh})/μ + e^{−2γμh}); rotation by ωᵢh (+ τ sin(ψᵢ − θᵢ − φᵢ)h if locked)
                 scale = 1.0 / math.sqrt((wr * wr + wi * wi) * one_E_mu + E)
-                turn = s * h_tau + h * om[j, i] if locked else h * om[j, i]
+                turn = s * h_tau + h * om[j, i] * cadence if locked else h * om[j, i] * cadence
+                if body and i == 0:                               # Righetti & Ijspeert 2006: one rhythm
+                    turn += hb_tau * math.sin(body_phase + k * h_body + lag[j] - th0u[j])
                 cr, ci = math.cos(turn) * scale, math.sin(turn) * scale
                 w[j, i] = complex(wr * cr - wi * ci, wr * ci + wi * cr)
             if learning:

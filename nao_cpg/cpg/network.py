@@ -125,6 +125,11 @@ class HopfCpg:
         self.source = None if source is None else str(source)
         self.time_s = float(time_s)
         self._last_teach: np.ndarray | None = None
+        self.cadence = 1.0                  # reproduction: every ω scaled by it
+        self.body_tau = 0.0                 # reproduction: pull of the body rhythm on each θ₀ (1/s; 0: none)
+        self.amplitude = np.ones(J)         # output: Q = c + posture_offset + amplitude·Σ αᵢ xᵢ
+        self.posture_offset = np.zeros(J)
+        self._body: tuple[float, float, np.ndarray] | None = None  # Θ, Ω, lag (J,): see form_body
         top = float(np.abs(omega).max()) / params.integration_hz
         check(top <= MAX_OMEGA_DT,
               f"integration_hz={params.integration_hz:g} is too low for omega up to {np.abs(omega).max():.4g} "
@@ -226,6 +231,8 @@ class HopfCpg:
         c._w *= np.exp(1j * R * d[:, None])
         c.theta0 = self.theta0 + d
         c.psi = self.psi + R * d[:, None]
+        if c._body is not None:  # the rhythm goes with joint 0
+            c._body = (c._body[0] + float(d[0]), c._body[1], c._body[2])
         return c
 
     def _set_state(self, x: np.ndarray, y: np.ndarray) -> None:
@@ -251,8 +258,34 @@ class HopfCpg:
         return self.psi.copy()
 
     def output(self) -> np.ndarray:
-        """Q (J,) = c + Σᵢ αᵢ xᵢ, rad."""
-        return self.offset + (self.alpha * self._w.imag).sum(axis=1)
+        """Q (J,) = c + Σᵢ αᵢ xᵢ, rad; with the modulation inputs c + ``posture_offset`` +
+        ``amplitude``·Σᵢ αᵢ xᵢ (``nao_cpg.cpg.drive`` sets them smoothly)."""
+        swing = (self.alpha * self._w.imag).sum(axis=1)
+        if not (self.amplitude == 1.0).all():
+            swing = self.amplitude * swing
+        if (self.posture_offset != 0.0).any():
+            return self.offset + self.posture_offset + swing
+        return self.offset + swing
+
+    # ------------------------------------------------------------------ the body rhythm
+    def form_body(self) -> None:
+        """Take the joints' present phase relation as the body's: the rhythm Θ starts at joint 0's
+        θ₀ and turns at Ω, the mean learned ω₀; joint j keeps lagⱼ = θ₀ⱼ − Θ. Reproduction forms it
+        on its first step (straight after learning: the teacher's relation between the joints)."""
+        theta = float(self.theta0[0])
+        self._body = theta, float(self.omega[:, 0].mean()), self.theta0 - theta
+
+    @property
+    def body_phase(self) -> float | None:
+        """Θ, the body rhythm's phase (rad, unwrapped), None before reproduction formed it."""
+        return None if self._body is None else self._body[0]
+
+    def phase_lags(self) -> np.ndarray:
+        """(J,) θ₀ⱼ − Θ − lagⱼ wrapped to (−π, π]: how far each joint is from its place in the
+        body's rhythm (0 on the learned coordination; the body must be formed)."""
+        check(self._body is not None, "the body rhythm is not formed yet (form_body or reproduce first)")
+        theta, _, lag = self._body
+        return np.remainder(self.theta0 - theta - lag + math.pi, TWO_PI) - math.pi
 
     def copy(self) -> "HopfCpg":
         """An independent network in the same state."""
@@ -260,6 +293,9 @@ class HopfCpg:
                     offset=self.offset, theta0=self.theta0, psi=self.psi, joints=self.joints,
                     fundamental_hz=self.fundamental_hz, source=self.source, time_s=self.time_s)
         c._last_teach = None if self._last_teach is None else self._last_teach.copy()
+        c.cadence, c.body_tau = self.cadence, self.body_tau
+        c.amplitude, c.posture_offset = self.amplitude.copy(), self.posture_offset.copy()
+        c._body = None if self._body is None else (self._body[0], self._body[1], self._body[2].copy())
         return c
 
     # ------------------------------------------------------------------ divergence
@@ -302,13 +338,21 @@ class HopfCpg:
         if teach is None:
             mode = kernel.REPRODUCE_LOCKED if p.reproduction == "locked" else kernel.REPRODUCE_THESIS
             teach, n = empty, record_every
+            if self._body is None:
+                self.form_body()
+            cadence = float(self.cadence)
         else:
             mode, teach = kernel.LEARN, np.require(teach, np.float64, "CW")
-            n = len(teach)
+            n, cadence = len(teach), 1.0
+            self._body = None  # learning changes the relation: formed again when reproduction starts
+        theta, omega, lag = self._body if self._body is not None else (0.0, 0.0, np.zeros(self.n_joints))
         rec = empty if record is None else np.require(record, np.float64, "CW")
         kernel.substeps_kernel(self._w, self._S, self._c, self._th0, self._psi, teach, n, h, p.gamma, p.mu,
                                p.epsilon, p.eta, p.tau, p.offset_rate, p.coupling == "printed",
-                               p.phase_reference == "integral", mode, record_every, rec)
+                               p.phase_reference == "integral", mode, record_every, rec,
+                               cadence, float(self.body_tau), theta, omega, lag)
+        if self._body is not None:
+            self._body = (theta + n * (h * cadence * omega), omega, lag)
         if record is not None and rec is not record:
             record[...] = rec
 
