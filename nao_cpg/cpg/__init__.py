@@ -12,16 +12,21 @@ them, save/load the learned network (numpy + PyYAML, no ROS).
     net.reproduce_step(0.01); net.output()                  # one control tick at a time (a node)
     net.learn_step(sample, 0.01)                            # or learn online, one tick at a time
     r = cpg.perturbation_response(net, dx=5.0)              # Fig. 3.1.6: pushed 2-2.5 s, r.recovered_s()
+    net.body_tau = 4.0                                      # one rhythm for the body (Righetti & Ijspeert 2006)
+    f = cpg.DriveFilter(1 / net.fundamental_hz); f.target = cpg.Drive(cadence=1.1, turn=0.2)
+    f.step(net, 0.01); net.reproduce_step(0.01)             # the walker's inputs, ramped over a cycle
 
 Where things are: ``parameters`` the constants (``CpgParameters``) and the sub-step split;
 ``kernel`` the compiled integration loop (every line cites its equation); ``network`` the network
 (``HopfCpg``: its state, one control period of learning or reproduction, ``reproduce``); ``initial``
 where learning starts; ``learning`` the learning loop, its stop rule and log; ``state`` the YAML file
 format; ``teach`` the teaching signal from a bag; ``perturb`` the recovery after a push; ``player``
-a network driving the robot. The measurements behind the defaults: docs/cpg.md. A blown-up state
+a network driving the robot; ``drive`` the walker's modulation inputs (cadence, swing, posture,
+turning). The measurements behind the defaults: docs/cpg.md. A blown-up state
 raises ``CpgDiverged`` naming the joint; bad parameters or input a ValueError naming the parameter; a
 bad file ``CpgFileError`` (a ValueError).
 """
+from .drive import Drive, DriveFilter
 from .initial import component_phases, fundamental_frequency, initial_network, initial_omega
 from .learning import LearningLog, Snapshot, StopRule, learn
 from .network import CpgDiverged, HopfCpg, reproduce
@@ -31,7 +36,8 @@ from .perturb import PerturbationResponse, perturbation_response
 from .state import FORMAT, VERSION, CpgFileError, from_dict, load, save, to_dict
 
 __all__ = ["COUPLINGS", "DIVERGED_OMEGA_DT", "FORMAT", "INITS", "MAX_OMEGA_DT", "PHASE_REFERENCES", "REPRODUCTIONS",
-           "THESIS_FORM", "VERSION", "CpgDiverged", "CpgFileError", "CpgParameters", "HopfCpg", "LearningLog",
+           "THESIS_FORM", "VERSION", "CpgDiverged", "CpgFileError", "CpgParameters", "Drive", "DriveFilter", "HopfCpg",
+           "LearningLog",
            "PerturbationResponse", "Snapshot", "StopRule", "component_phases", "from_dict", "fundamental_frequency",
            "initial_network", "initial_omega", "learn", "load", "perturbation_response", "reproduce", "save",
            "substeps", "to_dict"]

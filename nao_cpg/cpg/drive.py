@@ -1,0 +1,133 @@
+"""The CPG walker's modulation inputs: a few named signals that reshape the learned gait while the
+oscillators keep running (no ROS import).
+
+``Drive`` names them: the cadence (a scale on every ω), the swing amplitude of three joint groups,
+two posture offsets and a turning input; ``Drive()``, every input neutral, is the learned gait (the
+thesis' CPG). ``DriveFilter`` moves the inputs a network runs with towards the ones asked for through a
+critically damped second-order filter, so that the joint angles and their velocities stay continuous
+whatever the command does (a step of the command settles to 2 % in ``settle_cycles`` gait periods,
+at least one). How far each input can go without a fall, as measured: docs/cpg.md, "Drive".
+
+Turning is a left/right asymmetry of the sagittal swing (a longer stride on the outer side) and of
+the hip roll, so that it acts on the learned joints alone.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass, fields
+
+import numpy as np
+
+from .network import HopfCpg
+from .parameters import check, is_number
+
+SAGITTAL = ("HipPitch", "KneePitch", "AnklePitch")
+LATERAL = ("HipRoll", "AnkleRoll")
+ARMS = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The modulation inputs; each is validated against ``RANGES`` (ValueError naming it).
+
+    cadence: × every oscillator's ω (the steps per second), 1 = the learned pace.
+    sagittal, lateral, arms: × the swing (Q − c) of the sagittal leg joints (hip, knee and ankle
+        pitch), of the lateral ones (hip and ankle roll) and of the arms.
+    lean_rad: added to both HipPitch (negative HipPitch bends the hip forward, so lean_rad > 0 leans
+        the torso back, < 0 forward).
+    width_rad: the legs apart (LHipRoll + w, RHipRoll − w), the ankle rolls opposite so the soles stay
+        parallel to the ground.
+    turn: > 0 turns left: the right leg's sagittal swing × (1 + turn), the left one's × (1 − turn).
+    """
+
+    cadence: float = 1.0
+    sagittal: float = 1.0
+    lateral: float = 1.0
+    arms: float = 1.0
+    lean_rad: float = 0.0
+    width_rad: float = 0.0
+    turn: float = 0.0
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            low, high = RANGES[f.name]
+            check(is_number(v) and math.isfinite(float(v)) and low <= float(v) <= high,
+                  f"{f.name} must be a number in [{low:g}, {high:g}], got {v!r}")
+            object.__setattr__(self, f.name, float(v))
+
+    @property
+    def neutral(self) -> bool:
+        return self == Drive()
+
+
+#: what each input accepts (the filter and the network stay well defined over these; how far the
+#: robot walks without a fall is narrower: docs/cpg.md)
+RANGES = {"cadence": (0.5, 1.6), "sagittal": (0.0, 2.0), "lateral": (0.0, 2.0), "arms": (0.0, 2.0),
+          "lean_rad": (-0.3, 0.3), "width_rad": (-0.1, 0.2), "turn": (-0.8, 0.8)}
+
+
+def _side_joint(joints: tuple[str, ...], side: str, part: str) -> int | None:
+    name = side + part
+    return joints.index(name) if name in joints else None
+
+
+def joint_inputs(drive: Drive, joints: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(amplitude (J,), posture offset (J,) rad) that ``drive`` gives the network's ``joints``."""
+    amplitude, offset = np.ones(len(joints)), np.zeros(len(joints))
+    for side, turn_sign, roll_sign in (("L", -1.0, 1.0), ("R", 1.0, -1.0)):
+        for part in SAGITTAL:
+            if (j := _side_joint(joints, side, part)) is not None:
+                amplitude[j] = drive.sagittal * (1.0 + turn_sign * drive.turn)
+        for part in LATERAL:
+            if (j := _side_joint(joints, side, part)) is not None:
+                amplitude[j] = drive.lateral
+        for part in ARMS:
+            if (j := _side_joint(joints, side, part)) is not None:
+                amplitude[j] = drive.arms
+        if (j := _side_joint(joints, side, "HipPitch")) is not None:
+            offset[j] += drive.lean_rad
+        if (j := _side_joint(joints, side, "HipRoll")) is not None:
+            offset[j] += roll_sign * drive.width_rad
+        if (j := _side_joint(joints, side, "AnkleRoll")) is not None:
+            offset[j] -= roll_sign * drive.width_rad
+    return amplitude, offset
+
+
+class DriveFilter:
+    """Moves a network's modulation inputs towards ``target`` (a ``Drive``) tick by tick:
+    x'' = ω²(target − x) − 2ωx' per input (critically damped), ω such that a step settles to 2 % in
+    ``settle_cycles`` periods of ``period_s``. ``step(net, dt)`` advances the filter by ``dt`` and
+    sets ``net.cadence``, ``net.amplitude`` and ``net.posture_offset``."""
+
+    SETTLE_2PC = 5.834  # ω·t at which a critically damped step response is within 2 % of its target
+
+    def __init__(self, period_s: float, settle_cycles: float = 1.0, start: Drive | None = None):
+        check(is_number(period_s) and period_s > 0, f"period_s must be > 0, got {period_s!r}")
+        check(is_number(settle_cycles) and settle_cycles >= 1.0,
+              f"settle_cycles must be >= 1 (a change ramps over at least one cycle), got {settle_cycles!r}")
+        self.omega = self.SETTLE_2PC / (float(settle_cycles) * float(period_s))
+        self.target = start or Drive()
+        self.value = np.array(astuple(self.target), float)
+        self.rate = np.zeros_like(self.value)
+
+    @property
+    def current(self) -> Drive:
+        """The inputs as they are now (clipped into ``RANGES``)."""
+        return Drive(*(min(max(v, RANGES[f.name][0]), RANGES[f.name][1])
+                       for v, f in zip(self.value, fields(Drive))))
+
+    def step(self, net: HopfCpg, dt: float) -> None:
+        goal = np.array(astuple(self.target), float)
+        if not (self.value == goal).all() or self.rate.any():
+            # exact discretisation of the critically damped filter over dt (stable at any dt)
+            w = self.omega
+            e, de = self.value - goal, self.rate
+            decay = math.exp(-w * dt)
+            self.value = goal + (e + (de + w * e) * dt) * decay
+            self.rate = (de - w * (de + w * e) * dt) * decay
+            if np.abs(self.value - goal).max() < 1e-12 and np.abs(self.rate).max() < 1e-12:
+                self.value, self.rate = goal, np.zeros_like(goal)
+        d = self.current
+        net.cadence = d.cadence
+        net.amplitude, net.posture_offset = joint_inputs(d, net.joints)

@@ -1,0 +1,127 @@
+"""The CPG walker's inputs (nao_cpg.cpg.drive) and its body rhythm, on the network learned from the
+shipped reference walk: neutral inputs are the learned gait bit for bit, a change of input moves the
+joints without a jump, the body rhythm brings every joint back into the learned coordination after
+a push, and in the sim each input does what its name says."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nao_cpg import cpg
+from nao_cpg.cpg.drive import RANGES, Drive, DriveFilter, joint_inputs
+from nao_cpg.cpg.player import CpgPlayer
+from nao_cpg.cpg.teach import teaching_signal
+from nao_cpg.episode import StepController, run
+from nao_cpg.sim import NaoSim
+from nao_cpg.stages.learn import PUSH
+
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
+DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def net():
+    signal = teaching_signal(SHIPPED)
+    learned, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints)
+    return learned
+
+
+def test_neutral_inputs_and_no_body_rhythm_reproduce_the_learned_gait_bit_for_bit(net):
+    plain, driven = net.copy(), net.copy()
+    filt = DriveFilter(1.0 / net.fundamental_hz)
+    for _ in range(300):
+        plain.reproduce_step(DT)
+        filt.step(driven, DT)
+        driven.reproduce_step(DT)
+        assert np.array_equal(plain.output(), driven.output())
+
+
+def _outputs(net, ticks: int, filt: DriveFilter, change_at: int | None = None, target: Drive | None = None):
+    run_net, q = net.copy(), []
+    for k in range(ticks):
+        if k == change_at:
+            filt.target = target
+        filt.step(run_net, DT)
+        run_net.reproduce_step(DT)
+        q.append(run_net.output())
+    return np.array(q)
+
+
+def test_a_change_of_input_ramps_over_a_cycle_without_a_jump_in_angle_or_velocity(net):
+    period = 1.0 / net.fundamental_hz
+    target = Drive(cadence=1.2, sagittal=1.3, lean_rad=-0.05, width_rad=0.03, turn=0.2)
+    ticks = int(4 * period / DT)
+    filt = DriveFilter(period)
+    q = _outputs(net, ticks, filt, change_at=int(period / DT), target=target)
+    before = _outputs(net, ticks, DriveFilter(period))
+    after = _outputs(net, ticks, DriveFilter(period, start=target))
+    # per tick, the angles and their velocities change no more than in the steady gaits either side
+    for order in (1, 2):
+        most = np.maximum(*(np.abs(np.diff(g, order, axis=0)).max(axis=0) for g in (before, after)))
+        assert (np.abs(np.diff(q, order, axis=0)).max(axis=0) <= 1.1 * most + 1e-9).all(), order
+    d = filt.current  # settled within one cycle of the change
+    assert d.cadence == pytest.approx(1.2, abs=0.01) and d.turn == pytest.approx(0.2, abs=0.005)
+
+
+def test_inputs_are_checked_by_name():
+    for name, (low, high) in RANGES.items():
+        with pytest.raises(ValueError, match=name):
+            Drive(**{name: high + 1.0})
+        with pytest.raises(ValueError, match=name):
+            Drive(**{name: math.nan})
+    with pytest.raises(ValueError, match="settle_cycles"):
+        DriveFilter(0.84, settle_cycles=0.5)
+
+
+def test_each_input_acts_on_its_joints():
+    joints = ("LHipRoll", "LHipPitch", "LKneePitch", "LAnkleRoll", "RHipRoll", "RHipPitch", "LShoulderPitch")
+    amplitude, offset = joint_inputs(Drive(sagittal=1.5, turn=0.2, arms=0.5, lean_rad=-0.1, width_rad=0.05), joints)
+    a, o = dict(zip(joints, amplitude)), dict(zip(joints, offset))
+    assert a["LHipPitch"] == pytest.approx(1.5 * 0.8) and a["RHipPitch"] == pytest.approx(1.5 * 1.2)
+    assert a["LKneePitch"] == pytest.approx(1.2) and a["LShoulderPitch"] == 0.5 and a["LHipRoll"] == 1.0
+    assert o["LHipPitch"] == o["RHipPitch"] == -0.1
+    assert o["LHipRoll"] == 0.05 and o["RHipRoll"] == -0.05 and o["LAnkleRoll"] == -0.05
+
+
+@pytest.mark.parametrize("body_tau, most_s", [(0.0, None), (4.0, 0.02)])
+def test_after_a_push_the_body_rhythm_restores_the_coordination_between_the_joints(net, body_tau, most_s):
+    pushed = net.copy()
+    pushed.body_tau = body_tau
+    response = cpg.perturbation_response(pushed, **PUSH)
+    spread_s = np.ptp(response.phase_shift) / net.omega[:, 0].mean()
+    print(f"body_tau {body_tau}: the joints' phase shifts spread over {spread_s:.4f} s after the push")
+    if most_s is None:
+        assert spread_s > 0.1, "without the body rhythm each joint keeps its own shift"
+    else:
+        assert spread_s <= most_s and response.recovered_s() < 2.0
+        after = pushed.copy()
+        for _ in range(2000):
+            after.reproduce_step(DT)
+        assert np.abs(after.phase_lags()).max() < 0.01
+
+
+def _walk(net, drive: Drive, seconds: float = 12.0):
+    walker = net.copy()
+    walker.body_tau = 4.0
+    sim = NaoSim()
+    player = CpgPlayer.from_sim(walker, sim)
+    filt = DriveFilter(1.0 / net.fundamental_hz)
+    filt.target = drive
+
+    def step():
+        if player.time >= player.move_s:
+            filt.step(player.cpg, player.dt)
+        return player.step()
+    walked = run(sim, StepController(walker.joints, player.dt, step), int(seconds * 100))
+    sim.close()
+    return walked
+
+
+def test_in_the_sim_a_longer_swing_walks_faster_and_turn_turns_each_way(net):
+    plain, longer = _walk(net, Drive()), _walk(net, Drive(sagittal=1.2))
+    left, right = _walk(net, Drive(turn=0.2)), _walk(net, Drive(turn=-0.2))
+    assert not any(w.fell for w in (plain, longer, left, right))
+    assert longer.moved.forward_m > 1.1 * plain.moved.forward_m
+    assert left.moved.heading_change_rad > math.radians(12) > abs(plain.moved.heading_change_rad)
+    assert right.moved.heading_change_rad < -math.radians(12)
