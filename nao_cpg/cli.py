@@ -7,6 +7,7 @@
     nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
     nao-cpg terrain   the reference walk and the CPG on the thesis' terrains (step, inclines, rough)
     nao-cpg push      pushes of growing impulse at random gait phases: the CPG walk's survival rate
+    nao-cpg calibrate the CPG walker's speed and turn rate per swing amplitude: its cmd_vel map
     nao-cpg report    report.md from what the stages measured, next to the thesis, with a GIF of the walk
     nao-cpg picture   render the robot standing to a PNG (no display needed)
     nao-cpg urdf      regenerate urdf/nao.urdf from the facts (--check: fail if it is stale)
@@ -91,6 +92,13 @@ def _terrain(args) -> int:
     from nao_cpg.stages.terrain import TERRAIN_NAMES
     run_terrain_study(args.output, trials=args.trials, gaits=args.gaits, cpg_file=args.cpg_file, seed=args.seed,
                       workers=args.workers, terrains=args.terrains or TERRAIN_NAMES)  # it prints the table
+    return 0
+
+
+def _calibrate(args) -> int:
+    from nao_cpg.stages.calibrate import run_calibration
+    run_calibration(args.output, cpg_file=args.cpg_file, sagittal=args.sagittal, turn=args.turn,
+                    seconds=args.seconds, workers=args.workers)  # it prints what it measured
     return 0
 
 
@@ -333,7 +341,22 @@ def _add_tools(sub) -> None:
 
 
 #: The subcommands' parsers, added in this order (the order ``nao-cpg --help`` lists them in).
-SUBCOMMANDS = (_add_demo_and_record, _add_walk, _add_studies, _add_report, _add_learn, _add_ga, _add_tools)
+def _add_calibrate(sub) -> None:
+    from nao_cpg.stages import calibrate
+    ca = sub.add_parser("calibrate", help="measure the CPG walker's speed and turn rate per swing amplitude: "
+                                          "the cmd_vel map, saved into the model file")
+    _add_output(ca, ": reads and updates cpg_tuned.yaml or cpg.yaml")
+    ca.add_argument("--cpg-file", default=None, help="the model (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
+    ca.add_argument("--sagittal", type=float, nargs="+", default=list(calibrate.SAGITTAL),
+                    help="the swing amplitudes to walk")
+    ca.add_argument("--turn", type=float, default=calibrate.TURN, help="the turn input of the turning walks")
+    ca.add_argument("--seconds", type=float, default=calibrate.SECONDS, help="sim seconds per walk")
+    ca.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    ca.set_defaults(func=_calibrate)
+
+
+SUBCOMMANDS = (_add_demo_and_record, _add_walk, _add_studies, _add_calibrate, _add_report, _add_learn, _add_ga,
+               _add_tools)
 
 
 def parser() -> argparse.ArgumentParser:

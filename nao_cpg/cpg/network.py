@@ -80,7 +80,9 @@ class HopfCpg:
 
     Other attributes: ``params`` (CpgParameters), ``joints`` (names), ``fundamental_hz`` (Ω/2π the
     network was initialised with, or None), ``source`` (where the teaching signal came from, e.g. a
-    bag path, or None).
+    bag path, or None), ``calibration`` (the walker's cmd_vel map, ``nao_cpg.cpg.calibration``, or
+    None). Reproduction inputs: ``cadence``, ``amplitude``, ``posture_offset`` (``nao_cpg.cpg.drive``)
+    and ``body_tau``, the body rhythm's pull (``form_body``).
 
     Arrays given to the constructor are copied. Defaults: x = √μ, y = 0 (θ = π/2), α = φ = 0, c = 0,
     θ₀ = oscillator 0's phase, ψᵢ = Rᵢθ₀. ValueError if a shape is wrong, a value NaN/inf, or
@@ -89,7 +91,7 @@ class HopfCpg:
 
     def __init__(self, params: CpgParameters, omega, *, alpha=None, phi=None, x=None, y=None, offset=None,
                  theta0=None, psi=None, joints=None, fundamental_hz: float | None = None, source: str | None = None,
-                 time_s: float = 0.0):
+                 time_s: float = 0.0, calibration: dict | None = None):
         if not isinstance(params, CpgParameters):
             raise TypeError(f"params must be a CpgParameters, got {type(params).__name__}")
         self.params = params
@@ -123,6 +125,7 @@ class HopfCpg:
               and len(set(self.joints)) == J, f"joints must be {J} distinct non-empty names, got {joints!r}")
         self.fundamental_hz = None if fundamental_hz is None else float(fundamental_hz)
         self.source = None if source is None else str(source)
+        self.calibration = calibration  # the walker's cmd_vel map, as nao_cpg.cpg.calibration stores it
         self.time_s = float(time_s)
         self._last_teach: np.ndarray | None = None
         self.cadence = 1.0                  # reproduction: every ω scaled by it
@@ -291,7 +294,8 @@ class HopfCpg:
         """An independent network in the same state."""
         c = HopfCpg(self.params, self.omega, alpha=self.alpha, phi=self.phi, x=self._w.imag, y=-self._w.real,
                     offset=self.offset, theta0=self.theta0, psi=self.psi, joints=self.joints,
-                    fundamental_hz=self.fundamental_hz, source=self.source, time_s=self.time_s)
+                    fundamental_hz=self.fundamental_hz, source=self.source, time_s=self.time_s,
+                    calibration=self.calibration)
         c._last_teach = None if self._last_teach is None else self._last_teach.copy()
         c.cadence, c.body_tau = self.cadence, self.body_tau
         c.amplitude, c.posture_offset = self.amplitude.copy(), self.posture_offset.copy()

@@ -12,6 +12,10 @@ gait (N, τ, η, μ and the final xᵢ, yᵢ, ωᵢ, αᵢ, φᵢ) plus everythi
       n_oscillators: 9
       epsilon: 0.9
       ...
+    calibration:                     # optional: the walker's cmd_vel map (nao-cpg calibrate)
+      sagittal: [...]                # swing amplitudes walked, their speeds (m/s), turn rate per unit turn
+      vx: [...]
+      turn_gain: [...]
     joints:                          # in the network's order
       LHipPitch:
         offset: -0.46...             # c (rad)
@@ -70,6 +74,7 @@ def to_dict(cpg: HopfCpg) -> dict:
         "fundamental_hz": cpg.fundamental_hz,
         "time_s": float(cpg.time_s),
         "parameters": cpg.params.as_dict(),
+        **({} if cpg.calibration is None else {"calibration": cpg.calibration}),
         "joints": per_joint,
     }
 
@@ -157,6 +162,17 @@ def _source(v, read: dict) -> str | None:
     return v
 
 
+def _calibration(v, read: dict) -> dict | None:
+    """The walker's calibration (``nao_cpg.cpg.calibration``), optional."""
+    if v is None:
+        return None
+    from .calibration import Calibration
+    try:
+        return Calibration.from_dict(v).as_dict()
+    except (TypeError, ValueError) as exc:
+        raise CpgFileError(f"calibration: {exc}") from None
+
+
 #: The document's fields: key -> reader(value, fields read so far). The header first, then (once
 #: ``REQUIRED`` are all there) the content.
 HEADER_FIELDS = {"format": _format, "version": _version}
@@ -164,7 +180,7 @@ REQUIRED = ("parameters", "joints", "time_s")
 CONTENT_FIELDS = {"parameters": _parameters, "joints": _joints,
                   "time_s": lambda v, read: _number(v, "time_s"),
                   "fundamental_hz": lambda v, read: _optional_number(v, "fundamental_hz"),
-                  "source": _source}
+                  "source": _source, "calibration": _calibration}
 
 
 def _read(doc) -> dict:
@@ -191,7 +207,7 @@ def from_dict(doc, where: str = "the document") -> HopfCpg:
         return HopfCpg(read["parameters"], cols["omega"], alpha=cols["alpha"], phi=cols["phi"], x=cols["x"],
                        y=cols["y"], offset=cols["offset"], theta0=cols["theta0"], psi=cols["psi"],
                        joints=tuple(joints), fundamental_hz=read["fundamental_hz"], source=read["source"],
-                       time_s=read["time_s"])
+                       time_s=read["time_s"], calibration=read["calibration"])
     except ValueError as exc:  # a CpgFileError from the tables, or the network refusing the state
         raise CpgFileError(f"{where}: {exc}") from None
 

@@ -1,0 +1,96 @@
+"""From a velocity command (cmd_vel's vx, wz) to the CPG walker's inputs, through a calibration the
+walker measured on itself (``nao_cpg.stages.calibrate``); no ROS import.
+
+The calibration holds, for a grid of sagittal swing amplitudes, the steady forward speed the walker
+reached straight ahead and its turn rate per unit of the ``turn`` input. ``drive(vx, wz)`` inverts it:
+the amplitude whose speed is vx (interpolated, clipped to the speeds measured), then the turn input
+that gives wz at that amplitude. vx = wz = 0 asks the walker to stop: the swing fades out (over a
+cycle, through ``DriveFilter``) and the robot stands in the gait's mean posture, the oscillators
+still running, ready to walk off again.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .drive import RANGES, Drive
+from .parameters import check, is_number
+
+STOP = Drive(sagittal=0.0, lateral=0.0, arms=0.0)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """``sagittal`` (K,) amplitudes walked, increasing; ``vx`` (K,) the steady forward speed at each
+    (m/s, increasing); ``turn_gain`` (K,) the turn rate per unit of ``turn`` at each (rad/s);
+    ``seconds`` how long each walk was, ``cadence`` the cadence they walked at."""
+
+    sagittal: tuple[float, ...]
+    vx: tuple[float, ...]
+    turn_gain: tuple[float, ...]
+    seconds: float
+    cadence: float = 1.0
+
+    def __post_init__(self):
+        for name in ("sagittal", "vx", "turn_gain"):
+            values = tuple(float(v) for v in getattr(self, name))
+            check(len(values) >= 2 and all(math.isfinite(v) for v in values),
+                  f"calibration {name} must be at least 2 finite numbers, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, values)
+        check(len(self.sagittal) == len(self.vx) == len(self.turn_gain),
+              "calibration sagittal, vx and turn_gain must have one value each per amplitude")
+        check(all(b > a for a, b in zip(self.sagittal, self.sagittal[1:])), "calibration sagittal must increase")
+        check(all(b > a for a, b in zip(self.vx, self.vx[1:])),
+              f"calibration vx must increase with the amplitude, got {self.vx}")
+        check(all(g > 0 for g in self.turn_gain), f"calibration turn_gain must be > 0, got {self.turn_gain}")
+
+    @property
+    def vx_range(self) -> tuple[float, float]:
+        return self.vx[0], self.vx[-1]
+
+    def wz_max(self, vx: float) -> float:
+        """The largest |wz| (rad/s) reachable while walking at ``vx``."""
+        s = float(np.interp(vx, self.vx, self.sagittal))
+        return float(np.interp(s, self.sagittal, self.turn_gain)) * RANGES["turn"][1]
+
+    def drive(self, vx: float, wz: float) -> Drive:
+        """The inputs for forward speed ``vx`` (m/s) and turn rate ``wz`` (rad/s, > 0 left); both are
+        clipped to what was measured. 0, 0 is ``STOP``."""
+        check(is_number(vx) and math.isfinite(vx) and is_number(wz) and math.isfinite(wz),
+              f"vx and wz must be finite numbers, got {vx!r}, {wz!r}")
+        if vx == 0.0 and wz == 0.0:
+            return STOP
+        s = float(np.interp(vx, self.vx, self.sagittal))
+        gain = float(np.interp(s, self.sagittal, self.turn_gain))
+        low, high = RANGES["turn"]
+        return Drive(sagittal=s, cadence=self.cadence, turn=min(max(wz / gain, low), high))
+
+    def as_dict(self) -> dict:
+        return {"sagittal": list(self.sagittal), "vx": list(self.vx), "turn_gain": list(self.turn_gain),
+                "seconds": self.seconds, "cadence": self.cadence}
+
+    @classmethod
+    def from_dict(cls, doc) -> "Calibration":
+        check(isinstance(doc, dict), f"a calibration must be a mapping, got {type(doc).__name__}")
+        keys = {"sagittal", "vx", "turn_gain", "seconds", "cadence"}
+        check(set(doc) <= keys and {"sagittal", "vx", "turn_gain", "seconds"} <= set(doc),
+              f"a calibration has {sorted(keys)}, got {sorted(doc)}")
+        return cls(**doc)
+
+
+def fit(sagittal, vx_straight, wz_turning, turn: float, seconds: float, cadence: float = 1.0) -> Calibration:
+    """The calibration from walks at each amplitude of ``sagittal``: straight (``vx_straight``, m/s)
+    and with the input ``turn`` (``wz_turning``, rad/s). Amplitudes at which the speed does not grow
+    any more (the walker saturates or staggers) are left out from the first such one on."""
+    s, v, w = (np.asarray(a, float) for a in (sagittal, vx_straight, wz_turning))
+    order = np.argsort(s)
+    s, v, w = s[order], v[order], w[order]
+    keep = [0]
+    for k in range(1, len(s)):
+        if v[k] <= v[keep[-1]]:
+            break
+        keep.append(k)
+    gain = np.abs(w[keep]) / abs(turn)
+    return Calibration(tuple(s[keep]), tuple(v[keep]), tuple(np.maximum(gain, 1e-6)), float(seconds), float(cadence))
