@@ -15,7 +15,7 @@ from nao_cpg.cli import parser
 from test_ga import synthetic
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
-OUTPUT_COMMANDS = ["ga", "learn", "record", "demo", "walk", "terrain", "push", "report"]
+OUTPUT_COMMANDS = ["ga", "learn", "record", "demo", "walk", "terrain", "push", "calibrate", "report"]
 SMALL_GA = ["--population", "4", "--generations", "1", "--episode-s", "5"]
 
 

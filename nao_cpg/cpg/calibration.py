@@ -24,12 +24,14 @@ STOP = Drive(sagittal=0.0, lateral=0.0, arms=0.0)
 @dataclass(frozen=True)
 class Calibration:
     """``sagittal`` (K,) amplitudes walked, increasing; ``vx`` (K,) the steady forward speed at each
-    (m/s, increasing); ``turn_gain`` (K,) the turn rate per unit of ``turn`` at each (rad/s);
-    ``seconds`` how long each walk was, ``cadence`` the cadence they walked at."""
+    (m/s, increasing); ``turn_gain`` (K,) the turn rate per unit of ``turn`` at each (rad/s), measured
+    with the input ``turn``, the largest the map asks for; ``seconds`` how long each walk was,
+    ``cadence`` the cadence they walked at."""
 
     sagittal: tuple[float, ...]
     vx: tuple[float, ...]
     turn_gain: tuple[float, ...]
+    turn: float
     seconds: float
     cadence: float = 1.0
 
@@ -45,37 +47,38 @@ class Calibration:
         check(all(b > a for a, b in zip(self.vx, self.vx[1:])),
               f"calibration vx must increase with the amplitude, got {self.vx}")
         check(all(g > 0 for g in self.turn_gain), f"calibration turn_gain must be > 0, got {self.turn_gain}")
+        check(is_number(self.turn) and 0 < self.turn <= RANGES["turn"][1],
+              f"calibration turn must be in (0, {RANGES['turn'][1]:g}], got {self.turn!r}")
 
     @property
     def vx_range(self) -> tuple[float, float]:
         return self.vx[0], self.vx[-1]
 
     def wz_max(self, vx: float) -> float:
-        """The largest |wz| (rad/s) reachable while walking at ``vx``."""
+        """The largest |wz| (rad/s) the map gives while walking at ``vx`` (what was measured)."""
         s = float(np.interp(vx, self.vx, self.sagittal))
-        return float(np.interp(s, self.sagittal, self.turn_gain)) * RANGES["turn"][1]
+        return float(np.interp(s, self.sagittal, self.turn_gain)) * self.turn
 
     def drive(self, vx: float, wz: float) -> Drive:
         """The inputs for forward speed ``vx`` (m/s) and turn rate ``wz`` (rad/s, > 0 left); both are
-        clipped to what was measured. 0, 0 is ``STOP``."""
+        clipped to what was measured (the turn input to ±``turn``). 0, 0 is ``STOP``."""
         check(is_number(vx) and math.isfinite(vx) and is_number(wz) and math.isfinite(wz),
               f"vx and wz must be finite numbers, got {vx!r}, {wz!r}")
         if vx == 0.0 and wz == 0.0:
             return STOP
         s = float(np.interp(vx, self.vx, self.sagittal))
         gain = float(np.interp(s, self.sagittal, self.turn_gain))
-        low, high = RANGES["turn"]
-        return Drive(sagittal=s, cadence=self.cadence, turn=min(max(wz / gain, low), high))
+        return Drive(sagittal=s, cadence=self.cadence, turn=min(max(wz / gain, -self.turn), self.turn))
 
     def as_dict(self) -> dict:
         return {"sagittal": list(self.sagittal), "vx": list(self.vx), "turn_gain": list(self.turn_gain),
-                "seconds": self.seconds, "cadence": self.cadence}
+                "turn": self.turn, "seconds": self.seconds, "cadence": self.cadence}
 
     @classmethod
     def from_dict(cls, doc) -> "Calibration":
         check(isinstance(doc, dict), f"a calibration must be a mapping, got {type(doc).__name__}")
-        keys = {"sagittal", "vx", "turn_gain", "seconds", "cadence"}
-        check(set(doc) <= keys and {"sagittal", "vx", "turn_gain", "seconds"} <= set(doc),
+        keys = {"sagittal", "vx", "turn_gain", "turn", "seconds", "cadence"}
+        check(set(doc) <= keys and keys - {"cadence"} <= set(doc),
               f"a calibration has {sorted(keys)}, got {sorted(doc)}")
         return cls(**doc)
 
@@ -93,4 +96,5 @@ def fit(sagittal, vx_straight, wz_turning, turn: float, seconds: float, cadence:
             break
         keep.append(k)
     gain = np.abs(w[keep]) / abs(turn)
-    return Calibration(tuple(s[keep]), tuple(v[keep]), tuple(np.maximum(gain, 1e-6)), float(seconds), float(cadence))
+    return Calibration(tuple(s[keep]), tuple(v[keep]), tuple(np.maximum(gain, 1e-6)), abs(float(turn)),
+                       float(seconds), float(cadence))

@@ -10,6 +10,11 @@ it missed and the network advances by the sim time they spanned. Idle, it answer
 JointTrajectory (commands nothing). ``~/stop`` holds the posture; ``~/reset`` returns the network to
 its learned state. When ``fallen`` turns true the walk stops; ``~/start`` is refused until a reset
 stands the robot up. Parameters changed with ``set_parameters`` take effect at the next learn or start.
+
+``cmd_vel`` (geometry_msgs/Twist: linear.x, angular.z) steers the walker through the calibration
+stored in the model (``nao-cpg calibrate``): it sets the walker's inputs (``nao_cpg.cpg.drive``),
+ramped in over ``settle_cycles`` gait cycles; a command while idle starts the walk, 0, 0 fades the
+swing out and the robot stands. ``body_tau`` > 0 gives the joints one rhythm (``HopfCpg.form_body``).
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import struct
 import time
 from pathlib import Path
 
+from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -24,6 +30,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, cpg
+from nao_cpg.cpg.calibration import STOP, Calibration
+from nao_cpg.cpg.drive import DriveFilter
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
@@ -57,6 +65,11 @@ class CpgNode(Node):
         self.params = ParameterTable(self)
         self.params.declare("lookahead_s", 0.3, "start: each command plans this far ahead (s), so a late "
                             "command does not stall the robot", False, number(0.0, 2.0))
+        self.params.declare("body_tau", 0.0, "start: the body rhythm's pull on every joint (1/s; 0 = each joint "
+                            "on its own, as the thesis; 4 brings a pushed gait back together)", False,
+                            number(0.0, 50.0))
+        self.params.declare("settle_cycles", 1.0, "a cmd_vel change ramps in over this many gait cycles", False,
+                            number(1.0, 20.0))
         self.add_on_set_parameters_callback(self.params.refuse)
         autostart = declare(self, "autostart", False, "load model_file and walk at once")
         if rate <= 0:
@@ -79,6 +92,8 @@ class CpgNode(Node):
         self.fallen = False
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
+        self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        self.drive: DriveFilter | None = None
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
         self.create_service(Trigger, "~/stop", self._service(self.stop))
@@ -188,16 +203,44 @@ class CpgNode(Node):
         if missing:
             return False, f"start failed: the joint_states have no {missing}"
         try:
-            player = CpgPlayer(net.copy(), [self.measured[j] for j in net.joints], self.dt,
+            walker = net.copy()
+            walker.body_tau = self.get_parameter("body_tau").value
+            player = CpgPlayer(walker, [self.measured[j] for j in net.joints], self.dt,
                                move_s=self.get_parameter("move_s").value,
                                ramp_cycles=self.get_parameter("ramp_cycles").value)
-            self.ahead = Ahead(player.step, self.dt, self.get_parameter("lookahead_s").value,
+            drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value,
+                                start=self.drive.target if self.drive else None)
+
+            def step():
+                if player.time >= player.move_s:
+                    drive.step(player.cpg, player.dt)
+                return player.step()
+            self.ahead = Ahead(step, self.dt, self.get_parameter("lookahead_s").value,
                                lambda: player.cpg.output().copy())
         except ValueError as exc:
             return False, f"start failed: {exc}"
         self.ahead.reset(t)
+        self.drive = drive
         self.set_running(player)
         return True, f"walking with the CPG of {len(net.joints)} joints"
+
+    def _on_cmd_vel(self, msg: Twist) -> None:
+        """vx = linear.x, wz = angular.z through the model's calibration onto the walker's inputs; a
+        command while idle starts the walk, 0, 0 fades the swing out (the walker stands)."""
+        vx, wz = float(msg.linear.x), float(msg.angular.z)
+        try:
+            net = self.load()
+            if net.calibration is None:
+                raise ValueError(f"{net.source or 'the model'} has no calibration: run nao-cpg calibrate")
+            target = Calibration.from_dict(net.calibration).drive(vx, wz)
+        except (ValueError, OSError) as exc:
+            self.get_logger().error(f"cmd_vel rejected: {exc}", throttle_duration_sec=5.0)
+            return
+        if self.drive is None:
+            self.drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value)
+        self.drive.target = target
+        if self.player is None and not self.start_pending and target != STOP:
+            self.report(*self.start())
 
     def stop(self) -> tuple[bool, str]:
         was = self.player is not None or self.start_pending
@@ -208,6 +251,7 @@ class CpgNode(Node):
     def reset(self) -> tuple[bool, str]:
         self.start_pending = False
         self.set_running(None)
+        self.drive = None  # the walker's inputs back to neutral: the learned gait
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
     # ------------------------------------------------------------------ one tick

@@ -16,7 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from nao_cpg.stages import StageError, load_study_cpg, process_pool
+from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool
 
 SAGITTAL = (0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.5)
 TURN = 0.3
@@ -91,6 +91,7 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, sagi
     from nao_cpg import cpg
     from nao_cpg.cpg.calibration import fit
 
+    output_folder(output)
     if not seconds > STEADY_S:
         raise StageError(f"--seconds must be > {STEADY_S:g} (the speeds are measured over the last {STEADY_S:g} s)")
     path, net = load_study_cpg(output, cpg_file)

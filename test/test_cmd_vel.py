@@ -1,0 +1,79 @@
+"""The CPG walker steered over ROS as NAOqi's move is: `nao-cpg calibrate` measures the walker's map
+from cmd_vel to its inputs and stores it in the model file; cpg_node (beside a lockstep sim_node)
+then follows a cmd_vel sequence published like `ros2 topic pub /cmd_vel`: it starts walking at the
+first command, walks faster or slower as asked, turns either way, and stands at 0, 0."""
+import math
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Twist, Vector3
+from nav_msgs.msg import Odometry
+from std_msgs.msg import Bool
+
+from nao_cpg import cpg
+from nao_cpg.cpg.calibration import Calibration
+from nao_cpg.cpg.teach import teaching_signal
+from nao_cpg.files import package_file
+from nao_cpg.geometry import yaw_of_quaternion
+from nao_cpg.stages.calibrate import run_calibration
+from nao_cpg.stamps import stamp_seconds
+
+pytestmark = pytest.mark.graph
+WALL_TIMEOUT = 300.0  # wall s for the sequence's ~40 s of sim time in lockstep
+
+
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibrated")
+    signal = teaching_signal(package_file("data/reference_walk"))
+    net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                       source=signal.bag)
+    cpg.save(net, out / "cpg.yaml")
+    calibration = run_calibration(out, sagittal=(0.4, 0.8, 1.2), seconds=12.0, workers=2, log=print)
+    return out / "cpg.yaml", calibration
+
+
+def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrated):
+    path, calibration = calibrated
+    assert Calibration.from_dict(cpg.load(path).calibration) == calibration
+    low, high = calibration.vx_range
+    assert low < 0.07 < 0.1 < high, calibration  # the teacher walks 0.094 m/s
+    assert calibration.turn_gain[-1] > 0.1  # rad/s per unit of turn, at the longest swing
+
+
+def _pose(msg):
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return stamp_seconds(msg.header.stamp), p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
+
+
+def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
+    path, calibration = calibrated
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0})
+    odom = ros.listen(Odometry, "odom")
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
+    pub = ros.publisher(Twist, "cmd_vel")
+    assert ros.spin_until(lambda: odom.last is not None and running.last is not None
+                          and pub.get_subscription_count() > 0, 60.0), graph.log("cpg_node")
+    slow, fast = 0.05, 0.09
+    wz = 0.6 * calibration.wz_max(fast)  # within what the calibration measured
+    sequence = [(slow, 0.0, 14.0), (fast, 0.0, 10.0), (fast, wz, 12.0), (0.0, 0.0, 6.0)]
+    legs = []
+    for vx, w, sim_s in sequence:
+        t0 = stamp_seconds(odom.last.header.stamp)
+        pub.publish(Twist(linear=Vector3(x=vx), angular=Vector3(z=w)))
+        assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s or fallen.last.data,
+                              WALL_TIMEOUT), graph.log("cpg_node")
+        assert not fallen.last.data, f"fell during cmd_vel ({vx}, {w})"
+        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + sim_s / 2])
+        dt = poses[-1, 0] - poses[0, 0]
+        speed = math.hypot(*(poses[-1, 1:3] - poses[0, 1:3])) / dt
+        turn = (np.unwrap(poses[:, 3])[-1] - poses[0, 3]) / dt
+        legs.append((speed, turn))
+        print(f"cmd_vel ({vx}, {w:.3f}): {speed:.3f} m/s, {turn:+.3f} rad/s over the second half of {sim_s} s")
+        assert running.last.data
+    (v_slow, _), (v_fast, w_straight), (v_turn, w_turn), (v_stop, _) = legs
+    assert abs(v_slow - slow) < 0.25 * slow and abs(v_fast - fast) < 0.25 * fast
+    assert w_turn > w_straight + 0.5 * wz
+    assert v_stop < 0.01, "0, 0 stops the walk"
