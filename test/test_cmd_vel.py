@@ -1,7 +1,8 @@
 """The CPG walker steered over ROS as NAOqi's move is: `nao-cpg calibrate` measures the walker's map
 from cmd_vel to its inputs and stores it in the model file; cpg_node (beside a lockstep sim_node)
 then follows a cmd_vel sequence published like `ros2 topic pub /cmd_vel`: it starts walking at the
-first command, walks faster or slower as asked, turns either way, and stands at 0, 0."""
+first command, walks faster or slower as asked, holds its heading (IMU feedback) or turns at the rate
+asked, and stands at 0, 0."""
 import math
 
 import numpy as np
@@ -48,8 +49,9 @@ def _pose(msg):
 
 def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     path, calibration = calibrated
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
-    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0})
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0,
+                                    "heading_kp": 1.0})
     odom = ros.listen(Odometry, "odom")
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
@@ -59,6 +61,7 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     slow, fast = 0.05, 0.09
     wz = 0.6 * calibration.wz_max(fast)  # within what the calibration measured
     sequence = [(slow, 0.0, 14.0), (fast, 0.0, 10.0), (fast, wz, 12.0), (0.0, 0.0, 6.0)]
+    period = 1.0 / cpg.load(path).fundamental_hz
     legs = []
     for vx, w, sim_s in sequence:
         t0 = stamp_seconds(odom.last.header.stamp)
@@ -66,14 +69,18 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s or fallen.last.data,
                               WALL_TIMEOUT), graph.log("cpg_node")
         assert not fallen.last.data, f"fell during cmd_vel ({vx}, {w})"
-        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + sim_s / 2])
-        dt = poses[-1, 0] - poses[0, 0]
-        speed = math.hypot(*(poses[-1, 1:3] - poses[0, 1:3])) / dt
-        turn = (np.unwrap(poses[:, 3])[-1] - poses[0, 3]) / dt
-        legs.append((speed, turn))
-        print(f"cmd_vel ({vx}, {w:.3f}): {speed:.3f} m/s, {turn:+.3f} rad/s over the second half of {sim_s} s")
+        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 - period])
+        poses[:, 3] = np.unwrap(poses[:, 3])
+        first, last = poses[poses[:, 0] < t0], poses[poses[:, 0] > poses[-1, 0] - period]
+        half = poses[poses[:, 0] >= t0 + sim_s / 2]
+        speed = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
+        turned = last[:, 3].mean() - first[:, 3].mean()  # over whole cycles: the torso sways ±6° per step
+        legs.append((speed, turned))
+        print(f"cmd_vel ({vx}, {w:.3f}): {speed:.3f} m/s over the second half of {sim_s} s, turned "
+              f"{math.degrees(turned):+.1f} deg (asked {math.degrees(w * sim_s):+.1f})")
         assert running.last.data
-    (v_slow, _), (v_fast, w_straight), (v_turn, w_turn), (v_stop, _) = legs
+    (v_slow, _), (v_fast, straight), (v_turn, turned), (v_stop, _) = legs
     assert abs(v_slow - slow) < 0.25 * slow and abs(v_fast - fast) < 0.25 * fast
-    assert w_turn > w_straight + 0.5 * wz
+    # the heading hold keeps a straight walk straight and tracks the turn asked (its first cycle: the ramp)
+    assert abs(straight) < math.radians(3) and abs(turned - wz * 12.0) < 0.3 * wz * 12.0
     assert v_stop < 0.01, "0, 0 stops the walk"

@@ -14,7 +14,7 @@ the hip roll, so that it acts on the learned joints alone.
 from __future__ import annotations
 
 import math
-from dataclasses import astuple, dataclass, fields
+from dataclasses import astuple, dataclass, fields, replace
 
 import numpy as np
 
@@ -117,7 +117,8 @@ class DriveFilter:
         return Drive(*(min(max(v, RANGES[f.name][0]), RANGES[f.name][1])
                        for v, f in zip(self.value, fields(Drive))))
 
-    def step(self, net: HopfCpg, dt: float) -> None:
+    def step(self, net: HopfCpg, dt: float, turn_offset: float = 0.0) -> None:
+        """``turn_offset``: feedback added to the turn input as it is now (``nao_cpg.cpg.feedback``)."""
         goal = np.array(astuple(self.target), float)
         if not (self.value == goal).all() or self.rate.any():
             # exact discretisation of the critically damped filter over dt (stable at any dt)
@@ -129,5 +130,8 @@ class DriveFilter:
             if np.abs(self.value - goal).max() < 1e-12 and np.abs(self.rate).max() < 1e-12:
                 self.value, self.rate = goal, np.zeros_like(goal)
         d = self.current
+        if turn_offset:
+            low, high = RANGES["turn"]
+            d = replace(d, turn=min(max(d.turn + turn_offset, low), high))
         net.cadence = d.cadence
         net.amplitude, net.posture_offset = joint_inputs(d, net.joints)

@@ -14,7 +14,8 @@ stands the robot up. Parameters changed with ``set_parameters`` take effect at t
 ``cmd_vel`` (geometry_msgs/Twist: linear.x, angular.z) steers the walker through the calibration
 stored in the model (``nao-cpg calibrate``): it sets the walker's inputs (``nao_cpg.cpg.drive``),
 ramped in over ``settle_cycles`` gait cycles; a command while idle starts the walk, 0, 0 fades the
-swing out and the robot stands. ``body_tau`` > 0 gives the joints one rhythm (``HopfCpg.form_body``).
+swing out and the robot stands. ``body_tau`` > 0 gives the joints one rhythm (``HopfCpg.form_body``);
+``heading_kp`` > 0 holds the heading from ``imu`` (``nao_cpg.cpg.feedback``), tracking cmd_vel's wz.
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from pathlib import Path
 
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -32,9 +33,11 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import cdr, cpg
 from nao_cpg.cpg.calibration import STOP, Calibration
 from nao_cpg.cpg.drive import DriveFilter
+from nao_cpg.cpg.feedback import HeadingHold
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
+from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.stamps import seconds
@@ -70,6 +73,11 @@ class CpgNode(Node):
                             number(0.0, 50.0))
         self.params.declare("settle_cycles", 1.0, "a cmd_vel change ramps in over this many gait cycles", False,
                             number(1.0, 20.0))
+        self.params.declare("heading_kp", 0.0, "start: heading hold from the IMU yaw through the turn input, "
+                            "per rad of error (0 = off, the open-loop CPG; 1 holds a straight walk)", False,
+                            number(0.0, 20.0))
+        self.params.declare("heading_ki", 0.2, "start: the heading hold's integral gain (per rad s)", False,
+                            number(0.0, 20.0))
         self.add_on_set_parameters_callback(self.params.refuse)
         autostart = declare(self, "autostart", False, "load model_file and walk at once")
         if rate <= 0:
@@ -93,7 +101,10 @@ class CpgNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
+        self.create_subscription(Imu, "imu", self._on_imu, NEWEST)
         self.drive: DriveFilter | None = None
+        self.wz = 0.0  # the commanded turn rate (rad/s), what the heading hold tracks
+        self.yaw: float | None = None
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
         self.create_service(Trigger, "~/stop", self._service(self.stop))
@@ -211,9 +222,15 @@ class CpgNode(Node):
             drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value,
                                 start=self.drive.target if self.drive else None)
 
+            kp = self.get_parameter("heading_kp").value
+            heading = HeadingHold(kp, self.get_parameter("heading_ki").value) if kp > 0 else None
+
             def step():
                 if player.time >= player.move_s:
-                    drive.step(player.cpg, player.dt)
+                    turn = 0.0
+                    if heading is not None and self.yaw is not None:
+                        turn = heading.update(self.yaw, self.wz, player.dt)
+                    drive.step(player.cpg, player.dt, turn)
                 return player.step()
             self.ahead = Ahead(step, self.dt, self.get_parameter("lookahead_s").value,
                                lambda: player.cpg.output().copy())
@@ -238,7 +255,7 @@ class CpgNode(Node):
             return
         if self.drive is None:
             self.drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value)
-        self.drive.target = target
+        self.drive.target, self.wz = target, wz
         if self.player is None and not self.start_pending and target != STOP:
             self.report(*self.start())
 
@@ -253,6 +270,10 @@ class CpgNode(Node):
         self.set_running(None)
         self.drive = None  # the walker's inputs back to neutral: the learned gait
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
+
+    def _on_imu(self, msg: Imu) -> None:
+        q = msg.orientation
+        self.yaw = yaw_of_quaternion(q.x, q.y, q.z, q.w)
 
     # ------------------------------------------------------------------ one tick
     def _on_state(self, data: bytes) -> None:

@@ -35,12 +35,15 @@ class DriveWalk:
     path: np.ndarray
 
 
-def drive_walk(net, drive, seconds: float = SECONDS, body_tau: float = BODY_TAU, schedule=None) -> DriveWalk:
+def drive_walk(net, drive, seconds: float = SECONDS, body_tau: float = BODY_TAU, schedule=None,
+               heading=None, wz: float = 0.0) -> DriveWalk:
     """Walk ``net`` (a learned HopfCpg, copied) for ``seconds`` from StandInit with the inputs ``drive``
-    (ramped in as the gait starts). ``schedule``: [(sim s, Drive)] changes of the inputs during the walk."""
+    (ramped in as the gait starts). ``schedule``: [(sim s, Drive)] changes of the inputs during the walk;
+    ``heading``: a ``HeadingHold`` steering the turn input so that the IMU yaw turns at ``wz`` (rad/s)."""
     from nao_cpg.cpg.drive import DriveFilter
     from nao_cpg.cpg.player import CpgPlayer
     from nao_cpg.episode import StepController, run
+    from nao_cpg.geometry import yaw_of_quaternion
     from nao_cpg.sim import NaoSim
 
     walker = net.copy()
@@ -55,7 +58,11 @@ def drive_walk(net, drive, seconds: float = SECONDS, body_tau: float = BODY_TAU,
             while changes and player.time >= changes[0][0]:
                 filt.target = changes.pop(0)[1]
             if player.time >= player.move_s:
-                filt.step(player.cpg, player.dt)
+                correction = 0.0
+                if heading is not None:
+                    yaw = yaw_of_quaternion(*(float(v) for v in sim.imu().orientation))
+                    correction = heading.update(yaw, wz, player.dt)
+                filt.step(player.cpg, player.dt, correction)
             return player.step()
         walked = run(sim, StepController(walker.joints, player.dt, step), int(round(seconds * sim.control_hz)))
     t, pose, _ = walked.arrays()
