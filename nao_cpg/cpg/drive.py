@@ -6,7 +6,7 @@ two posture offsets and a turning input; ``Drive()``, every input neutral, is th
 thesis' CPG). ``DriveFilter`` moves the inputs a network runs with towards the ones asked for through a
 critically damped second-order filter, so that the joint angles and their velocities stay continuous
 whatever the command does (a step of the command settles to 2 % in ``settle_cycles`` gait periods,
-at least one). How far each input can go without a fall, as measured: docs/cpg.md, "Drive".
+at least one). How far each input can go without a fall, as measured: docs/cpg.md, "The walker's inputs".
 
 Turning is a left/right asymmetry of the sagittal swing (a longer stride on the outer side) and of
 the hip roll, so that it acts on the learned joints alone.

@@ -1,0 +1,98 @@
+"""The CPG walker (issue "CPG walker"): what each input does and how far it goes without a fall, the
+speed range of the calibration, the heading drift of a straight walk with the heading hold off and
+on, and the inter-joint phase spread after a push with the body rhythm off and on. In-process (no
+ROS), the walks in parallel processes; prints tables.
+
+    python bench/bench_walker.py              # ~1-2 min on 2 cores
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from nao_cpg import cpg  # noqa: E402
+from nao_cpg.cpg.drive import Drive  # noqa: E402
+from nao_cpg.cpg.feedback import HeadingHold  # noqa: E402
+from nao_cpg.cpg.teach import teaching_signal  # noqa: E402
+from nao_cpg.files import package_file  # noqa: E402
+from nao_cpg.stages.calibrate import drive_walk  # noqa: E402
+from nao_cpg.stages.learn import PUSH  # noqa: E402
+
+#: the values each input is walked at (one input changed, the others neutral)
+SWEEP = {"cadence": (0.7, 0.85, 1.15, 1.3, 1.45), "sagittal": (0.3, 0.6, 1.3, 1.5, 1.7),
+         "lateral": (0.5, 0.75, 1.25, 1.5), "arms": (0.0, 0.5, 1.5, 2.0),
+         "lean_rad": (-0.15, -0.1, -0.05, 0.05, 0.1), "width_rad": (-0.04, 0.04, 0.08, 0.12),
+         "turn": (-0.5, -0.3, 0.3, 0.5)}
+_NET = {}
+
+
+def _learned() -> cpg.HopfCpg:
+    signal = teaching_signal(package_file("data/reference_walk"))
+    net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                       source=signal.bag)
+    return net
+
+
+def _init(doc):
+    _NET["net"] = cpg.from_dict(doc)
+
+
+def _sweep_walk(spec):
+    name, value, seconds = spec
+    w = drive_walk(_NET["net"], Drive(**{name: value}), seconds)
+    return name, value, w.fell, w.vx, w.wz
+
+
+def _heading_walk(spec):
+    body_tau, hold, seconds = spec
+    w = drive_walk(_NET["net"], Drive(), seconds, body_tau=body_tau, heading=HeadingHold() if hold else None)
+    p = w.path
+    period = int(round(100 / _NET["net"].fundamental_hz))
+    yaw = np.unwrap(p[:, 2])
+    turned = math.degrees(yaw[-period:].mean() - yaw[:period].mean())  # over whole cycles: the torso sways
+    metres = math.hypot(*(p[-1, :2] - p[0, :2]))
+    return body_tau, hold, w.fell, metres, turned
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0, help="sim s per sweep walk")
+    ap.add_argument("--straight-s", type=float, default=60.0, help="sim s of the straight walks")
+    args = ap.parse_args()
+    net = _learned()
+    doc = cpg.to_dict(net)
+
+    print("## Body rhythm: the joints' phase shifts after the learn stage's push (perturbation study)")
+    print("| body_tau (1/s) | spread of the shifts (s) | back within 0.02 rad after (s) |\n|---:|---:|---:|")
+    for tau in (0.0, 1.0, 4.0):
+        pushed = net.copy()
+        pushed.body_tau = tau
+        r = cpg.perturbation_response(pushed, **PUSH)
+        print(f"| {tau:g} | {np.ptp(r.phase_shift) / net.omega[:, 0].mean():.4f} | {r.recovered_s():.2f} |")
+
+    with ProcessPoolExecutor(2, initializer=_init, initargs=(doc,)) as pool:
+        print(f"\n## Each input alone: {args.seconds:g} s walks from StandInit (body_tau 4), speed and turn rate "
+              "over the last 8 s")
+        print("| input | value | fell | vx (m/s) | wz (rad/s) |\n|---|---:|---|---:|---:|")
+        specs = [("cadence", 1.0, args.seconds)] + [(n, v, args.seconds) for n, vs in SWEEP.items() for v in vs]
+        for name, value, fell, vx, wz in pool.map(_sweep_walk, specs):
+            print(f"| {name} | {value:g} | {'fell' if fell else 'no'} | {vx:.3f} | {wz:+.3f} |")
+
+        print(f"\n## Straight walks of {args.straight_s:g} s: heading change (whole cycles at both ends)")
+        print("| body_tau | heading hold | fell | metres | heading change (deg) | deg per metre |\n"
+              "|---:|---|---|---:|---:|---:|")
+        specs = [(tau, hold, args.straight_s) for tau in (0.0, 4.0) for hold in (False, True)]
+        for tau, hold, fell, metres, turned in pool.map(_heading_walk, specs):
+            print(f"| {tau:g} | {'on' if hold else 'off'} | {'fell' if fell else 'no'} | {metres:.2f} | "
+                  f"{turned:+.1f} | {turned / metres:+.2f} |")
+
+
+if __name__ == "__main__":
+    main()
