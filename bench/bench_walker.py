@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from nao_cpg import cpg  # noqa: E402
 from nao_cpg.cpg.drive import Drive  # noqa: E402
-from nao_cpg.cpg.feedback import HeadingHold  # noqa: E402
+from nao_cpg.cpg.walker import Feedback  # noqa: E402
 from nao_cpg.cpg.teach import teaching_signal  # noqa: E402
 from nao_cpg.files import package_file  # noqa: E402
 from nao_cpg.stages.calibrate import drive_walk  # noqa: E402
@@ -52,7 +52,7 @@ def _sweep_walk(spec):
 
 def _heading_walk(spec):
     body_tau, hold, seconds = spec
-    w = drive_walk(_NET["net"], Drive(), seconds, body_tau=body_tau, heading=HeadingHold() if hold else None)
+    w = drive_walk(_NET["net"], Drive(), seconds, Feedback(body_tau=body_tau, heading_kp=1.0 if hold else 0.0))
     p = w.path
     period = int(round(100 / _NET["net"].fundamental_hz))
     yaw = np.unwrap(p[:, 2])

@@ -27,7 +27,7 @@ from checks import check_walk_bag
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
 TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1",  # the e2e test's budget
-        "--terrains", "flat"]
+        "--terrains", "flat", "--seconds", "12"]
 pytestmark = pytest.mark.graph
 
 
@@ -63,7 +63,7 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     # walk: the learned CPG walks by itself, and the bag says so
     for name, joints in (("walk", 18), ("walk_tuned", 10)):
         walked = yaml.safe_load((out / f"{name}.yaml").read_text())
-        assert not walked["fell"] and walked["distance_m"] > 1.0 and len(walked["joints"]) == joints, walked
+        assert not walked["fell"] and walked["distance_m"] > 0.8 and len(walked["joints"]) == joints, walked
         check_walk_bag(SimpleNamespace(**dict(walked, bag=Path(walked["bag"]))), walked["joints"])
     # ga: a small run whose log, checkpoint and best params agree
     checkpoint = json.loads((out / "ga" / "checkpoint.json").read_text())
@@ -75,7 +75,7 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     # report: its numbers are the logs', the GIF decodes and moves
     report = (out / "report.md").read_text()
     tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
-    assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 20.0 s (tuned CPG, no fall)" in report
+    assert f"| CPG walk distance | {tuned['distance_m']:.3f} m in 12.0 s (tuned CPG, no fall)" in report
     assert f"{min(h['best_cost'] for h in checkpoint['history']):.3f} = {float(best['distance_m']):.3f} m in 5 s " \
            "episodes" in report and "| GA wall time | " in report
     terrain = yaml.safe_load((out / "terrain.yaml").read_text())
@@ -86,7 +86,7 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     assert survival_table(push) in report and "50 % survival at: forward" in report
     assert "| flat | 100 % (1/1) | 100 % (1/1) | - |" in report and "## Pushes during the CPG walk" in report
     gif = Image.open(out / "cpg_walk.gif")
-    assert gif.n_frames > 150 and gif.size == (320, 240)
+    assert gif.n_frames > 90 and gif.size == (320, 240)
     assert _node_processes_under(out) == ""
     # the folder moved elsewhere still reports every figure
     def figure_links(text: str) -> int:

@@ -125,3 +125,40 @@ def test_in_the_sim_a_longer_swing_walks_faster_and_turn_turns_each_way(net):
     assert longer.moved.forward_m > 1.1 * plain.moved.forward_m
     assert left.moved.heading_change_rad > math.radians(12) > abs(plain.moved.heading_change_rad)
     assert right.moved.heading_change_rad < -math.radians(12)
+
+
+def test_the_walker_without_feedback_is_the_open_loop_player_bit_for_bit(net):
+    from nao_cpg.cpg.walker import Senses, Walker
+    start = net.offset + 0.05
+    player, walker = CpgPlayer(net.copy(), start, DT), Walker(net, start, DT)
+    senses = Senses(0.3, np.array([0.2, -0.1, 0.05]), np.full(8, 10.0))
+    for _ in range(400):
+        assert np.array_equal(player.step(), walker.step(senses))
+
+
+def test_feedback_is_checked_by_name():
+    from nao_cpg.cpg.walker import Feedback
+    for name in ("body_tau", "heading_kp", "phase_reset", "balance_pitch"):
+        with pytest.raises(ValueError, match=name):
+            Feedback(**{name: -1.0})
+    with pytest.raises(ValueError, match="needs body_tau"):
+        Feedback(phase_reset=0.3)
+
+
+def test_a_late_touchdown_moves_the_body_rhythm_back_towards_the_learned_contact_phase(net):
+    from nao_cpg.cpg.feedback import PhaseReset
+    walker = net.copy()
+    walker.body_tau = 4.0
+    walker.reproduce_step(DT)
+    reset = PhaseReset(0.5, learn_contacts=2)
+    lifted, left_down = np.zeros(8), np.r_[np.full(4, 10.0), np.zeros(4)]
+    for _ in range(2):  # two steady left touchdowns at the phase the rhythm has now
+        reset.update(walker, np.r_[np.zeros(4), np.full(4, 10.0)])
+        reset.update(walker, lifted)
+        reset.update(walker, left_down)
+    assert reset.reference[0] == pytest.approx(math.remainder(walker.body_phase, 2 * math.pi), abs=1e-9)
+    reset.update(walker, lifted)
+    before = walker.body_phase
+    walker.shift_body(0.4)  # the rhythm ran 0.4 rad ahead of the foot: the foot lands "late"
+    reset.update(walker, left_down)
+    assert reset.resets == 1 and walker.body_phase == pytest.approx(before + 0.2, abs=1e-9)

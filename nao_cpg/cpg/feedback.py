@@ -46,3 +46,47 @@ class HeadingHold:
         if abs(out) <= self.limit or abs(self.kp * error + self.ki * self.integral) > abs(out):
             self.integral = integral  # no wind-up: the integral only grows while the output is not saturated
         return max(-self.limit, min(self.limit, self.kp * error + self.ki * self.integral))
+
+
+class PhaseReset:
+    """Foot contact entrains the rhythm (phase resetting, Aoi & Tsuchiya, "Locomotion control of a
+    biped robot using nonlinear oscillators", Autonomous Robots 19, 2005): at each touchdown of a
+    foot (its four FSRs' sum rising through ``touchdown_n``; lifted again below ``liftoff_n``) the body
+    phase Θ moves by ``gain`` × its error against the phase at which that foot lands in the steady
+    gait, so the rhythm follows the body when a step lands early or late. The steady phases are
+    learned from the walker's own first ``learn_contacts`` touchdowns per foot once the gait is
+    ramped in (their circular mean)."""
+
+    def __init__(self, gain: float, touchdown_n: float = 15.0, liftoff_n: float = 5.0, learn_contacts: int = 4):
+        check(is_number(gain) and 0 < gain <= 1, f"phase reset gain must be in (0, 1], got {gain!r}")
+        check(0 <= liftoff_n < touchdown_n, f"need 0 <= liftoff_n < touchdown_n, got {liftoff_n}, {touchdown_n}")
+        self.gain, self.touchdown_n, self.liftoff_n = float(gain), float(touchdown_n), float(liftoff_n)
+        self.learn_contacts = int(learn_contacts)
+        self.loaded = [True, True]  # the walk starts standing on both feet
+        self.samples: list[list[float]] = [[], []]
+        self.reference: list[float | None] = [None, None]
+        self.resets = 0
+
+    def update(self, net, fsr, steady: bool = True) -> None:
+        """One tick: ``fsr`` (8,) the foot forces (N, left foot first); ``steady``: the gait is ramped
+        in (touchdown phases may be learned)."""
+        phase = net.body_phase
+        for side in (0, 1):
+            load = float(sum(fsr[4 * side:4 * side + 4]))
+            if self.loaded[side]:
+                self.loaded[side] = load >= self.liftoff_n
+                continue
+            if load < self.touchdown_n:
+                continue
+            self.loaded[side] = True
+            if phase is None:
+                continue
+            if self.reference[side] is None:
+                if steady:
+                    self.samples[side].append(phase)
+                    if len(self.samples[side]) == self.learn_contacts:
+                        s = self.samples[side]
+                        self.reference[side] = math.atan2(sum(math.sin(a) for a in s), sum(math.cos(a) for a in s))
+                continue
+            net.shift_body(self.gain * wrap(self.reference[side] - phase))
+            self.resets += 1

@@ -283,6 +283,12 @@ class HopfCpg:
         """Θ, the body rhythm's phase (rad, unwrapped), None before reproduction formed it."""
         return None if self._body is None else self._body[0]
 
+    def shift_body(self, dtheta: float) -> None:
+        """Move the body rhythm's phase Θ by ``dtheta`` (rad; the joints follow through ``body_tau``)."""
+        check(self._body is not None, "the body rhythm is not formed yet (form_body or reproduce first)")
+        theta, omega, lag = self._body
+        self._body = (theta + float(dtheta), omega, lag)
+
     def phase_lags(self) -> np.ndarray:
         """(J,) θ₀ⱼ − Θ − lagⱼ wrapped to (−π, π]: how far each joint is from its place in the
         body's rhythm (0 on the learned coordination; the body must be formed)."""

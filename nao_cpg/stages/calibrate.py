@@ -35,36 +35,37 @@ class DriveWalk:
     path: np.ndarray
 
 
-def drive_walk(net, drive, seconds: float = SECONDS, body_tau: float = BODY_TAU, schedule=None,
-               heading=None, wz: float = 0.0) -> DriveWalk:
-    """Walk ``net`` (a learned HopfCpg, copied) for ``seconds`` from StandInit with the inputs ``drive``
-    (ramped in as the gait starts). ``schedule``: [(sim s, Drive)] changes of the inputs during the walk;
-    ``heading``: a ``HeadingHold`` steering the turn input so that the IMU yaw turns at ``wz`` (rad/s)."""
-    from nao_cpg.cpg.drive import DriveFilter
-    from nao_cpg.cpg.player import CpgPlayer
-    from nao_cpg.episode import StepController, run
+def senses(sim):
+    """What the walker reads from an in-process sim this tick (``nao_cpg.cpg.walker.Senses``)."""
+    from nao_cpg.cpg.walker import Senses
     from nao_cpg.geometry import yaw_of_quaternion
+    imu = sim.imu()
+    return Senses(yaw_of_quaternion(*(float(v) for v in imu.orientation)), imu.angular_velocity, sim.fsr())
+
+
+def drive_walk(net, drive, seconds: float = SECONDS, feedback=None, schedule=None, wz: float = 0.0,
+               before_tick=None) -> DriveWalk:
+    """Walk ``net`` (a learned HopfCpg, copied) for ``seconds`` from StandInit with the inputs ``drive``
+    (ramped in as the gait starts) and ``feedback`` (a ``Feedback``; default: the body rhythm alone).
+    ``schedule``: [(sim s, Drive)] changes of the inputs during the walk; ``wz``: the turn rate the
+    heading hold tracks (rad/s); ``before_tick(sim, k)`` runs before each tick (a push)."""
+    from nao_cpg.cpg.walker import Feedback, Walker
+    from nao_cpg.episode import StepController, run
     from nao_cpg.sim import NaoSim
 
-    walker = net.copy()
-    walker.body_tau = body_tau
     changes = sorted(schedule or [], key=lambda c: c[0])
     with NaoSim() as sim:
-        player = CpgPlayer.from_sim(walker, sim)
-        filt = DriveFilter(1.0 / net.fundamental_hz)
-        filt.target = drive
+        q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+        walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz,
+                        Feedback(body_tau=BODY_TAU) if feedback is None else feedback, start=None)
+        walker.target, walker.wz = drive, wz
 
         def step():
-            while changes and player.time >= changes[0][0]:
-                filt.target = changes.pop(0)[1]
-            if player.time >= player.move_s:
-                correction = 0.0
-                if heading is not None:
-                    yaw = yaw_of_quaternion(*(float(v) for v in sim.imu().orientation))
-                    correction = heading.update(yaw, wz, player.dt)
-                filt.step(player.cpg, player.dt, correction)
-            return player.step()
-        walked = run(sim, StepController(walker.joints, player.dt, step), int(round(seconds * sim.control_hz)))
+            while changes and walker.player.time >= changes[0][0]:
+                walker.target = changes.pop(0)[1]
+            return walker.step(senses(sim))
+        walked = run(sim, StepController(net.joints, walker.dt, step), int(round(seconds * sim.control_hz)),
+                     before_tick=None if before_tick is None else (lambda k: before_tick(sim, k)))
     t, pose, _ = walked.arrays()
     k = int(np.searchsorted(t - t[0], seconds - STEADY_S))
     if walked.fell or k >= len(t) - 1:
