@@ -2,7 +2,7 @@
 
 ``~/learn`` reads the teaching signal of ``joints`` from ``teach_bag`` (``nao_cpg.cpg.teach``),
 learns it with the current parameters (eqs. 3.21-3.25) and writes ``model_file``; ``~/start``
-walks: every ``joint_states`` from the sim is answered with the next angles of ``CpgPlayer`` (from
+walks: every ``joint_states`` from the sim is answered with the next angles of the ``Walker`` (from
 the measured posture into the gait, then the network's reproduction, eqs. 3.26-3.28) as a one-point
 JointTrajectory reached in one tick and stamped like the state (lockstep-friendly); ``~/output``
 carries Q of the network. Only the newest state is kept: behind the sim, the node skips the states
@@ -15,7 +15,8 @@ stands the robot up. Parameters changed with ``set_parameters`` take effect at t
 stored in the model (``nao-cpg calibrate``): it sets the walker's inputs (``nao_cpg.cpg.drive``),
 ramped in over ``settle_cycles`` gait cycles; a command while idle starts the walk, 0, 0 fades the
 swing out and the robot stands. ``body_tau`` > 0 gives the joints one rhythm (``HopfCpg.form_body``);
-``heading_kp`` > 0 holds the heading from ``imu`` (``nao_cpg.cpg.feedback``), tracking cmd_vel's wz.
+``heading_kp`` > 0 holds the heading from ``imu``, tracking cmd_vel's wz; ``phase_reset`` > 0 resets the rhythm at
+each foot contact seen on ``fsr`` (``nao_cpg.cpg.feedback``).
 """
 from __future__ import annotations
 
@@ -23,18 +24,19 @@ import struct
 import time
 from pathlib import Path
 
+import numpy as np
+
 from geometry_msgs.msg import Twist
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float32MultiArray
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, cpg
 from nao_cpg.cpg.calibration import STOP, Calibration
-from nao_cpg.cpg.drive import DriveFilter
-from nao_cpg.cpg.feedback import HeadingHold
-from nao_cpg.cpg.player import CpgPlayer
+from nao_cpg.cpg.drive import Drive
+from nao_cpg.cpg.walker import Feedback, Senses, Walker
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
 from nao_cpg.geometry import yaw_of_quaternion
@@ -44,6 +46,8 @@ from nao_cpg.stamps import seconds
 from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, ParameterTable, StatePublisher, declare,
                                   number, run_node, spin_until_shutdown)
 
+#: the walker's feedback settings (``nao_cpg.cpg.walker.Feedback``) that are node parameters
+FEEDBACK_FIELDS = ("body_tau", "heading_kp", "heading_ki", "phase_reset")
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
               "init_phase", "reproduction", "offset_rate", "integration_hz")
@@ -78,6 +82,8 @@ class CpgNode(Node):
                             number(0.0, 20.0))
         self.params.declare("heading_ki", 0.2, "start: the heading hold's integral gain (per rad s)", False,
                             number(0.0, 20.0))
+        self.params.declare("phase_reset", 0.0, "start: at each foot contact (fsr) the body rhythm moves by this "
+                            "fraction of its error (0 = off; needs body_tau > 0)", False, number(0.0, 1.0))
         self.add_on_set_parameters_callback(self.params.refuse)
         autostart = declare(self, "autostart", False, "load model_file and walk at once")
         if rate <= 0:
@@ -92,7 +98,7 @@ class CpgNode(Node):
                                  f"got {self.get_parameter('teach_source').value!r}")
         self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
         self._signal = None  # (key, TeachingSignal) of the last learn
-        self.player: CpgPlayer | None = None
+        self.walker: Walker | None = None
         self.measured: dict[str, float] = {}
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.pub_output = self.create_publisher(JointState, "~/output", STREAM)
@@ -102,9 +108,11 @@ class CpgNode(Node):
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
         self.create_subscription(Imu, "imu", self._on_imu, NEWEST)
-        self.drive: DriveFilter | None = None
+        self.create_subscription(Float32MultiArray, "fsr", self._on_fsr, NEWEST)
+        self.target: Drive | None = None  # the inputs cmd_vel asked for (None: neutral)
         self.wz = 0.0  # the commanded turn rate (rad/s), what the heading hold tracks
-        self.yaw: float | None = None
+        self.imu: tuple[float, np.ndarray] | None = None  # yaw, gyro
+        self.fsr: np.ndarray | None = None
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
         self.create_service(Trigger, "~/stop", self._service(self.stop))
@@ -135,13 +143,13 @@ class CpgNode(Node):
         else:
             self.get_logger().error(message)
 
-    def set_running(self, player: CpgPlayer | None) -> None:
-        self.player = player
-        self.running.set(player is not None)
+    def set_running(self, walker: Walker | None) -> None:
+        self.walker = walker
+        self.running.set(walker is not None)
 
     def _on_fallen(self, msg: Bool) -> None:
         was, self.fallen = self.fallen, msg.data
-        if self.fallen and not was and (self.player is not None or self.start_pending):
+        if self.fallen and not was and (self.walker is not None or self.start_pending):
             self.get_logger().warning("the robot has fallen: the CPG stopped (~/start again after reset_simulation)")
         if self.fallen:
             self.start_pending = False
@@ -214,32 +222,25 @@ class CpgNode(Node):
         if missing:
             return False, f"start failed: the joint_states have no {missing}"
         try:
-            walker = net.copy()
-            walker.body_tau = self.get_parameter("body_tau").value
-            player = CpgPlayer(walker, [self.measured[j] for j in net.joints], self.dt,
-                               move_s=self.get_parameter("move_s").value,
-                               ramp_cycles=self.get_parameter("ramp_cycles").value)
-            drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value,
-                                start=self.drive.target if self.drive else None)
-
-            kp = self.get_parameter("heading_kp").value
-            heading = HeadingHold(kp, self.get_parameter("heading_ki").value) if kp > 0 else None
-
-            def step():
-                if player.time >= player.move_s:
-                    turn = 0.0
-                    if heading is not None and self.yaw is not None:
-                        turn = heading.update(self.yaw, self.wz, player.dt)
-                    drive.step(player.cpg, player.dt, turn)
-                return player.step()
-            self.ahead = Ahead(step, self.dt, self.get_parameter("lookahead_s").value,
-                               lambda: player.cpg.output().copy())
+            feedback = Feedback(**{name: self.get_parameter(name).value for name in FEEDBACK_FIELDS})
+            walker = Walker(net, [self.measured[j] for j in net.joints], self.dt, feedback,
+                            settle_cycles=self.get_parameter("settle_cycles").value,
+                            move_s=self.get_parameter("move_s").value,
+                            ramp_cycles=self.get_parameter("ramp_cycles").value, start=self.target)
+            walker.wz = self.wz
+            self.ahead = Ahead(lambda: walker.step(self.senses()), self.dt, self.get_parameter("lookahead_s").value,
+                               lambda: walker.cpg.output().copy())
         except ValueError as exc:
             return False, f"start failed: {exc}"
         self.ahead.reset(t)
-        self.drive = drive
-        self.set_running(player)
+        self.set_running(walker)
         return True, f"walking with the CPG of {len(net.joints)} joints"
+
+    def senses(self) -> Senses | None:
+        """The newest IMU and FSR readings, once both have come."""
+        if self.imu is None or self.fsr is None:
+            return None
+        return Senses(*self.imu, self.fsr)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         """vx = linear.x, wz = angular.z through the model's calibration onto the walker's inputs; a
@@ -253,14 +254,14 @@ class CpgNode(Node):
         except (ValueError, OSError) as exc:
             self.get_logger().error(f"cmd_vel rejected: {exc}", throttle_duration_sec=5.0)
             return
-        if self.drive is None:
-            self.drive = DriveFilter(1.0 / net.fundamental_hz, self.get_parameter("settle_cycles").value)
-        self.drive.target, self.wz = target, wz
-        if self.player is None and not self.start_pending and target != STOP:
+        self.target, self.wz = target, wz
+        if self.walker is not None:
+            self.walker.target, self.walker.wz = target, wz
+        elif not self.start_pending and target != STOP:
             self.report(*self.start())
 
     def stop(self) -> tuple[bool, str]:
-        was = self.player is not None or self.start_pending
+        was = self.walker is not None or self.start_pending
         self.start_pending = False
         self.set_running(None)
         return True, "stopped: holding the posture" if was else "was not running"
@@ -268,12 +269,16 @@ class CpgNode(Node):
     def reset(self) -> tuple[bool, str]:
         self.start_pending = False
         self.set_running(None)
-        self.drive = None  # the walker's inputs back to neutral: the learned gait
+        self.target, self.wz = None, 0.0  # the walker's inputs back to neutral: the learned gait
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
     def _on_imu(self, msg: Imu) -> None:
-        q = msg.orientation
-        self.yaw = yaw_of_quaternion(q.x, q.y, q.z, q.w)
+        q, w = msg.orientation, msg.angular_velocity
+        self.imu = yaw_of_quaternion(q.x, q.y, q.z, q.w), np.array([w.x, w.y, w.z])
+
+    def _on_fsr(self, msg: Float32MultiArray) -> None:
+        if len(msg.data) == 8:
+            self.fsr = np.asarray(msg.data, float)
 
     # ------------------------------------------------------------------ one tick
     def _on_state(self, data: bytes) -> None:
@@ -290,14 +295,14 @@ class CpgNode(Node):
             self.start_pending = False
             self.report(*self.begin(t))
         names, times, q = (), (), ()
-        if self.player is not None:
+        if self.walker is not None:
             try:
                 times, q, output = self.ahead.answer(t)
             except cpg.CpgDiverged as exc:
                 self.get_logger().error(f"the CPG diverged ({exc}): stopped, holding the posture")
                 self.set_running(None)
             else:
-                names = self.player.cpg.joints
+                names = self.walker.cpg.joints
                 if self.pub_output.get_subscription_count():
                     out = JointState(name=list(names), position=output.tolist())
                     out.header.stamp.sec, out.header.stamp.nanosec = sec, nanosec
