@@ -1,4 +1,5 @@
-"""Checks shared by the tests of the walk stage and of the demo that runs it."""
+"""Checks shared by the tests of the walk stage and of the demo that runs it, and the calibrated
+CPG walker the cmd_vel tests steer."""
 import math
 
 import numpy as np
@@ -23,3 +24,17 @@ def check_walk_bag(walked, joints) -> None:
     moving = [c for c in commands if c.points]
     assert len(moving) >= walked.walk_s * 100, (len(moving), len(commands))  # the CPG answered every tick
     assert {c.names for c in moving} == {tuple(joints)}
+
+
+def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
+    """The network learned from the shipped walk, calibrated by `nao-cpg calibrate`'s function at
+    ``sagittal``, saved as ``out``/cpg.yaml: (path, Calibration)."""
+    from nao_cpg import cpg
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.files import package_file
+    from nao_cpg.stages.calibrate import run_calibration
+    signal = teaching_signal(package_file("data/reference_walk"))
+    net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                       source=signal.bag)
+    cpg.save(net, out / "cpg.yaml")
+    return out / "cpg.yaml", run_calibration(out, sagittal=sagittal, seconds=seconds, workers=2, log=print)

@@ -13,11 +13,10 @@ from std_msgs.msg import Bool
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
-from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.files import package_file
 from nao_cpg.geometry import yaw_of_quaternion
-from nao_cpg.stages.calibrate import run_calibration
 from nao_cpg.stamps import stamp_seconds
+
+from checks import calibrated_model
 
 pytestmark = pytest.mark.graph
 WALL_TIMEOUT = 300.0  # wall s for the sequence's ~40 s of sim time in lockstep
@@ -25,13 +24,7 @@ WALL_TIMEOUT = 300.0  # wall s for the sequence's ~40 s of sim time in lockstep
 
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
-    out = tmp_path_factory.mktemp("calibrated")
-    signal = teaching_signal(package_file("data/reference_walk"))
-    net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
-                       source=signal.bag)
-    cpg.save(net, out / "cpg.yaml")
-    calibration = run_calibration(out, sagittal=(0.4, 0.8, 1.2), seconds=12.0, workers=2, log=print)
-    return out / "cpg.yaml", calibration
+    return calibrated_model(tmp_path_factory.mktemp("calibrated"))
 
 
 def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrated):

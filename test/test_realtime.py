@@ -1,16 +1,19 @@
 """The graph in real time, as a user starts it by hand: sim_node with its params file's defaults
 (free running, real_time_factor 1.0) and a controller on use_sim_time. The same walks as the
 lockstep tests: a controller that falls behind answers the newest state and follows sim time
-(nao_cpg.nodes.ahead), so the robot walks on a busy machine too."""
+(nao_cpg.nodes.ahead), so the robot walks on a busy machine too. The CPG walker follows cmd_vel
+in real time as in lockstep."""
 import math
 from pathlib import Path
 
 import pytest
-from geometry_msgs.msg import Pose2D
+from geometry_msgs.msg import Pose2D, Twist, Vector3
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 from nao_cpg.stamps import stamp_seconds
+
+from checks import calibrated_model
 
 pytestmark = [pytest.mark.graph, pytest.mark.realtime]  # ./run test: beside no other graph
 SIM_PARAMS = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
@@ -24,7 +27,7 @@ def _t(msg) -> float:
 @pytest.fixture
 def real_time_sim(graph, ros):
     graph.start("sim_node", params_file=SIM_PARAMS)
-    odom = ros.listen(Odometry, "odom", maxlen=10)
+    odom = ros.listen(Odometry, "odom", maxlen=2000)
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     assert ros.spin_until(lambda: odom.last is not None and fallen.last is not None, 60.0), graph.log("sim_node")
     return odom, fallen
@@ -60,3 +63,24 @@ def test_cpg_walks_in_real_time(graph, ros, real_time_sim, tmp_path):
     walked = math.hypot(end.x - start.x, end.y - start.y)
     print(f"real-time CPG walk: {walked:.3f} m in {_t(odom.last) - t0:.1f} s, fallen {fallen.last.data}")
     assert not fallen.last.data and walked >= 1.0
+
+
+def test_cpg_walker_follows_cmd_vel_in_real_time(graph, ros, real_time_sim, tmp_path):
+    odom, fallen = real_time_sim
+    path, _ = calibrated_model(tmp_path)
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0,
+                                    "heading_kp": 1.0})
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
+    pub = ros.publisher(Twist, "cmd_vel")
+    assert ros.spin_until(lambda: running.last is not None and pub.get_subscription_count() > 0, 60.0)
+    walked = {}
+    for vx, sim_s in ((0.08, 12.0), (0.0, 4.0)):
+        t0 = _t(odom.last)
+        pub.publish(Twist(linear=Vector3(x=vx)))
+        assert ros.spin_until(lambda: _t(odom.last) - t0 >= sim_s or fallen.last.data, WALL_TIMEOUT)
+        assert not fallen.last.data, f"fell at cmd_vel {vx}"
+        half = [m for m in odom.msgs if _t(m) >= t0 + sim_s / 2]
+        a, b = half[0].pose.pose.position, half[-1].pose.pose.position
+        walked[vx] = math.hypot(b.x - a.x, b.y - a.y) / (_t(half[-1]) - _t(half[0]))
+    print(f"real-time cmd_vel: 0.08 -> {walked[0.08]:.3f} m/s, then 0 -> {walked[0.0]:.3f} m/s")
+    assert abs(walked[0.08] - 0.08) < 0.25 * 0.08 and walked[0.0] < 0.01

@@ -439,6 +439,7 @@ def replay(procs, module_graph, ros):
         module_graph.end(state["proc"])
 
 
+@pytest.mark.realtime  # recorded and replayed in real time: beside no other graph (./run test)
 def test_replay_reproduces_a_free_running_recording(sim, ros, call, replay):
     """setAngles from a script (unstamped) into a real-time sim; replayed from both sources."""
     fallen = ros.listen(Bool, name("fallen"), latched=True)

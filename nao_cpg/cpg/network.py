@@ -398,6 +398,13 @@ class HopfCpg:
         self.check_finite()
 
 
+def warm_up() -> None:
+    """Load the compiled kernel now (numba loads it from its on-disk cache, or compiles it, at the first
+    call: 1-2 s, longer on a loaded machine), so that a node's first walking tick is not the one
+    that pays for it."""
+    HopfCpg(CpgParameters(n_oscillators=1), [[1.0]]).reproduce_step(0.01)
+
+
 def reproduce(cpg: HopfCpg, seconds: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """(t (T,), Q (T, J)): the network run with F = 0 (eqs. 3.26-3.28) for ``seconds``, its output every
     ``dt`` (T = round(seconds/dt) + 1 rows); t[0] = 0 is the network's current state (straight after

@@ -36,6 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import cdr, cpg
 from nao_cpg.cpg.calibration import STOP, Calibration
 from nao_cpg.cpg.drive import Drive
+from nao_cpg.cpg.network import warm_up
 from nao_cpg.cpg.walker import Feedback, Senses, Walker
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
 from nao_cpg.files import package_file
@@ -96,6 +97,7 @@ class CpgNode(Node):
         if self.get_parameter("teach_source").value not in SOURCES:
             raise ParameterError(f"teach_source must be one of {', '.join(SOURCES)}, "
                                  f"got {self.get_parameter('teach_source').value!r}")
+        warm_up()  # before the first joint_states: a lockstep sim would step on while the kernel loads
         self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
         self._signal = None  # (key, TeachingSignal) of the last learn
         self.walker: Walker | None = None
