@@ -1,15 +1,18 @@
 """The CPG walker steered over ROS as NAOqi's move is: `nao-cpg calibrate` measures the walker's map
 from cmd_vel to its inputs and stores it in the model file; cpg_node (beside a lockstep sim_node)
-then follows a cmd_vel sequence published like `ros2 topic pub /cmd_vel`: it starts walking at the
-first command, walks faster or slower as asked, holds its heading (IMU feedback) or turns at the rate
-asked, and stands at 0, 0."""
+then follows a cmd_vel sequence published like `ros2 topic pub /cmd_vel`: it walks with inputs set
+as parameters (~/start), walks faster or slower as asked, holds its heading (IMU feedback) or turns at
+the rate asked, and stands at 0, 0."""
 import math
 
 import numpy as np
 import pytest
 from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Bool
+from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
@@ -51,6 +54,19 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     pub = ros.publisher(Twist, "cmd_vel")
     assert ros.spin_until(lambda: odom.last is not None and running.last is not None
                           and pub.get_subscription_count() > 0, 60.0), graph.log("cpg_node")
+    # a walker input set as a parameter: ~/start walks with it
+    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.5)
+    result = ros.call(SetParameters, "cpg_node/set_parameters",
+                      SetParameters.Request(parameters=[Parameter(name="sagittal", value=value)]), timeout=60.0)
+    assert result.results[0].successful, result.results[0].reason
+    assert ros.call(Trigger, "cpg_node/start", timeout=30.0).success
+    t0 = stamp_seconds(odom.last.header.stamp)
+    assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + 10.0, WALL_TIMEOUT)
+    half = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + 5.0])
+    v_param = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
+    v_calibrated = float(np.interp(0.5, calibration.sagittal, calibration.vx))
+    print(f"parameter sagittal 0.5: {v_param:.3f} m/s (calibrated {v_calibrated:.3f})")
+    assert not fallen.last.data and abs(v_param - v_calibrated) < 0.015
     slow, fast = 0.05, 0.09
     wz = 0.6 * calibration.wz_max(fast)  # within what the calibration measured
     sequence = [(slow, 0.0, 14.0), (fast, 0.0, 10.0), (fast, wz, 12.0), (0.0, 0.0, 6.0)]

@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, cpg
 from nao_cpg.cpg.calibration import STOP, Calibration
-from nao_cpg.cpg.drive import Drive
+from nao_cpg.cpg.drive import RANGES, Drive
 from nao_cpg.cpg.network import warm_up
 from nao_cpg.cpg.walker import Feedback, Senses, Walker
 from nao_cpg.cpg.teach import SOURCES, teaching_signal
@@ -85,7 +85,12 @@ class CpgNode(Node):
                             number(0.0, 20.0))
         self.params.declare("phase_reset", 0.0, "start: at each foot contact (fsr) the body rhythm moves by this "
                             "fraction of its error (0 = off; needs body_tau > 0)", False, number(0.0, 1.0))
+        for name, (low, high) in RANGES.items():
+            self.params.declare(name, getattr(Drive(), name), f"the walker's input {name} (nao_cpg.cpg.drive; "
+                                f"neutral {getattr(Drive(), name):g}): set at run time, it ramps in like a cmd_vel",
+                                False, number(low, high))
         self.add_on_set_parameters_callback(self.params.refuse)
+        self.add_post_set_parameters_callback(self._on_parameters)
         autostart = declare(self, "autostart", False, "load model_file and walk at once")
         if rate <= 0:
             raise ParameterError(f"rate_hz must be > 0, got {rate}")
@@ -228,7 +233,8 @@ class CpgNode(Node):
             walker = Walker(net, [self.measured[j] for j in net.joints], self.dt, feedback,
                             settle_cycles=self.get_parameter("settle_cycles").value,
                             move_s=self.get_parameter("move_s").value,
-                            ramp_cycles=self.get_parameter("ramp_cycles").value, start=self.target)
+                            ramp_cycles=self.get_parameter("ramp_cycles").value,
+                            start=self.target or self.drive_parameters())
             walker.wz = self.wz
             self.ahead = Ahead(lambda: walker.step(self.senses()), self.dt, self.get_parameter("lookahead_s").value,
                                lambda: walker.cpg.output().copy())
@@ -237,6 +243,19 @@ class CpgNode(Node):
         self.ahead.reset(t)
         self.set_running(walker)
         return True, f"walking with the CPG of {len(net.joints)} joints"
+
+    def drive_parameters(self) -> Drive:
+        return Drive(**{name: self.get_parameter(name).value for name in RANGES})
+
+    def _on_parameters(self, params) -> None:
+        """A walker input set as a parameter becomes the target, as a cmd_vel would."""
+        if any(p.name in RANGES for p in params):
+            self.set_target(self.drive_parameters(), 0.0)
+
+    def set_target(self, target: Drive, wz: float) -> None:
+        self.target, self.wz = target, wz
+        if self.walker is not None:
+            self.walker.target, self.walker.wz = target, wz
 
     def senses(self) -> Senses | None:
         """The newest IMU and FSR readings, once both have come."""
@@ -256,10 +275,8 @@ class CpgNode(Node):
         except (ValueError, OSError) as exc:
             self.get_logger().error(f"cmd_vel rejected: {exc}", throttle_duration_sec=5.0)
             return
-        self.target, self.wz = target, wz
-        if self.walker is not None:
-            self.walker.target, self.walker.wz = target, wz
-        elif not self.start_pending and target != STOP:
+        self.set_target(target, wz)
+        if self.walker is None and not self.start_pending and target != STOP:
             self.report(*self.start())
 
     def stop(self) -> tuple[bool, str]:
