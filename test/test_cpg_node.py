@@ -23,7 +23,7 @@ WALK_TIMEOUT = 300.0  # wall s for 20 s of sim time
 @pytest.fixture(scope="module")
 def cpg_graph(module_graph, tmp_path_factory):
     model = tmp_path_factory.mktemp("cpg") / "cpg.yaml"
-    module_graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    module_graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     module_graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model)})
     return module_graph, model
 

@@ -114,6 +114,9 @@ def test_graph_processes_listen_on_loopback_only_unless_allowed(tmp_path, ros, a
                    allow_network=allow_network, base_env=network_env() if allow_network else None) as graph:
         pids = start_sim_and_cpg(graph)
         wait_for_nodes(ros)
+        deadline = time.monotonic() + 30.0  # on a loaded machine a transport may open its sockets later
+        while not all(listening_sockets(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.2)
         exposed = off_loopback(pids + [os.getpid()])
         if allow_network:  # the check sees sockets on every interface when there are some
             assert any(entry.startswith(tuple(f"{p} " for p in pids)) for entry in exposed), exposed

@@ -106,7 +106,7 @@ def test_shipped_reference_bag_is_a_steady_walk(tmp_path):
 def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, source):
     o = bag.odometry(SHIPPED)
     recorded = float(np.hypot(*(o.xyz[-1, :2] - o.xyz[0, :2])))
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
     odom = ros.listen(Odometry, "odom")
     playing = ros.listen(Bool, "replay_node/playing", maxlen=10, latched=True)

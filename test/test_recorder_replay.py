@@ -488,7 +488,7 @@ def test_replay_of_a_lockstep_recording_is_exact(sim, ros, call, replay):
     fallen = ros.listen(Bool, name("fallen"), latched=True)
     # every tick is answered (the controller while recording, replay_node while playing or idle), so
     # the timeout only bounds a lost answer; a short one would step on without a late command
-    lockstep = (("lockstep_timeout_s", 2.0), ("real_time_factor", 0.0), ("lockstep", True))
+    lockstep = (("lockstep_timeout_s", 10.0), ("real_time_factor", 0.0), ("lockstep", True))
     try:
         for pname, value in lockstep:
             set_param(call, "sim_node", pname, value)

@@ -14,7 +14,7 @@ WALK_TIMEOUT = 240.0  # wall s: a 0.5 m walk is ~8 s of sim time, ~2-4 s wall at
 
 @pytest.fixture
 def walk_graph(graph, ros):
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     graph.start("walk_node")
     odom = ros.listen(Odometry, "odom")
     walking = ros.listen(Bool, "walk_node/walking", latched=True)

@@ -60,7 +60,7 @@ class Walked:
 def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage: str = "mcap",
                 compression: str = "zstd") -> None:
     """sim_node (lockstep, as fast as it goes), walk_node and recorder_node (both on sim time)."""
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     # open loop: odom and joint_states come on two topics, feedback would make the walk unrepeatable
     graph.start("walk_node", params={"use_sim_time": True, "arm_swing": arm_swing, "odometry_feedback": False})
     graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,

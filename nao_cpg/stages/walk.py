@@ -90,7 +90,7 @@ def start_walk_nodes(graph: NodeGraph, bag_dir: Path, cpg_params: dict, params_f
                      storage: str = "mcap", compression: str = "zstd") -> None:
     """sim_node (lockstep, as fast as it goes), cpg_node (``cpg_params``; ``params_file`` first, so
     ``cpg_params`` win) and recorder_node (on sim time, bags under ``bag_dir``)."""
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 1.0})
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     # use_sim_time off, as on the GA's workers: cpg_node stamps each command like the state it answers
     graph.start("cpg_node", params={"use_sim_time": False, **cpg_params}, params_file=params_file)
     graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,
