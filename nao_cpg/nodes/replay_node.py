@@ -40,7 +40,7 @@ class ReplayNode(Node):
                 raise ParameterError(f"bag: {exc}") from None
         self.pub = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.state = StatePublisher(self, "~/playing")
-        self.create_subscription(Clock, "clock", self._on_clock, STREAM)  # every tick, also when it lags
+        self.create_subscription(Clock, "clock", self._on_clock, 10)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         if autostart:
