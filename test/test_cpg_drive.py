@@ -12,8 +12,9 @@ from nao_cpg import cpg
 from nao_cpg.cpg.drive import RANGES, Drive, DriveFilter, joint_inputs
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.episode import StepController, run
-from nao_cpg.sim import NaoSim
+from nao_cpg.cpg.walker import Feedback
+from nao_cpg.geometry import displacement
+from nao_cpg.stages.calibrate import drive_walk
 from nao_cpg.stages.learn import PUSH
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
@@ -102,29 +103,24 @@ def test_after_a_push_the_body_rhythm_restores_the_coordination_between_the_join
 
 
 def _walk(net, drive: Drive, seconds: float = 12.0):
-    walker = net.copy()
-    walker.body_tau = 4.0
-    sim = NaoSim()
-    player = CpgPlayer.from_sim(walker, sim)
-    filt = DriveFilter(1.0 / net.fundamental_hz)
-    filt.target = drive
+    return drive_walk(net, drive, seconds, Feedback(body_tau=4.0))
 
-    def step():
-        if player.time >= player.move_s:
-            filt.step(player.cpg, player.dt)
-        return player.step()
-    walked = run(sim, StepController(walker.joints, player.dt, step), int(seconds * 100))
-    sim.close()
-    return walked
+
+def _forward(walked) -> float:
+    return displacement(tuple(walked.path[0]), tuple(walked.path[-1])).forward_m
+
+
+def _heading(walked) -> float:
+    return displacement(tuple(walked.path[0]), tuple(walked.path[-1])).heading_change_rad
 
 
 def test_in_the_sim_a_longer_swing_walks_faster_and_turn_turns_each_way(net):
     plain, longer = _walk(net, Drive()), _walk(net, Drive(sagittal=1.2))
     left, right = _walk(net, Drive(turn=0.2)), _walk(net, Drive(turn=-0.2))
     assert not any(w.fell for w in (plain, longer, left, right))
-    assert longer.moved.forward_m > 1.1 * plain.moved.forward_m
-    assert left.moved.heading_change_rad > math.radians(12) > abs(plain.moved.heading_change_rad)
-    assert right.moved.heading_change_rad < -math.radians(12)
+    assert _forward(longer) > 1.1 * _forward(plain)
+    assert _heading(left) > math.radians(12) > abs(_heading(plain))
+    assert _heading(right) < -math.radians(12)
 
 
 def test_the_walker_without_feedback_is_the_open_loop_player_bit_for_bit(net):

@@ -12,12 +12,9 @@ from __future__ import annotations
 
 import math
 
+from nao_cpg.geometry import wrap_angle
+
 from .parameters import check, is_number
-
-
-def wrap(angle: float) -> float:
-    """``angle`` into (−π, π]."""
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 class HeadingHold:
@@ -39,8 +36,8 @@ class HeadingHold:
         now at ``yaw`` (rad)."""
         if self.reference is None:
             self.reset(yaw)
-        self.reference = wrap(self.reference + wz * dt)
-        error = wrap(self.reference - yaw)
+        self.reference = wrap_angle(self.reference + wz * dt)
+        error = wrap_angle(self.reference - yaw)
         integral = self.integral + error * dt
         out = self.kp * error + self.ki * integral
         if abs(out) <= self.limit or abs(self.kp * error + self.ki * self.integral) > abs(out):
@@ -88,5 +85,5 @@ class PhaseReset:
                         s = self.samples[side]
                         self.reference[side] = math.atan2(sum(math.sin(a) for a in s), sum(math.cos(a) for a in s))
                 continue
-            net.shift_body(self.gain * wrap(self.reference[side] - phase))
+            net.shift_body(self.gain * wrap_angle(self.reference[side] - phase))
             self.resets += 1

@@ -47,10 +47,6 @@ class Feedback:
               "feedback phase_reset acts on the body rhythm: it needs body_tau > 0")
 
 
-#: the closed-loop walker as measured (docs/cpg.md, "The walker's inputs")
-CLOSED_LOOP = Feedback(body_tau=4.0, heading_kp=1.0, phase_reset=0.3, balance_pitch=0.1, balance_roll=0.1)
-
-
 @dataclass(frozen=True)
 class Senses:
     """What the walker reads each tick: ``yaw`` (rad, from the IMU orientation), ``gyro`` (3,) the
