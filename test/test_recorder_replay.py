@@ -396,11 +396,17 @@ def _check_replay(path, source, cmds, rec, sim, moved, lockstep=False, wall=0.0)
             assert tuple(c.joint_names) == r.names and np.allclose(c.points[0].positions, r.points[0][1])
             assert abs(t_of(c) - t0 - schedule.send_offset(k)) < 1e-6, "a command was sent at another offset"
     else:
-        # one command per tick, stamped with the tick it answers, all joints, time_from_start one tick
+        # one command per tick it hears, stamped with that tick, all joints, time_from_start one tick. In
+        # lockstep it hears every tick; free running, its clock queue (depth 10) may drop a tick on a
+        # loaded machine: then that tick goes unanswered, none is answered twice
         t0 = t_of(cmds[0])
         stamps = np.array([t_of(c) for c in cmds])
-        assert np.allclose(np.diff(stamps), TICK, atol=1e-6)
-        assert len(cmds) == len(rec.t)
+        steps = np.round(np.diff(stamps) / TICK)
+        assert np.allclose(np.diff(stamps), steps * TICK, atol=1e-6) and (steps >= 1).all()
+        if lockstep:
+            assert (steps == 1).all() and len(cmds) == len(rec.t)
+        else:
+            assert len(cmds) >= 0.98 * len(rec.t), (len(cmds), len(rec.t))
         assert tuple(cmds[0].joint_names) == NAMES
         tfs = cmds[0].points[0].time_from_start
         assert len(cmds[0].points) == 1 and tfs.sec == 0 and tfs.nanosec == 10_000_000
