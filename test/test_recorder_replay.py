@@ -347,7 +347,13 @@ def _replay_once(ros, call, sim, cmds_seen, playing, timeout=60.0, from_reset=Fa
     assert "playing" in resp.message
     assert ros.spin_until(lambda: any(m.data for m in list(playing.msgs)[n_playing:]), 10.0), "never played"
     assert ros.spin_until(lambda: playing.last is not None and not playing.last.data, timeout), "replay never ended"
+    # an idle (empty) answer after the last command: one writer's messages arrive in order, so every
+    # command sent before it is here too, however late this process takes them on a loaded machine
+    def idle_last():
+        last = cmds_seen.last
+        return last is not None and not (last.points or last.joint_names)
     sim.run_for(0.1)
+    assert ros.spin_until(idle_last, timeout), "no idle answer after the replay"
     return [m for m in cmds_seen.msgs if m.points or m.joint_names]  # not the idle answers (empty)
 
 
