@@ -522,7 +522,8 @@ def test_lockstep_without_a_controller_free_runs(lockstep_sim, ros):
     ros.spin_for(0.5)  # the sim sees the last controller leave a moment after we do
     t_before, w_before = sim.now, time.monotonic()
     ros.spin_for(1.0)
-    assert (sim.now - t_before) / (time.monotonic() - w_before) > 1.0, "lockstep sim without a controller stalls"
+    # flat out it runs several times real time (0.98 x on a loaded machine); stalled, a tick per 2 s timeout
+    assert (sim.now - t_before) / (time.monotonic() - w_before) > 0.2, "lockstep sim without a controller stalls"
 
 
 # =========================================================== tests on one shared sim_node
