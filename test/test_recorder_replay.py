@@ -233,6 +233,38 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     assert not trigger(call, "recorder_node/stop", expect=False).success  # not recording
 
 
+def test_stop_writes_what_had_reached_the_recorder_but_not_been_taken(ros, tmp_path):
+    """A recorder whose executor has fallen behind (here: never spun) still writes, on ~/stop, every
+    message that had reached it."""
+    import rclpy
+    from rclpy.parameter import Parameter as RosParameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from nao_cpg.nodes.recorder_node import RecorderNode
+
+    topic = f"{NS}/behind/joint_states"
+    context = rclpy.Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            RosParameter("output_dir", value=str(tmp_path)),
+            RosParameter("topics", value=[f"{topic}=sensor_msgs/msg/JointState"])])
+        pub = ros.publisher(JointState, topic, depth=1000)
+        assert ros.wait_for_subscriber(pub)
+        ok, message = recorder.start()
+        assert ok, message
+        for k in range(300):
+            pub.publish(JointState(name=["HeadYaw"], position=[k * 1e-3]))
+        time.sleep(1.0)  # delivered into the recorder's queue by the DDS threads, not by its executor
+        ok, message = recorder.stop()
+        assert ok and "300 messages" in message, message
+        got = bag.read_topic(message.split()[1].rstrip(":"), topic)
+        assert len(got.t) == 300
+        recorder.destroy_node()
+    finally:
+        context.try_shutdown()
+
+
 @pytest.fixture(scope="module")
 def bad_parameter_runs(module_graph, tmp_path_factory):
     foreign = tmp_path_factory.mktemp("foreign")

@@ -3,7 +3,9 @@
 Each topic is subscribed with ``raw=True`` (its type from ``nao_cpg.bag.MSGTYPES``) and the CDR bytes
 go to the bag unchanged, stamped with the time they were received (the node's clock: wall time, or
 sim time with ``use_sim_time``). ``~/start`` opens a new bag folder under ``output_dir``; ``~/stop``
-closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is.
+closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is. What had
+reached the recorder when it was stopped is in the bag, even the messages its executor had not taken
+yet (on a loaded machine it can run a second or more behind the publishers).
 
 A killed recorder (SIGKILL) loses at most the last second of messages: the bag's file is flushed
 (an mcap chunk written, a sqlite3 transaction committed) every ``FLUSH_S`` of wall time, by the
@@ -30,8 +32,8 @@ from nao_cpg.nodes.messages import message_class
 FLUSH_S = 0.5  # wall s: the most a message waits before it is in the bag's file
 
 class RecorderNode(Node):
-    def __init__(self):
-        super().__init__("recorder_node")
+    def __init__(self, **node_options):
+        super().__init__("recorder_node", **node_options)
         self.label = self.get_fully_qualified_name()
         output_dir = declare(self, "output_dir", "bags", "folder under which each ~/start makes a new bag", False)
         self.storage = declare(self, "storage", "mcap", "rosbag2 storage: mcap or sqlite3")
@@ -51,6 +53,7 @@ class RecorderNode(Node):
         self.writer: bag.BagWriter | None = None
         self.failure: str | None = None  # why the last recording ended by itself (a failed write)
         self.topics = []
+        self.readers = []  # (topic, msgtype, subscription)
         self.matched: dict[str, int] = {}  # topic -> publishers matched with
         for spec in topics:
             try:
@@ -60,9 +63,10 @@ class RecorderNode(Node):
                 raise ParameterError(f"topics: {exc}") from None
             name = self.resolve_topic_name(spec.split("=")[0])  # the resolved name goes in the bag
             events = SubscriptionEventCallbacks(matched=partial(self._on_matched, name))
-            self.create_subscription(cls, name, partial(self._on_message, name, msgtype), qos, raw=True,
-                                     event_callbacks=events)
+            sub = self.create_subscription(cls, name, partial(self._on_message, name, msgtype), qos, raw=True,
+                                           event_callbacks=events)
             self.topics.append(name)
+            self.readers.append((name, msgtype, sub))
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/status", self._on_status)
@@ -100,7 +104,7 @@ class RecorderNode(Node):
         self._log("error", f"{self.failure} ({writer.message_count} messages in {writer.path})")
 
     def _log(self, level: str, message: str) -> None:
-        if not rclpy.ok():  # the end of the process: rosout (and the node's handle) are gone
+        if not rclpy.ok(context=self.context):  # the end of the process: rosout (and the node's handle) are gone
             print(f"[{level.upper()}] [{self.label}]: {message}", flush=True)
         elif level == "error":  # (rclpy wants one severity per line that logs)
             self.get_logger().error(message)
@@ -120,7 +124,19 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording to {writer.path}")
         return True, f"recording to {writer.path}"
 
+    def _drain(self) -> None:
+        """Write the messages waiting in the subscriptions' queues, as the executor would have."""
+        for topic, msgtype, sub in self.readers:
+            while self.writer is not None:
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                self._on_message(topic, msgtype, taken[0])
+
     def stop(self) -> tuple[bool, str]:
+        if self.writer is not None and rclpy.ok(context=self.context):
+            self._drain()
         writer, self.writer = self.writer, None
         if writer is None:
             return False, f"not recording ({self.failure})" if self.failure else "not recording"
