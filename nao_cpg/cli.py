@@ -265,6 +265,8 @@ def _add_demo_budget(p: argparse.ArgumentParser) -> None:
                    help=f"trials per cell of the terrain and push studies (default {DEMO_TERRAIN['trials']} "
                         f"and {DEMO_PUSH['trials']})")
     _add_terrains(p)
+    p.add_argument("--no-rates", action="store_true",
+                   help="learn without the thesis' low/high learning-rate comparison (as `learn --no-rates`)")
 
 
 def _add_walk(sub) -> None:

@@ -27,7 +27,7 @@ from checks import check_walk_bag
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
 TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1",  # the e2e test's budget
-        "--terrains", "flat", "--seconds", "12"]
+        "--terrains", "flat", "--seconds", "12", "--no-rates"]  # (test_cpg_walk compares the rates)
 pytestmark = pytest.mark.graph
 
 
@@ -46,12 +46,12 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     assert learned["bag"] == str(out / "reference_walk") and learned["stopped"] == "converged"
     assert learned["rms_legs_max"] <= 0.03 and learned["rms_arms_max"] <= 0.05
     assert learned["perturbation"]["recovered_s"] <= 2.0
-    assert set(learned["rates"]) == {"default", "low", "high", "thesis_form_low", "thesis_form_high"}
+    assert set(learned["rates"]) == {"default"}
     signal = teaching_signal(out / "reference_walk")
     rms = signal.reproduction_rms(cpg.load(out / "cpg.yaml"))
     assert max(rms) == pytest.approx(max(learned["rms"].values()), abs=1e-9)
     figures = [Path(f) for f in learned["figures"]]
-    assert len(figures) == 3 * 4 + 2 and all(f.parent == out / "figures" for f in figures)
+    assert len(figures) == 4 + 2 and all(f.parent == out / "figures" for f in figures)
     summary = yaml.safe_load((out / "record.yaml").read_text())
     assert not summary["fallen"] and abs(summary["distance_m"] - 1.0) < 0.10 and summary["steady_cycles"] >= 8
     assert summary["steady_speed_m_s"] >= 0.08  # NAOqi: 0.095 m/s on the real robot
@@ -92,7 +92,7 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     def figure_links(text: str) -> int:
         return text.count("](figures/") + text.count("](ga/")
     moved = out.rename(tmp_path / "moved")
-    assert figure_links(report) >= 14 + 4 + 2
+    assert figure_links(report) >= 6 + 4 + 2
     assert figure_links(write_report(moved, gif=False, log=print).path.read_text()) == figure_links(report)
 
 
