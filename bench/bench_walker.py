@@ -29,7 +29,7 @@ from nao_cpg.stages.learn import PUSH  # noqa: E402
 SWEEP = {"cadence": (0.7, 0.85, 1.15, 1.3, 1.45), "sagittal": (0.3, 0.6, 1.3, 1.5, 1.7),
          "lateral": (0.5, 0.75, 1.25, 1.5), "arms": (0.0, 0.5, 1.5, 2.0),
          "lean_rad": (-0.15, -0.1, -0.05, 0.05, 0.1), "width_rad": (-0.04, 0.04, 0.08, 0.12),
-         "turn": (-0.5, -0.3, 0.3, 0.5)}
+         "turn": (-0.4, -0.3, -0.15, 0.15, 0.3, 0.4)}
 _NET = {}
 
 
@@ -51,48 +51,53 @@ def _sweep_walk(spec):
 
 
 def _heading_walk(spec):
-    body_tau, hold, seconds = spec
-    w = drive_walk(_NET["net"], Drive(), seconds, Feedback(body_tau=body_tau, heading_kp=1.0 if hold else 0.0))
+    body_tau, kp, seconds = spec
+    w = drive_walk(_NET["net"], Drive(), seconds, Feedback(body_tau=body_tau, heading_kp=kp))
     p = w.path
     period = int(round(100 / _NET["net"].fundamental_hz))
-    yaw = np.unwrap(p[:, 2])
-    turned = math.degrees(yaw[-period:].mean() - yaw[:period].mean())  # over whole cycles: the torso sways
+    yaw = np.degrees(np.unwrap(p[:, 2]))
+    cycles = np.convolve(yaw, np.ones(period) / period, mode="valid")  # over whole cycles: the torso sways
     metres = math.hypot(*(p[-1, :2] - p[0, :2]))
-    return body_tau, hold, w.fell, metres, turned
+    return body_tau, kp, w.fell, metres, cycles[-1] - cycles[0], np.ptp(cycles[len(cycles) // 4:])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="sim s per sweep walk")
     ap.add_argument("--straight-s", type=float, default=60.0, help="sim s of the straight walks")
+    ap.add_argument("--heading-kp", type=float, nargs="+", default=[0.0, 0.3],
+                    help="heading hold gains of the straight walks (0: off; cpg_node's default 0.3)")
+    ap.add_argument("--only", choices=("rhythm", "inputs", "heading"), help="one table alone")
     args = ap.parse_args()
     net = _learned()
     doc = cpg.to_dict(net)
 
-    print("## Body rhythm: the joints' phase shifts after the learn stage's push (perturbation study)")
-    print("| body_tau (1/s) | spread of the shifts (s) | back within 0.02 rad after (s) |\n|---:|---:|---:|")
-    for tau in (0.0, 1.0, 4.0):
-        pushed = net.copy()
-        pushed.body_tau = tau
-        r = cpg.perturbation_response(pushed, **PUSH)
-        print(f"| {tau:g} | {np.ptp(r.phase_shift) / net.omega[:, 0].mean():.4f} | {r.recovered_s():.2f} |")
+    if args.only in (None, "rhythm"):
+        print("## Body rhythm: the joints' phase shifts after the learn stage's push (perturbation study)")
+        print("| body_tau (1/s) | spread of the shifts (s) | back within 0.02 rad after (s) |\n|---:|---:|---:|")
+        for tau in (0.0, 1.0, 4.0):
+            pushed = net.copy()
+            pushed.body_tau = tau
+            r = cpg.perturbation_response(pushed, **PUSH)
+            print(f"| {tau:g} | {np.ptp(r.phase_shift) / net.omega[:, 0].mean():.4f} | {r.recovered_s():.2f} |")
 
     with ProcessPoolExecutor(2, initializer=_init, initargs=(doc,)) as pool:
-        print(f"\n## Each input alone: {args.seconds:g} s walks from StandInit (body_tau 4), speed and turn rate "
-              "over the last 8 s")
-        print("| input | value | fell | vx (m/s) | wz (rad/s) |\n|---|---:|---|---:|---:|")
-        specs = [("cadence", 1.0, args.seconds)] + [(n, v, args.seconds) for n, vs in SWEEP.items() for v in vs]
-        for name, value, fell, vx, wz in pool.map(_sweep_walk, specs):
-            print(f"| {name} | {value:g} | {'fell' if fell else 'no'} | {vx:.3f} | {wz:+.3f} |")
-
-        print(f"\n## Straight walks of {args.straight_s:g} s: heading change (whole cycles at both ends)")
-        print("| body_tau | heading hold | fell | metres | heading change (deg) | deg per metre |\n"
-              "|---:|---|---|---:|---:|---:|")
-        specs = [(tau, hold, args.straight_s) for tau in (0.0, 4.0) for hold in (False, True)]
-        for tau, hold, fell, metres, turned in pool.map(_heading_walk, specs):
-            print(f"| {tau:g} | {'on' if hold else 'off'} | {'fell' if fell else 'no'} | {metres:.2f} | "
-                  f"{turned:+.1f} | {turned / metres:+.2f} |")
-
+        if args.only in (None, "inputs"):
+            print(f"\n## Each input alone: {args.seconds:g} s walks from StandInit (body_tau 4), speed and turn "
+                  "rate over the last 8 s")
+            print("| input | value | fell | vx (m/s) | wz (rad/s) |\n|---|---:|---|---:|---:|")
+            specs = [("cadence", 1.0, args.seconds)] + [(n, v, args.seconds) for n, vs in SWEEP.items() for v in vs]
+            for name, value, fell, vx, wz in pool.map(_sweep_walk, specs):
+                print(f"| {name} | {value:g} | {'fell' if fell else 'no'} | {vx:.3f} | {wz:+.3f} |")
+        if args.only in (None, "heading"):
+            print(f"\n## Straight walks of {args.straight_s:g} s: heading change (whole cycles at both ends) and "
+                  "its wander after the first quarter")
+            print("| body_tau | heading_kp | fell | metres | heading change (deg) | deg per metre | wander (deg) |\n"
+                  "|---:|---:|---|---:|---:|---:|---:|")
+            specs = [(tau, kp, args.straight_s) for tau in (0.0, 4.0) for kp in args.heading_kp]
+            for tau, kp, fell, metres, turned, wander in pool.map(_heading_walk, specs):
+                print(f"| {tau:g} | {kp:g} | {'fell' if fell else 'no'} | {metres:.2f} | "
+                      f"{turned:+.1f} | {turned / metres:+.2f} | {wander:.1f} |")
 
 if __name__ == "__main__":
     main()

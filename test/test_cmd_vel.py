@@ -67,9 +67,9 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     v_calibrated = float(np.interp(0.5, calibration.sagittal, calibration.vx))
     print(f"parameter sagittal 0.5: {v_param:.3f} m/s (calibrated {v_calibrated:.3f})")
     assert not fallen.last.data and abs(v_param - v_calibrated) < 0.015
-    slow, fast = 0.05, 0.09
-    wz = 0.6 * calibration.wz_max(fast)  # within what the calibration measured
-    sequence = [(slow, 0.0, 14.0), (fast, 0.0, 10.0), (fast, wz, 12.0), (0.0, 0.0, 6.0)]
+    slow, fast, wz = 0.05, 0.09, 0.3
+    assert calibration.wz_max(fast) >= wz, calibration
+    sequence = [(slow, 0.0, 14.0), (fast, wz, 8.0), (fast, 0.0, 10.0), (fast, -wz, 8.0), (0.0, 0.0, 6.0)]
     period = 1.0 / cpg.load(path).fundamental_hz
     legs = []
     for vx, w, sim_s in sequence:
@@ -78,19 +78,22 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s or fallen.last.data,
                               WALL_TIMEOUT), graph.log("cpg_node")
         assert not fallen.last.data, f"fell during cmd_vel ({vx}, {w})"
-        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 - period])
+        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0])
         poses[:, 3] = np.unwrap(poses[:, 3])
-        first, last = poses[poses[:, 0] < t0], poses[poses[:, 0] > poses[-1, 0] - period]
+        # the command has taken effect 2 cycles after it came; the torso sways ±6° per step, so the
+        # yaw is taken over whole cycles
+        first = poses[(poses[:, 0] >= t0 + 2 * period) & (poses[:, 0] < t0 + 3 * period)]
+        last = poses[poses[:, 0] > poses[-1, 0] - period]
+        rate = (last[:, 3].mean() - first[:, 3].mean()) / (last[:, 0].mean() - first[:, 0].mean())
         half = poses[poses[:, 0] >= t0 + sim_s / 2]
         speed = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
-        turned = last[:, 3].mean() - first[:, 3].mean()  # over whole cycles: the torso sways ±6° per step
-        legs.append((speed, turned))
-        print(f"cmd_vel ({vx}, {w:.3f}): {speed:.3f} m/s over the second half of {sim_s} s, turned "
-              f"{math.degrees(turned):+.1f} deg (asked {math.degrees(w * sim_s):+.1f})")
+        legs.append((speed, rate))
+        print(f"cmd_vel ({vx}, {w:+.3f}): {speed:.3f} m/s over the second half of {sim_s} s, turning "
+              f"{rate:+.3f} rad/s from 2 cycles on")
         assert running.last.data
-    (v_slow, _), (v_fast, straight), (v_turn, turned), (v_stop, _) = legs
+    (v_slow, _), (_, left), (v_fast, straight), (_, right), (v_stop, _) = legs
     assert abs(v_slow - slow) < 0.25 * slow and abs(v_fast - fast) < 0.25 * fast
-    # straight on stays within a few degrees (the heading hold wanders ±5° over 10 s, holding the long run:
-    # docs/cpg.md); the turn asked is followed, if not yet to ±20 % (the aim)
-    assert abs(straight) < math.radians(8) and 0.5 * wz * 12.0 < turned < 1.5 * wz * 12.0
+    # straight after a turn: the heading hold takes back what the turn overshot, then holds
+    assert abs(straight) * 10.0 < math.radians(8)
+    assert abs(left - wz) < 0.2 * wz and abs(right + wz) < 0.2 * wz
     assert v_stop < 0.01, "0, 0 stops the walk"

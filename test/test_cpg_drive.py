@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from nao_cpg import cpg
-from nao_cpg.cpg.drive import RANGES, Drive, DriveFilter, joint_inputs
+from nao_cpg.cpg.drive import RANGES, Drive, DriveFilter, hip_yaw_pitch, joint_inputs
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.cpg.walker import Feedback
@@ -65,6 +65,26 @@ def test_a_change_of_input_ramps_over_a_cycle_without_a_jump_in_angle_or_velocit
     assert d.cadence == pytest.approx(1.2, abs=0.01) and d.turn == pytest.approx(0.2, abs=0.005)
 
 
+def test_a_change_of_turn_moves_the_hips_without_a_jump_in_angle_or_velocity(net):
+    from nao_cpg.cpg.walker import Walker
+    period = 1.0 / net.fundamental_hz
+    ticks, change = int(4 * period / DT), int(period / DT)
+
+    def hips(start: Drive, then: Drive | None = None) -> np.ndarray:
+        walker = Walker(net, net.offset, DT, move_s=0.0, ramp_cycles=0.0, start=start)
+        out = []
+        for k in range(ticks):
+            if k == change and then is not None:
+                walker.target = then
+            out.append(walker.step()[-1])
+        return np.array(out)
+    q = hips(Drive(), Drive(turn=0.3))
+    steady = hips(Drive(turn=0.3))
+    for order in (1, 2):
+        assert np.abs(np.diff(q, order)).max() <= 1.1 * np.abs(np.diff(steady, order)).max(), order
+    assert np.allclose(q[-change:], steady[-change:], atol=0.01)  # settled within a cycle or so
+
+
 def test_inputs_are_checked_by_name():
     for name, (low, high) in RANGES.items():
         with pytest.raises(ValueError, match=name):
@@ -79,10 +99,24 @@ def test_each_input_acts_on_its_joints():
     joints = ("LHipRoll", "LHipPitch", "LKneePitch", "LAnkleRoll", "RHipRoll", "RHipPitch", "LShoulderPitch")
     amplitude, offset = joint_inputs(Drive(sagittal=1.5, turn=0.2, arms=0.5, lean_rad=-0.1, width_rad=0.05), joints)
     a, o = dict(zip(joints, amplitude)), dict(zip(joints, offset))
-    assert a["LHipPitch"] == pytest.approx(1.5 * 0.8) and a["RHipPitch"] == pytest.approx(1.5 * 1.2)
-    assert a["LKneePitch"] == pytest.approx(1.2) and a["LShoulderPitch"] == 0.5 and a["LHipRoll"] == 1.0
+    assert a["LHipPitch"] == a["RHipPitch"] == a["LKneePitch"] == 1.5  # turning is the hips' yaw, not the stride
+    assert a["LShoulderPitch"] == 0.5 and a["LHipRoll"] == 1.0
     assert o["LHipPitch"] == o["RHipPitch"] == -0.1
     assert o["LHipRoll"] == 0.05 and o["RHipRoll"] == -0.05 and o["LAnkleRoll"] == -0.05
+
+
+def test_turning_opens_the_hips_in_the_swing_of_the_leg_on_the_inside_of_the_turn():
+    phases = np.linspace(-math.pi, math.pi, 73)
+    assert all(hip_yaw_pitch(0.0, p) == 0.0 for p in phases)
+    left = np.array([hip_yaw_pitch(0.3, p) for p in phases])
+    # open (negative) at most at the end of the left swing, closed at the end of the right one
+    assert left.min() == pytest.approx(-0.3, abs=0.02) and left.max() == pytest.approx(0.0, abs=0.01)
+    assert phases[left.argmin()] == pytest.approx(math.pi / 2, abs=0.1)
+    right = np.array([hip_yaw_pitch(-0.3, p + math.pi) for p in phases])
+    assert np.allclose(left, right)  # turning right: the same, half a cycle later
+    # through turn 0 the hips' angle has no kink (|turn| would make a second difference of 5e-4 here)
+    hips = np.array([hip_yaw_pitch(t, 0.3) for t in np.linspace(-0.05, 0.05, 201)])
+    assert np.abs(np.diff(hips, 2)).max() < 5e-5
 
 
 @pytest.mark.parametrize("body_tau, most_s", [(0.0, None), (4.0, 0.02)])
@@ -117,19 +151,21 @@ def _heading(walked) -> float:
 def test_in_the_sim_a_longer_swing_walks_faster_and_turn_turns_each_way(net):
     plain, longer = _walk(net, Drive()), _walk(net, Drive(sagittal=1.2))
     left, right = _walk(net, Drive(turn=0.2)), _walk(net, Drive(turn=-0.2))
+    print(f"vx {plain.vx:.3f} -> {longer.vx:.3f} m/s; wz {plain.wz:+.3f}, {left.wz:+.3f}, {right.wz:+.3f} rad/s")
     assert not any(w.fell for w in (plain, longer, left, right))
     assert _forward(longer) > 1.1 * _forward(plain)
-    assert _heading(left) > math.radians(12) > abs(_heading(plain))
-    assert _heading(right) < -math.radians(12)
+    assert left.wz > 0.2 > 0.02 > abs(plain.wz) and right.wz < -0.2  # docs/cpg.md: ~1.5 rad/s per rad
 
 
 def test_the_walker_without_feedback_is_the_open_loop_player_bit_for_bit(net):
     from nao_cpg.cpg.walker import Senses, Walker
     start = net.offset + 0.05
-    player, walker = CpgPlayer(net.copy(), start, DT), Walker(net, start, DT)
+    player, walker = CpgPlayer(net.copy(), start, DT), Walker(net, start, DT, hip_yaw_pitch=0.01)
+    assert walker.names == (*net.joints, "LHipYawPitch")
     senses = Senses(0.3, np.array([0.2, -0.1, 0.05]), np.full(8, 10.0))
     for _ in range(400):
-        assert np.array_equal(player.step(), walker.step(senses))
+        q = walker.step(senses)
+        assert np.array_equal(player.step(), q[:-1]) and q[-1] == 0.01  # the hips hold their posture
 
 
 def test_feedback_is_checked_by_name():

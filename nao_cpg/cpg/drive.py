@@ -8,8 +8,9 @@ critically damped second-order filter, so that the joint angles and their veloci
 whatever the command does (a step of the command settles to 2 % in ``settle_cycles`` gait periods,
 at least one). How far each input can go without a fall, as measured: docs/cpg.md, "The walker's inputs".
 
-Turning is a left/right asymmetry of the sagittal swing (a longer stride on the outer side) and of
-the hip roll, so that it acts on the learned joints alone.
+Turning drives LHipYawPitch, the joint the thesis' CPG leaves out (NAO's two hip yaw-pitch joints
+are one motor, RHipYawPitch copies it): the hips open during one leg's swing, so that the foot lands
+turned, and close during the other's, which brings the body round onto it (``hip_yaw_pitch``).
 """
 from __future__ import annotations
 
@@ -37,7 +38,8 @@ class Drive:
         the torso back, < 0 forward).
     width_rad: the legs apart (LHipRoll + w, RHipRoll − w), the ankle rolls opposite so the soles stay
         parallel to the ground.
-    turn: > 0 turns left: the right leg's sagittal swing × (1 + turn), the left one's × (1 − turn).
+    turn: how far the hips open (rad of LHipYawPitch, ``hip_yaw_pitch``) in each gait cycle; > 0 turns
+        left, < 0 right.
     """
 
     cadence: float = 1.0
@@ -64,7 +66,20 @@ class Drive:
 #: what each input accepts (the filter and the network stay well defined over these; how far the
 #: robot walks without a fall is narrower: docs/cpg.md)
 RANGES = {"cadence": (0.5, 1.6), "sagittal": (0.0, 2.0), "lateral": (0.0, 2.0), "arms": (0.0, 2.0),
-          "lean_rad": (-0.3, 0.3), "width_rad": (-0.1, 0.2), "turn": (-0.8, 0.8)}
+          "lean_rad": (-0.3, 0.3), "width_rad": (-0.1, 0.2), "turn": (-0.4, 0.4)}
+SMOOTH_ABS_RAD = 0.01  # |turn| smoothed below this, so the hips' mean moves without a kink through 0
+
+
+def hip_yaw_pitch(turn: float, knee_phase: float) -> float:
+    """LHipYawPitch (rad, about the posture's) for the turn input ``turn`` at ``knee_phase``, the
+    phase of the left knee's swing (0 when it bends most, the middle of the left leg's swing).
+
+    Negative LHipYawPitch opens both hips. Turning left, they open during the left leg's swing (the
+    left foot lands turned left) and close during the right leg's (which turns the body onto it):
+    −(|turn| + turn·sin(knee_phase)) / 2, 0 at the end of the right swing, −turn at the end of the
+    left one; turning right the same half a cycle later."""
+    size = math.hypot(turn, SMOOTH_ABS_RAD) - SMOOTH_ABS_RAD  # 0 at turn 0, exactly
+    return -0.5 * (size + turn * math.sin(knee_phase))
 
 
 def _side_joint(joints: tuple[str, ...], side: str, part: str) -> int | None:
@@ -75,10 +90,10 @@ def _side_joint(joints: tuple[str, ...], side: str, part: str) -> int | None:
 def joint_inputs(drive: Drive, joints: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """(amplitude (J,), posture offset (J,) rad) that ``drive`` gives the network's ``joints``."""
     amplitude, offset = np.ones(len(joints)), np.zeros(len(joints))
-    for side, turn_sign, roll_sign in (("L", -1.0, 1.0), ("R", 1.0, -1.0)):
+    for side, roll_sign in (("L", 1.0), ("R", -1.0)):
         for part in SAGITTAL:
             if (j := _side_joint(joints, side, part)) is not None:
-                amplitude[j] = drive.sagittal * (1.0 + turn_sign * drive.turn)
+                amplitude[j] = drive.sagittal
         for part in LATERAL:
             if (j := _side_joint(joints, side, part)) is not None:
                 amplitude[j] = drive.lateral
@@ -117,8 +132,9 @@ class DriveFilter:
         return Drive(*(min(max(v, RANGES[f.name][0]), RANGES[f.name][1])
                        for v, f in zip(self.value, fields(Drive))))
 
-    def step(self, net: HopfCpg, dt: float, turn_offset: float = 0.0) -> None:
-        """``turn_offset``: feedback added to the turn input as it is now (``nao_cpg.cpg.feedback``)."""
+    def step(self, net: HopfCpg, dt: float, turn_offset: float = 0.0) -> Drive:
+        """``turn_offset``: feedback added to the turn input as it is now (``nao_cpg.cpg.feedback``).
+        The inputs the network runs with from now on (the turn input acts through ``hip_yaw_pitch``)."""
         goal = np.array(astuple(self.target), float)
         if not (self.value == goal).all() or self.rate.any():
             # exact discretisation of the critically damped filter over dt (stable at any dt)
@@ -135,3 +151,4 @@ class DriveFilter:
             d = replace(d, turn=min(max(d.turn + turn_offset, low), high))
         net.cadence = d.cadence
         net.amplitude, net.posture_offset = joint_inputs(d, net.joints)
+        return d

@@ -11,6 +11,7 @@ the CPG's modulation inputs as the place where feedback and descending commands 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from nao_cpg.geometry import wrap_angle
 
@@ -19,17 +20,22 @@ from .parameters import check, is_number
 
 class HeadingHold:
     """turn correction from the measured yaw; ``kp`` (per rad of error), ``ki`` (per rad·s), the
-    correction clipped to ±``limit`` (the integral held where it would push past it)."""
+    correction clipped to ±``limit`` (the integral held where it would push past it). The error is
+    averaged over the last ``window`` ticks (a gait cycle: the torso's yaw sways with every step, and
+    a hold that followed the sway would steer against each step)."""
 
-    def __init__(self, kp: float = 1.0, ki: float = 0.2, limit: float = 0.3):
+    def __init__(self, kp: float = 1.0, ki: float = 0.2, limit: float = 0.1, window: int = 1):
         for name, v in (("kp", kp), ("ki", ki), ("limit", limit)):
             check(is_number(v) and math.isfinite(v) and v >= 0, f"heading {name} must be a number >= 0, got {v!r}")
+        check(isinstance(window, int) and window >= 1, f"heading window must be a whole number >= 1, got {window!r}")
         self.kp, self.ki, self.limit = float(kp), float(ki), float(limit)
         self.reference: float | None = None
         self.integral = 0.0
+        self.errors: deque[float] = deque(maxlen=window)
 
     def reset(self, yaw: float) -> None:
         self.reference, self.integral = float(yaw), 0.0
+        self.errors.clear()
 
     def update(self, yaw: float, wz: float, dt: float) -> float:
         """The turn correction after ``dt`` more seconds at the commanded rate ``wz`` (rad/s), the torso
@@ -37,7 +43,8 @@ class HeadingHold:
         if self.reference is None:
             self.reset(yaw)
         self.reference = wrap_angle(self.reference + wz * dt)
-        error = wrap_angle(self.reference - yaw)
+        self.errors.append(wrap_angle(self.reference - yaw))
+        error = sum(self.errors) / len(self.errors)
         integral = self.integral + error * dt
         out = self.kp * error + self.ki * integral
         if abs(out) <= self.limit or abs(self.kp * error + self.ki * self.integral) > abs(out):

@@ -59,6 +59,13 @@ class CpgPlayer:
     def ramped_in(self) -> bool:
         return self.time >= self.move_s + self.ramp_s - 1e-9
 
+    @property
+    def swing(self) -> float:
+        """How much of the gait's swing the angles have now: 0 until ``move_s``, then ramped to 1."""
+        if self.time <= self.move_s + 1e-9:
+            return 0.0
+        return minimum_jerk((self.time - self.move_s) / self.ramp_s) if self.ramp_s > 0 else 1.0
+
     def step(self) -> np.ndarray:
         t = self.time + self.dt
         c = self.cpg.offset

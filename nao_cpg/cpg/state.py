@@ -15,7 +15,7 @@ gait (N, τ, η, μ and the final xᵢ, yᵢ, ωᵢ, αᵢ, φᵢ) plus everythi
     calibration:                     # optional: the walker's cmd_vel map (nao-cpg calibrate)
       sagittal: [...]                # swing amplitudes walked, their speeds (m/s), turn rate per unit turn
       vx: [...]
-      turn_gain: [...]
+      turn_gain: [...]              # ... turning left; turn_gain_right: the same turning right
     joints:                          # in the network's order
       LHipPitch:
         offset: -0.46...             # c (rad)

@@ -6,6 +6,10 @@ its sensory feedback (no ROS import). What cpg_node, the calibration and the stu
 ``Senses`` of the tick: the IMU yaw for the heading hold (``HeadingHold``), the gyro for the balance
 reflex, the FSRs for the phase resetting at foot contact (``PhaseReset``). ``Feedback()`` (all
 off) is the open-loop CPG of the thesis.
+
+The walker drives LHipYawPitch too (``names``, the network's joints and it) when the network has the
+left knee to time it by: the turn input opens and closes the hips in step with the knee's swing
+(``nao_cpg.cpg.drive.hip_yaw_pitch``); the joint holds its posture while the turn input is 0.
 """
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .drive import Drive, DriveFilter
+from .drive import Drive, DriveFilter, hip_yaw_pitch
 from .feedback import HeadingHold, PhaseReset
 from .network import HopfCpg
 from .parameters import check, is_number
@@ -57,19 +61,48 @@ class Senses:
     fsr: np.ndarray
 
 
+HIP_YAW_PITCH = "LHipYawPitch"
+KNEE = "LKneePitch"
+
+
+def knee_swing_phase(net: HopfCpg, dt: float) -> float:
+    """θ₀ of ``net``'s left knee at which its fundamental swing bends the knee most (rad): one cycle of
+    an unmodulated copy reproduced, the knee's angle fitted by c + a·cos θ₀ + b·sin θ₀."""
+    c = net.copy()
+    c.cadence, c.body_tau = 1.0, 0.0
+    c.amplitude, c.posture_offset = np.ones(c.n_joints), np.zeros(c.n_joints)
+    k = c.joints.index(KNEE)
+    theta, knee = [], []
+    for _ in range(max(8, int(round(1.0 / (net.fundamental_hz * dt))))):
+        c.reproduce_step(dt)
+        theta.append(float(c.theta0[k]))
+        knee.append(float(c.output()[k]))
+    theta = np.asarray(theta)
+    _, a, b = np.linalg.lstsq(np.c_[np.ones_like(theta), np.cos(theta), np.sin(theta)], knee, rcond=None)[0]
+    return math.atan2(b, a)
+
+
 class Walker:
-    """``step(senses)`` gives the next tick's angles for ``net.joints`` (a copy of ``net`` walks);
-    ``target`` is the inputs asked for, ``wz`` the turn rate the heading hold tracks (rad/s)."""
+    """``step(senses)`` gives the next tick's angles for ``names`` (a copy of ``net`` walks); ``target``
+    is the inputs asked for, ``wz`` the turn rate the heading hold tracks (rad/s). ``hip_yaw_pitch``:
+    the posture's LHipYawPitch, about which the turning moves it (the measured angle)."""
 
     def __init__(self, net: HopfCpg, start_posture, dt: float, feedback: Feedback = Feedback(),
                  settle_cycles: float = 1.0, move_s: float = 1.0, ramp_cycles: float = 2.0,
-                 start: Drive | None = None):
+                 start: Drive | None = None, hip_yaw_pitch: float = 0.0):
+        steers = KNEE in net.joints and HIP_YAW_PITCH not in net.joints
+        self.names = tuple(net.joints) + ((HIP_YAW_PITCH,) if steers else ())
+        self._knee = (net.joints.index(KNEE), knee_swing_phase(net, dt)) if steers else None
+        self._hips = float(hip_yaw_pitch)
+        self._turn = 0.0  # the turn input the hips move with (the filtered target + the heading hold)
         walker = net.copy()
         walker.body_tau = feedback.body_tau
         self.player = CpgPlayer(walker, start_posture, dt, move_s=move_s, ramp_cycles=ramp_cycles)
         self.drive = DriveFilter(1.0 / net.fundamental_hz, settle_cycles, start=start)
         self.feedback = feedback
-        self.heading = HeadingHold(feedback.heading_kp, feedback.heading_ki) if feedback.heading_kp > 0 else None
+        cycle = max(1, int(round(1.0 / (net.fundamental_hz * dt))))
+        self.heading = HeadingHold(feedback.heading_kp, feedback.heading_ki, window=cycle) \
+            if feedback.heading_kp > 0 else None
         self.reset = PhaseReset(feedback.phase_reset) if feedback.phase_reset > 0 else None
         self.wz = 0.0
         joints = walker.joints
@@ -97,11 +130,25 @@ class Walker:
         if p.time >= p.move_s:
             turn = 0.0
             if senses is not None and self.heading is not None:
-                turn = self.heading.update(senses.yaw, self.wz, p.dt)
-            self.drive.step(p.cpg, p.dt, turn)
+                if self.target.sagittal > 0 or self.wz != 0:
+                    turn = self.heading.update(senses.yaw, self.wz, p.dt)
+                else:  # asked to stand: no turning on the spot; the heading held from where it stops
+                    self.heading.reset(senses.yaw)
+            self._turn = self.drive.step(p.cpg, p.dt, turn).turn
             if senses is not None:
                 self._reflexes(senses)
-        return p.step()
+        q = p.step()
+        return q if self._knee is None else np.append(q, self.hip_angle())
+
+    def hip_angle(self) -> float:
+        """LHipYawPitch now (rad): the posture's, moved by the turn input in step with the left knee."""
+        knee, phase = self._knee
+        return self._hips + self.player.swing * hip_yaw_pitch(self._turn, float(self.cpg.theta0[knee]) - phase)
+
+    def output(self) -> np.ndarray:
+        """The network's output for ``names`` (the hips' angle where the walker drives them)."""
+        q = self.cpg.output()
+        return q if self._knee is None else np.append(q, self.hip_angle())
 
     def _reflexes(self, senses: Senses) -> None:
         f = self.feedback

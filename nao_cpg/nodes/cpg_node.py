@@ -234,10 +234,11 @@ class CpgNode(Node):
                             settle_cycles=self.get_parameter("settle_cycles").value,
                             move_s=self.get_parameter("move_s").value,
                             ramp_cycles=self.get_parameter("ramp_cycles").value,
-                            start=self.target or self.drive_parameters())
+                            start=self.target or self.drive_parameters(),
+                            hip_yaw_pitch=self.measured.get("LHipYawPitch", 0.0))
             walker.wz = self.wz
             self.ahead = Ahead(lambda: walker.step(self.senses()), self.dt, self.get_parameter("lookahead_s").value,
-                               lambda: walker.cpg.output().copy())
+                               walker.output)
         except ValueError as exc:
             return False, f"start failed: {exc}"
         self.ahead.reset(t)
@@ -321,7 +322,7 @@ class CpgNode(Node):
                 self.get_logger().error(f"the CPG diverged ({exc}): stopped, holding the posture")
                 self.set_running(None)
             else:
-                names = self.walker.cpg.joints
+                names = self.walker.names
                 if self.pub_output.get_subscription_count():
                     out = JointState(name=list(names), position=output.tolist())
                     out.header.stamp.sec, out.header.stamp.nanosec = sec, nanosec

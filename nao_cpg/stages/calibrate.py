@@ -19,7 +19,7 @@ import numpy as np
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool
 
 SAGITTAL = (0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.5)
-TURN = 0.3
+TURN = 0.25  # rad of LHipYawPitch: ~0.35 rad/s, where the turn rate still grows with it (docs/cpg.md)
 SECONDS = 16.0
 STEADY_S = 8.0    # the speeds are measured over the last STEADY_S of each walk
 BODY_TAU = 4.0    # 1/s, the body rhythm's pull the walker runs with
@@ -57,14 +57,15 @@ def drive_walk(net, drive, seconds: float = SECONDS, feedback=None, schedule=Non
     with NaoSim() as sim:
         q = dict(zip(sim.joint_names, sim.joint_state()[0]))
         walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz,
-                        Feedback(body_tau=BODY_TAU) if feedback is None else feedback, start=None)
+                        Feedback(body_tau=BODY_TAU) if feedback is None else feedback,
+                        hip_yaw_pitch=q["LHipYawPitch"])
         walker.target, walker.wz = drive, wz
 
         def step():
             while changes and walker.player.time >= changes[0][0]:
                 walker.target = changes.pop(0)[1]
             return walker.step(senses(sim))
-        walked = run(sim, StepController(net.joints, walker.dt, step), int(round(seconds * sim.control_hz)),
+        walked = run(sim, StepController(walker.names, walker.dt, step), int(round(seconds * sim.control_hz)),
                      before_tick=None if before_tick is None else (lambda k: before_tick(sim, k)))
     t, pose, _ = walked.arrays()
     k = int(np.searchsorted(t - t[0], seconds - STEADY_S))
@@ -94,7 +95,8 @@ def _walk_task(spec: tuple[float, float, float]) -> DriveWalk:
 def run_calibration(output: str | Path, cpg_file: str | Path | None = None, sagittal: Sequence[float] = SAGITTAL,
                     turn: float = TURN, seconds: float = SECONDS, workers: int | None = None,
                     log: Callable[[str], Any] = print):
-    """Walk every amplitude of ``sagittal`` straight and with ``turn``, fit the calibration and save it
+    """Walk every amplitude of ``sagittal`` straight and turning either way (the turn input ±``turn``),
+    fit the calibration and save it
     into the model file (``cpg_file``, default <output>/cpg_tuned.yaml, else cpg.yaml); returns it."""
     from nao_cpg import cpg
     from nao_cpg.cpg.calibration import fit
@@ -103,22 +105,24 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, sagi
     if not seconds > STEADY_S:
         raise StageError(f"--seconds must be > {STEADY_S:g} (the speeds are measured over the last {STEADY_S:g} s)")
     path, net = load_study_cpg(output, cpg_file)
-    specs = [(float(s), t, float(seconds)) for s in sagittal for t in (0.0, float(turn))]
+    specs = [(float(s), t, float(seconds)) for s in sagittal for t in (0.0, float(turn), -float(turn))]
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(specs)))
     amplitudes = ", ".join(f"{s:g}" for s in sagittal)
     log(f"[calibrate] {path}: {len(specs)} walks of {seconds:g} s (sagittal swing {amplitudes}; turn 0 and "
-        f"{turn:g}) on {workers} worker(s)")
+        f"±{turn:g}) on {workers} worker(s)")
     wall0 = time.monotonic()
     with process_pool(workers, _init_worker, (cpg.to_dict(net),)) as pool:
         walks = list(pool.map(_walk_task, specs))
-    straight, turning = walks[0::2], walks[1::2]
-    for s, a, b in zip(sagittal, straight, turning):
-        log(f"[calibrate] sagittal {s:4.2f}: straight {_speed(a)}, turn {turn:g}: {_speed(b)}")
-    ok = [k for k, (a, b) in enumerate(zip(straight, turning)) if not (a.fell or b.fell)]
+    straight, left, right = walks[0::3], walks[1::3], walks[2::3]
+    for s, a, b, c in zip(sagittal, straight, left, right):
+        log(f"[calibrate] sagittal {s:4.2f}: straight {_speed(a)}; turn {turn:g}: {_speed(b)}; "
+            f"turn {-turn:g}: {_speed(c)}")
+    ok = [k for k, walked in enumerate(zip(straight, left, right)) if not any(w.fell for w in walked)]
     if len(ok) < 2:
         raise StageError(f"the walker fell at all but {len(ok)} of the amplitudes: nothing to calibrate")
     calibration = fit([sagittal[k] for k in ok], [straight[k].vx for k in ok],
-                      [turning[k].wz - straight[k].wz for k in ok], turn, seconds)
+                      [left[k].wz - straight[k].wz for k in ok], [right[k].wz - straight[k].wz for k in ok],
+                      turn, seconds)
     net.calibration = calibration.as_dict()
     cpg.save(net, path)
     low, high = calibration.vx_range
