@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from nao_cpg import bag
+from nao_cpg.cpg.walker import walker_joints
 
 
 def check_walk_bag(walked, joints) -> None:
@@ -23,7 +24,7 @@ def check_walk_bag(walked, joints) -> None:
     commands = bag.commands(walked.bag)
     moving = [c for c in commands if c.points]
     assert len(moving) >= walked.walk_s * 100, (len(moving), len(commands))  # the CPG answered every tick
-    assert {c.names for c in moving} == {tuple(joints)}
+    assert {c.names for c in moving} == {walker_joints(joints)}  # (LHipYawPitch to turn with)
 
 
 def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):

@@ -13,6 +13,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
+from nao_cpg.cpg.walker import walker_joints
 from nao_cpg.model import WALK_JOINTS
 from nao_cpg.stamps import stamp_seconds
 
@@ -152,6 +153,6 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
           f"fallen {fallen.last.data}")
     assert not fallen.last.data and end.z > 0.29
     assert walked >= 1.0  # the thesis' best: 0.71 m
-    assert output.last is not None and tuple(output.last.name) == tuple(WALK_JOINTS)
+    assert output.last is not None and tuple(output.last.name) == walker_joints(WALK_JOINTS)
     assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
     assert ros.spin_until(lambda: not running.last.data, 10.0)

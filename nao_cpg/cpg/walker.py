@@ -65,6 +65,13 @@ HIP_YAW_PITCH = "LHipYawPitch"
 KNEE = "LKneePitch"
 
 
+def walker_joints(joints) -> tuple[str, ...]:
+    """The joints a walker of a network of ``joints`` commands: they, and LHipYawPitch to turn with
+    where the left knee is there to time it."""
+    steers = KNEE in joints and HIP_YAW_PITCH not in joints
+    return tuple(joints) + ((HIP_YAW_PITCH,) if steers else ())
+
+
 def knee_swing_phase(net: HopfCpg, dt: float) -> float:
     """θ₀ of ``net``'s left knee at which its fundamental swing bends the knee most (rad): one cycle of
     an unmodulated copy reproduced, the knee's angle fitted by c + a·cos θ₀ + b·sin θ₀."""
@@ -90,8 +97,8 @@ class Walker:
     def __init__(self, net: HopfCpg, start_posture, dt: float, feedback: Feedback = Feedback(),
                  settle_cycles: float = 1.0, move_s: float = 1.0, ramp_cycles: float = 2.0,
                  start: Drive | None = None, hip_yaw_pitch: float = 0.0):
-        steers = KNEE in net.joints and HIP_YAW_PITCH not in net.joints
-        self.names = tuple(net.joints) + ((HIP_YAW_PITCH,) if steers else ())
+        self.names = walker_joints(net.joints)
+        steers = len(self.names) > net.n_joints
         self._knee = (net.joints.index(KNEE), knee_swing_phase(net, dt)) if steers else None
         self._hips = float(hip_yaw_pitch)
         self._turn = 0.0  # the turn input the hips move with (the filtered target + the heading hold)
