@@ -39,3 +39,20 @@ def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
                        source=signal.bag)
     cpg.save(net, out / "cpg.yaml")
     return out / "cpg.yaml", run_calibration(out, sagittal=sagittal, seconds=seconds, workers=2, log=print)
+
+
+def turn_rate(poses, t0: float, period: float) -> float:
+    """The turn rate (rad/s) of a leg of a cmd_vel sequence that began at ``t0``: ``poses`` (n, 4) of
+    (t, x, y, yaw), yaw unwrapped. From 2 gait cycles after the command on (the issue's time for a
+    change to take effect) to the end, the yaw averaged over whole cycles (the torso sways ±6° per step)."""
+    first = poses[(poses[:, 0] >= t0 + 2 * period) & (poses[:, 0] < t0 + 3 * period)]
+    last = poses[poses[:, 0] > poses[-1, 0] - period]
+    return float((last[:, 3].mean() - first[:, 3].mean()) / (last[:, 0].mean() - first[:, 0].mean()))
+
+
+def odom_pose(msg) -> tuple[float, float, float, float]:
+    """(t, x, y, yaw) of an Odometry message."""
+    from nao_cpg.geometry import yaw_of_quaternion
+    from nao_cpg.stamps import stamp_seconds
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    return stamp_seconds(msg.header.stamp), p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)

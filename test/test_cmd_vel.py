@@ -16,10 +16,9 @@ from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
-from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.stamps import stamp_seconds
 
-from checks import calibrated_model
+from checks import calibrated_model, odom_pose, turn_rate
 
 pytestmark = pytest.mark.graph
 WALL_TIMEOUT = 300.0  # wall s for the sequence's ~40 s of sim time in lockstep
@@ -36,11 +35,6 @@ def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrate
     low, high = calibration.vx_range
     assert low < 0.07 < 0.1 < high, calibration  # the teacher walks 0.094 m/s
     assert calibration.turn_gain[-1] > 0.1  # rad/s per unit of turn, at the longest swing
-
-
-def _pose(msg):
-    p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    return stamp_seconds(msg.header.stamp), p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
 
 
 def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
@@ -62,7 +56,7 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     assert ros.call(Trigger, "cpg_node/start", timeout=30.0).success
     t0 = stamp_seconds(odom.last.header.stamp)
     assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + 10.0, WALL_TIMEOUT)
-    half = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + 5.0])
+    half = np.array([odom_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + 5.0])
     v_param = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
     v_calibrated = float(np.interp(0.5, calibration.sagittal, calibration.vx))
     print(f"parameter sagittal 0.5: {v_param:.3f} m/s (calibrated {v_calibrated:.3f})")
@@ -78,13 +72,9 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s or fallen.last.data,
                               WALL_TIMEOUT), graph.log("cpg_node")
         assert not fallen.last.data, f"fell during cmd_vel ({vx}, {w})"
-        poses = np.array([_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0])
+        poses = np.array([odom_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0])
         poses[:, 3] = np.unwrap(poses[:, 3])
-        # the command has taken effect 2 cycles after it came; the torso sways ±6° per step, so the
-        # yaw is taken over whole cycles
-        first = poses[(poses[:, 0] >= t0 + 2 * period) & (poses[:, 0] < t0 + 3 * period)]
-        last = poses[poses[:, 0] > poses[-1, 0] - period]
-        rate = (last[:, 3].mean() - first[:, 3].mean()) / (last[:, 0].mean() - first[:, 0].mean())
+        rate = turn_rate(poses, t0, period)
         half = poses[poses[:, 0] >= t0 + sim_s / 2]
         speed = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
         legs.append((speed, rate))

@@ -6,14 +6,16 @@ in real time as in lockstep."""
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from geometry_msgs.msg import Pose2D, Twist, Vector3
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
+from nao_cpg import cpg
 from nao_cpg.stamps import stamp_seconds
 
-from checks import calibrated_model
+from checks import calibrated_model, odom_pose, turn_rate
 
 pytestmark = [pytest.mark.graph, pytest.mark.realtime]  # ./run test: beside no other graph
 SIM_PARAMS = Path(__file__).resolve().parents[1] / "config" / "sim_node.yaml"
@@ -22,6 +24,7 @@ WALL_TIMEOUT = 120.0  # wall s for walks of 15-20 s of sim time in real time
 
 def _t(msg) -> float:
     return stamp_seconds(msg.header.stamp)
+
 
 
 @pytest.fixture
@@ -73,14 +76,18 @@ def test_cpg_walker_follows_cmd_vel_in_real_time(graph, ros, real_time_sim, tmp_
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     pub = ros.publisher(Twist, "cmd_vel")
     assert ros.spin_until(lambda: running.last is not None and pub.get_subscription_count() > 0, 60.0)
-    walked = {}
-    for vx, sim_s in ((0.08, 12.0), (0.0, 4.0)):
+    period = 1.0 / cpg.load(path).fundamental_hz
+    legs = []
+    for vx, wz, sim_s in ((0.08, 0.0, 12.0), (0.08, 0.3, 8.0), (0.0, 0.0, 4.0)):
         t0 = _t(odom.last)
-        pub.publish(Twist(linear=Vector3(x=vx)))
+        pub.publish(Twist(linear=Vector3(x=vx), angular=Vector3(z=wz)))
         assert ros.spin_until(lambda: _t(odom.last) - t0 >= sim_s or fallen.last.data, WALL_TIMEOUT)
-        assert not fallen.last.data, f"fell at cmd_vel {vx}"
-        half = [m for m in odom.msgs if _t(m) >= t0 + sim_s / 2]
-        a, b = half[0].pose.pose.position, half[-1].pose.pose.position
-        walked[vx] = math.hypot(b.x - a.x, b.y - a.y) / (_t(half[-1]) - _t(half[0]))
-    print(f"real-time cmd_vel: 0.08 -> {walked[0.08]:.3f} m/s, then 0 -> {walked[0.0]:.3f} m/s")
-    assert abs(walked[0.08] - 0.08) < 0.25 * 0.08 and walked[0.0] < 0.01
+        assert not fallen.last.data, f"fell at cmd_vel ({vx}, {wz})"
+        poses = np.array([odom_pose(m) for m in odom.msgs if _t(m) >= t0])
+        poses[:, 3] = np.unwrap(poses[:, 3])
+        half = poses[poses[:, 0] >= t0 + sim_s / 2]
+        legs.append((math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0]),
+                     turn_rate(poses, t0, period)))
+    (v_walk, _), (_, turning), (v_stop, _) = legs
+    print(f"real-time cmd_vel: 0.08 -> {v_walk:.3f} m/s, 0.3 rad/s -> {turning:+.3f} rad/s, then 0 -> {v_stop:.3f} m/s")
+    assert abs(v_walk - 0.08) < 0.25 * 0.08 and abs(turning - 0.3) < 0.2 * 0.3 and v_stop < 0.01
