@@ -65,14 +65,21 @@ def _ga(args) -> int:
 
 
 def _walk(args) -> int:
-    from nao_cpg.stages import output_folder
+    from nao_cpg.stages import InputError, default_cpg_file, output_folder
+    from nao_cpg.stages.course import Leg, parse_course
     from nao_cpg.stages.walk import walk_cpg
+    steered = args.course or args.vx is not None or args.wz is not None
+    if steered and (args.tuned or (args.course and (args.vx is not None or args.wz is not None))):
+        raise InputError("--course, or --vx/--wz, steers the calibrated model: not with --tuned, nor both")
+    course = (parse_course(args.course) if args.course else
+              [Leg(args.vx or 0.0, args.wz or 0.0, args.seconds)]) if steered else None
     out = output_folder(args.output)
     params = out / "ga" / "best.yaml" if args.tuned else None
     if params is not None and not params.exists():
         print(f"[nao-cpg] walk --tuned: no {params}; run `nao-cpg ga --output {out}` first", file=sys.stderr)
         return 1
-    walk_cpg(out, seconds=args.seconds, params_file=params, domain_id=args.domain_id)  # it prints what it walked
+    walk_cpg(out, seconds=args.seconds, params_file=params, domain_id=args.domain_id, course=course,
+             model_file=default_cpg_file(out) if steered else None)  # it prints what it walked
     return 0
 
 
@@ -274,6 +281,12 @@ def _add_walk(sub) -> None:
     _add_output(wa, ": reads cpg.yaml / ga/best.yaml")
     wa.add_argument("--tuned", action="store_true", help="learn with <output>/ga/best.yaml, then walk")
     wa.add_argument("--seconds", type=float, default=20.0, help="sim seconds to walk (default 20)")
+    wa.add_argument("--vx", type=float, default=None,
+                    help="steer the calibrated walker (`nao-cpg calibrate`) at this forward speed (m/s), as cmd_vel")
+    wa.add_argument("--wz", type=float, default=None, help="... and this turn rate (rad/s, > 0 left)")
+    wa.add_argument("--course", nargs="+", metavar="VX,WZ,SECONDS", default=None,
+                    help="a scripted course of cmd_vel legs, e.g. 0.08,0,10 0.08,0.3,5.2 0.08,0,10; its x-y path "
+                         "goes to figures/walk_course_path.png")
     _add_domain_id(wa)
     wa.set_defaults(func=_walk)
 

@@ -119,6 +119,16 @@ def test_a_bad_ga_setting_is_refused_before_any_process_starts(command, args, wo
     assert not (out / "nao_standing.png").exists() and not (out / "reference_walk").exists()
 
 
+# ------------------------------------------------------------------ the steered walk
+@pytest.mark.parametrize("args, words", [(["--course", "0.08,0.3"], ["course leg '0.08,0.3'", "vx,wz,seconds"]),
+                                         (["--course", "0.08,0,5", "--vx", "0.1"], ["--course", "not", "both"]),
+                                         (["--vx", "0.1", "--tuned"], ["--tuned"])])
+def test_a_bad_course_is_refused_before_any_process_starts(args, words, tmp_path):
+    out = tmp_path / "out"
+    refused(nao_cpg("walk", "--output", str(out), *args), 2, *words)
+    assert not (out / "graph_walk_course").exists()
+
+
 # ------------------------------------------------------------------ the GA's checkpoint
 def test_a_truncated_checkpoint_is_one_line_naming_it_and_exit_3(tmp_path):
     finished_run(tmp_path, population=4, generations=1, episode_s=5.0)

@@ -14,10 +14,12 @@ import yaml
 from nao_cpg import bag, cpg
 from nao_cpg.model import LEG_JOINTS
 from nao_cpg.stages import StageError
+from nao_cpg.stages.course import parse_course
 from nao_cpg.stages.learn import learn_cpg
+from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
 
-from checks import check_walk_bag
+from checks import calibrated_model, check_walk_bag
 
 pytestmark = pytest.mark.graph
 SECONDS = 6.0
@@ -51,6 +53,29 @@ def test_without_a_model_the_stage_says_to_run_learn(tmp_path):
     with pytest.raises(StageError, match="not a ROS params file"):
         walk_cpg(tmp_path / "empty", params_file=tmp_path / "bad.yaml", log=_quiet)
     assert not (tmp_path / "empty" / "graph_walk").exists()  # nothing started
+
+
+def test_a_course_needs_a_calibrated_model(learned):
+    with pytest.raises(StageError, match="no calibration.*nao-cpg calibrate"):
+        walk_cpg(learned, course=parse_course(["0.08,0,4"]), log=_quiet)
+
+
+def test_a_course_turns_a_right_angle_and_the_report_draws_its_path(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    calibrated_model(out)
+    lines = []
+    walked = walk_cpg(out, course=parse_course(["0.08,0,4", "0.08,0.3,5.24", "0,0,3"]), log=lines.append)
+    print("\n".join(line for line in lines if "leg" in line))
+    assert not walked.fell and walked.walk_s == pytest.approx(12.24, abs=0.011)
+    straight, turn, stop = walked.course
+    assert abs(straight["turned_deg"]) < 5 and abs(turn["turned_deg"] - 90.0) < 18.0  # ±20 % of 0.3 rad/s
+    assert stop["speed_m_s"] < 0.05
+    check_walk_bag(walked, cpg.load(out / "cpg.yaml").joints)
+    assert yaml.safe_load((out / "walk_course.yaml").read_text())["course"] == walked.course
+    assert Path(walked.figure).stat().st_size > 10_000
+    report = write_report(out, gif=False, log=_quiet).path.read_text()
+    assert "## The steered CPG walker (cmd_vel)" in report and "](figures/walk_course_path.png)" in report
 
 
 def test_the_learned_cpg_walks_forward_without_a_fall_into_a_bag(learned):

@@ -145,22 +145,25 @@ class EpisodeDriver:
         self.ros.spin_for(1.0)  # the namespace's own processes see each other within moments of our seeing them
 
     def run(self, episode_s: float, start: Callable[[], None], pause: Callable[[], str],
-            timeout: float | None = None, progress: Callable[[Tick, Tick], None] | None = None) -> Episode:
+            timeout: float | None = None, progress: Callable[[Tick, Tick], None] | None = None,
+            poll: Callable[[list], None] | None = None) -> Episode:
         """One episode on a paused, reset sim: from ``start()`` (cpg_node/start, unpause_physics) to
         the first tick ``episode_s`` after the first, or the fall, where the sim paused itself; then
         ``pause()`` (pause_physics: its answer). ``timeout``: wall seconds it may take at most;
-        ``progress(first, last)`` every 2 s of sim time."""
+        ``progress(first, last)`` every 2 s of sim time; ``poll(odometry)`` after every spin (the
+        ticks so far)."""
         self.odometry, self.margins, self.fell, self.recording = [], [], False, True
         try:
             start()
-            timed = self._until_timed_or_fell(episode_s, timeout, progress)
+            timed = self._until_timed_or_fell(episode_s, timeout, progress, poll)
             end, fell = self._last_tick(timed, pause())
         finally:
             self.recording = False
         return Episode(self.odometry[:end + 1], self.margins[:end + 1], fell)
 
     def _until_timed_or_fell(self, episode_s: float, timeout: float | None,
-                             progress: Callable[[Tick, Tick], None] | None) -> int | None:
+                             progress: Callable[[Tick, Tick], None] | None,
+                             poll: Callable[[list], None] | None = None) -> int | None:
         """Spin until the first tick ``episode_s`` after the first (its index) or the fall (None).
         A failure if the sim stops publishing for ``stall_s`` wall seconds, or after ``timeout``."""
         since = time.monotonic()
@@ -178,6 +181,8 @@ class EpisodeDriver:
                 if odometry[-1][0] - reported >= 2.0:
                     reported = odometry[-1][0]
                     progress(odometry[0], odometry[-1])
+            if poll is not None and timed is None:
+                poll(odometry)
             if not self.alive():
                 raise self.fail("a node ended during the episode")
             if time.monotonic() - max(self.last_wall, since) > self.stall_s:

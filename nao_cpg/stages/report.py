@@ -244,9 +244,26 @@ def _push_section(o: StageOutputs) -> list[str]:
                     [push["figure"]] if push.get("figure") else []) + ["", survival_table(push)]
 
 
+def _course_section(o: StageOutputs) -> list[str]:
+    out = o.out
+    walked = _load_yaml(out / "walk_course.yaml")
+    if walked is None or not walked.get("course"):
+        return []
+    rows = [f"| {k} | {r['vx']:g} m/s, {r['wz']:+g} rad/s, {r['seconds']:g} s | {r['speed_m_s']:.3f} m/s | "
+            f"{r['turned_deg']:+.1f} deg ({r['turn_rate']:+.3f} rad/s) |" for k, r in enumerate(walked["course"], 1)]
+    return _section(out, "The steered CPG walker (cmd_vel)",
+                    f"`nao-cpg walk --course`: cpg_node follows each leg's cmd_vel through the model's calibration "
+                    f"(`{_rel(out, walked['model'])}`), with the body rhythm and the heading hold; "
+                    f"{walked['distance_m']:.3f} m in {walked['walk_s']:.1f} s of sim time, "
+                    f"{'fell' if walked['fell'] else 'no fall'}.",
+                    [walked["figure"]] if walked.get("figure") else []) + [
+        "", "| leg | cmd_vel | speed | turned |", "|---|---|---|---|", *rows]
+
+
 #: The report's sections after its headline, in the pipeline's order: each returns its lines, none
 #: for a stage that left nothing.
-SECTIONS = (_record_section, _learn_section, _walk_sections, _ga_section, _terrain_section, _push_section)
+SECTIONS = (_record_section, _learn_section, _walk_sections, _course_section, _ga_section, _terrain_section,
+            _push_section)
 
 
 def write_report(output: str | Path, gif: bool = True, log=print) -> Report:

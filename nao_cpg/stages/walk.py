@@ -26,11 +26,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import yaml
 
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
+from nao_cpg.stages.course import STEERED, boundaries, leg_results, path_figure
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver
 
 if TYPE_CHECKING:
@@ -60,6 +62,8 @@ class CpgWalk:
     start: list  # torso [x, y, yaw] at t_start (odom frame, m and rad)
     end: list  # at t_end
     messages: dict  # topic -> count in the bag
+    course: list | None = None  # a steered walk: per leg its command and what it walked (stages.course)
+    figure: str | None = None  # its x–y path
 
     def to_yaml(self) -> str:
         d = asdict(self)
@@ -109,12 +113,18 @@ class RecordedCpgWalk:
 
 
 def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, learn: bool = False, tag: str = "walk",
-                        log=print) -> RecordedCpgWalk:
+                        log=print, course: list | None = None) -> RecordedCpgWalk:
     """On a running graph (``start_walk_nodes``) with a ``nao_cpg.client.GraphClient`` ``ros``: with
     the physics paused, stop cpg_node, reset the sim, (``learn``: cpg_node/learn,) start the
     recorder and cpg_node; unpause; watch odom and fallen for ``seconds`` of sim time or to the
-    first fallen tick (``nodes.episode.EpisodeDriver``); pause, stop cpg_node and the recorder."""
+    first fallen tick (``nodes.episode.EpisodeDriver``); pause, stop cpg_node and the recorder.
+    ``course`` (``stages.course.Leg``s, as long as ``seconds`` in all): cpg_node starts on the first
+    leg's cmd_vel instead of ~/start, and each further leg is sent while the sim has paused itself at
+    the end of the one before."""
+    from geometry_msgs.msg import Twist, Vector3
     from std_msgs.msg import Bool
+
+    from nao_cpg.stages.course import boundaries
 
     from nao_cpg.client import ClientError
     from nao_cpg.nodes.episode import EpisodeDriver, tick_pose
@@ -132,16 +142,40 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         drive.trigger("reset_simulation")
         learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
         message = drive.trigger("recorder_node/start")
+        ends = boundaries(course) if course else [seconds]
+        legs = {"next": 1, "t0": 0.0}
+        if course:
+            cmd_vel = ros.publisher(Twist, "cmd_vel")
+            drive.wait(lambda: cmd_vel.get_subscription_count() > 0, START_TIMEOUT,
+                       "cpg_node not subscribed to cmd_vel")
+
+        def command(k: int) -> None:
+            cmd_vel.publish(Twist(linear=Vector3(x=course[k].vx), angular=Vector3(z=course[k].wz)))
+            ros.spin_for(0.3)  # delivery on this machine takes well under a millisecond
+            log(f"[{tag}] leg {k + 1}/{len(course)}: cmd_vel vx {course[k].vx:g} m/s, wz {course[k].wz:+g} rad/s "
+                f"for {course[k].seconds:g} s")
 
         def start() -> None:
-            drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
+            if course:
+                command(0)  # an idle cpg_node starts on it, at the next joint_states: the reset posture
+            else:
+                drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
             drive.set_parameter("sim_node", "pause_on_fall", True)  # the bag and the walk end at a fall
             drive.trigger("unpause_physics")
             drive.wait(lambda: episode.odometry, CALL_TIMEOUT, "no odometry after unpause_physics")
-            t0 = episode.odometry[0][0]
-            # the sim pauses itself at t0 + seconds, so the bag ends there however far behind we read
-            drive.set_parameter("sim_node", "pause_at_s", t0 + seconds)
+            legs["t0"] = t0 = episode.odometry[0][0]
+            # the sim pauses itself at t0 + seconds (or the leg's end), so the bag ends there however
+            # far behind we read
+            drive.set_parameter("sim_node", "pause_at_s", t0 + ends[0])
             log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
+
+        def next_leg(odometry) -> None:
+            k = legs["next"]
+            if k < len(ends) and odometry and odometry[-1][0] >= legs["t0"] + ends[k - 1] - 1e-6:
+                command(k)  # the sim has paused itself at the end of leg k
+                drive.set_parameter("sim_node", "pause_at_s", legs["t0"] + ends[k])
+                drive.trigger("unpause_physics")
+                legs["next"] = k + 1
 
         def progress(first, last) -> None:
             (x0, y0, _), (x, y, _) = tick_pose(first), tick_pose(last)
@@ -149,7 +183,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
 
         # the last tick: where the physics stopped (pause_at_s, the fall, or this call if later)
         walked = episode.run(seconds, start, lambda: drive.trigger("pause_physics"),
-                             timeout=120.0 + 20.0 * seconds, progress=progress)
+                             timeout=120.0 + 20.0 * seconds, progress=progress, poll=next_leg if course else None)
         drive.set_parameter("sim_node", "pause_at_s", 0.0)
         drive.set_parameter("sim_node", "pause_on_fall", False)
         drive.trigger("cpg_node/stop")
@@ -194,17 +228,29 @@ def _cpg_to_walk(out: Path, model_file: str | Path | None, params_file: str | Pa
 
 def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path | None = None,
              params_file: str | Path | None = None, joints: list | tuple | None = None,
-             domain_id: int | None = None, log=print) -> CpgWalk:
-    """The CPG walks ``seconds`` of sim time, bagged and measured (see the module doc)."""
+             domain_id: int | None = None, log=print, course: list | None = None) -> CpgWalk:
+    """The CPG walks ``seconds`` of sim time, bagged and measured (see the module doc). ``course``
+    (``stages.course.Leg``s): the steered walker follows them as cmd_vel instead, for as long as they
+    last, with the model's calibration (``nao-cpg calibrate``), the body rhythm and the heading hold;
+    the bag goes to ``cpg_walk_course``, the numbers to ``walk_course.yaml``, the x–y path to
+    ``figures/walk_course_path.png``."""
     from nao_cpg import bag, cpg
     from nao_cpg.client import GraphClient
 
     out = Path(output)
+    if course:
+        if params_file is not None:
+            raise StageError("a course walks a calibrated model file, not a params file to learn with")
+        seconds = boundaries(course)[-1]
     if not seconds > 0:
         raise StageError(f"seconds must be > 0, got {seconds}")
     model, cpg_params, params_file = _cpg_to_walk(out, model_file, params_file, joints, log)
     tuned = params_file is not None
-    suffix = "_tuned" if tuned else ""
+    suffix = "_tuned" if tuned else "_course" if course else ""
+    if course:
+        if cpg.load(model).calibration is None:
+            raise StageError(f"{model} has no calibration to steer by: run `nao-cpg calibrate --output {out}` first")
+        cpg_params.update(STEERED)
     out.mkdir(parents=True, exist_ok=True)
     target = out / f"cpg_walk{suffix}"
     if target.exists():
@@ -214,7 +260,7 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
         log(f"[walk] sim_node, cpg_node, recorder_node on ROS_DOMAIN_ID={graph.domain_id} (localhost only)")
         start_walk_nodes(graph, workdir / "bags", cpg_params, params_file)
         with GraphClient("nao_cpg_walk", env=graph.env) as ros:
-            walked = walk_and_record_cpg(graph, ros, float(seconds), learn=tuned, log=log)
+            walked = walk_and_record_cpg(graph, ros, float(seconds), learn=tuned, log=log, course=course)
     shutil.move(str(walked.bag), target)
     try:
         net = cpg.load(model)
@@ -230,8 +276,28 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
         heading_deg=math.degrees(moved.heading_change_rad), speed_m_s=distance / max(walk_s, 1e-9),
         fell=walked.fell, t_start=walked.t_start, t_end=walked.t_end, start=list(walked.start),
         end=list(walked.end), messages={t.name: t.count for t in bag.info(target).topics.values()})
+    if course:
+        result.course, result.figure = _course_results(out, target, course, log)
     (out / f"walk{suffix}.yaml").write_text(result.to_yaml())
-    log(f"[walk] the {'tuned' if tuned else 'learned'} CPG walked {distance:.3f} m in {walk_s:.2f} s of sim time "
+    kind = "tuned" if tuned else "steered" if course else "learned"
+    log(f"[walk] the {kind} CPG walked {distance:.3f} m in {walk_s:.2f} s of sim time "
         f"({result.forward_m:+.3f} m forward, {result.lateral_m:+.3f} m sideways, heading "
         f"{result.heading_deg:+.1f} deg){', FELL' if walked.fell else ', no fall'}; bag {target}")
     return result
+
+
+def _course_results(out: Path, bag_path: Path, course: list, log) -> tuple[list, str]:
+    """What each leg of the course walked (from the bag's odometry), logged, and the path figure."""
+    from nao_cpg import bag
+    from nao_cpg.geometry import yaw_of_quaternion
+
+    o = bag.odometry(bag_path)
+    pose = np.c_[o.xyz[:, :2], [yaw_of_quaternion(*q) for q in o.quaternion]]
+    results = leg_results(o.t, pose, course)
+    for k, r in enumerate(results, 1):
+        log(f"[walk] leg {k}: asked vx {r['vx']:g} m/s, wz {r['wz']:+g} rad/s for {r['seconds']:g} s: "
+            f"{r['speed_m_s']:.3f} m/s, turned {r['turned_deg']:+.1f} deg ({r['turn_rate']:+.3f} rad/s)")
+    figure = path_figure(o.t, pose, course, out / "figures" / "walk_course_path.png",
+                         "The steered CPG walker: torso path (odometry)")
+    log(f"[walk] figure {figure}")
+    return results, str(figure)
