@@ -112,7 +112,8 @@ def _calibrate(args) -> int:
 def _push(args) -> int:
     from nao_cpg.stages.push import run_push_study
     run_push_study(args.output, impulses_ns=args.impulses, directions=args.directions, trials=args.trials,
-                   cpg_file=args.cpg_file, seed=args.seed, workers=args.workers)  # it prints the table
+                   cpg_file=args.cpg_file, seed=args.seed, workers=args.workers,
+                   gait=args.gait)  # it prints the table
     return 0
 
 
@@ -295,13 +296,18 @@ def _add_studies(sub) -> None:
     """``terrain`` and ``push``."""
     te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
     _add_study(te, 3, "trials per gait and terrain")
-    te.add_argument("--gaits", nargs="+", default=["reference", "cpg"], help="reference and/or cpg")
+    te.add_argument("--gaits", nargs="+", default=["reference", "cpg"],
+                    help="reference, cpg (open loop, the thesis) and/or walker (the CPG with feedback: "
+                         "body rhythm, heading hold)")
     _add_terrains(te)
     te.set_defaults(func=_terrain)
     pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
     _add_study(pu, 20, "pushes per impulse and direction")
     pu.add_argument("--impulses", type=float, nargs="+", default=[1.0, 1.5, 2.0, 2.5, 3.0, 4.0], help="N s")
     pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
+    pu.add_argument("--gait", default="cpg", choices=("cpg", "walker"),
+                    help="cpg: the open-loop CPG (the thesis, default); walker: with feedback (body rhythm, "
+                         "heading hold)")
     pu.set_defaults(func=_push)
 
 

@@ -222,3 +222,14 @@ def test_half_survival_is_where_survival_first_falls_below_half(rates, half):
     study = PushStudy(Path("x"), [1.0, 2.5, 4.0], ["forward"], 2, 0, 0.1, 4.0, 5.0, 0.84, 5.2, 0.0, 1,
                       {"forward": [level(i, r) for i, r in zip((1.0, 2.5, 4.0), rates)]})
     assert study.half_survival_ns("forward") == (pytest.approx(half) if half is not None else None)
+
+
+def test_the_walker_gait_is_pushed_as_the_open_loop_cpg_is(learned_dir, tmp_path):
+    out = tmp_path / "walker"
+    out.mkdir()
+    (out / "cpg.yaml").write_bytes((learned_dir / "cpg.yaml").read_bytes())
+    study = run_push_study(out, workers=2, gait="walker", **dict(STUDY, impulses_ns=(0.5,), trials=2))
+    assert study.rate("forward", 0.5) == study.rate("lateral", 0.5) == 1.0
+    assert yaml.safe_load((out / "push.yaml").read_text())["gait"] == "walker"
+    with pytest.raises(StageError, match="gait must be one of cpg, walker"):
+        run_push_study(out, gait="legs", log=print)

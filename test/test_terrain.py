@@ -112,3 +112,14 @@ def test_without_a_cpg_file_the_study_says_which_files_it_looked_for(tmp_path):
         run_terrain_study(tmp_path, **CHEAP)
     with pytest.raises(StageError, match="terrains must be"):
         run_terrain_study(tmp_path, terrains=("moon",), gaits=("reference",))
+
+
+def test_the_walker_gait_is_the_cpg_with_its_feedback_and_walks_one_metre_on_flat_ground(learned, tmp_path):
+    study = run_terrain_study(learned, trials=1, gaits=("cpg", "walker"), terrains=("flat",), workers=2,
+                              log=lambda *a: None)
+    (trial,) = study.cell("walker", "flat").trials
+    print(f"walker flat: {trial.outcome} at {trial.reached_m:.3f} m after {trial.sim_s:.1f} s sim")
+    assert trial.outcome == "reached" and not trial.fell
+    assert study.cpg_joints == list(model.WALK_JOINTS)
+    with pytest.raises(StageError, match="walker"):
+        run_terrain_study(learned, gaits=("legs",), log=lambda *a: None)

@@ -51,6 +51,11 @@ class Feedback:
               "feedback phase_reset acts on the body rhythm: it needs body_tau > 0")
 
 
+#: the steered walker's feedback (``nao-cpg walk --course``, the studies' ``walker`` gait): one body
+#: rhythm, the heading held from the IMU
+STEERED = Feedback(body_tau=4.0, heading_kp=1.0)
+
+
 @dataclass(frozen=True)
 class Senses:
     """What the walker reads each tick: ``yaw`` (rad, from the IMU orientation), ``gyro`` (3,) the

@@ -43,28 +43,36 @@ def senses(sim):
     return Senses(yaw_of_quaternion(*(float(v) for v in imu.orientation)), imu.angular_velocity, sim.fsr())
 
 
+def walker_on(sim, net, feedback):
+    """(controller, walker): the CPG walker of ``net`` (copied) with ``feedback`` (a ``Feedback``) on an
+    in-process ``sim``, from its measured posture, fed the sim's senses each tick."""
+    from nao_cpg.cpg.walker import Walker
+    from nao_cpg.episode import StepController
+    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+    walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz,
+                    feedback, hip_yaw_pitch=q["LHipYawPitch"])
+    return StepController(walker.names, walker.dt, lambda: walker.step(senses(sim))), walker
+
+
 def drive_walk(net, drive, seconds: float = SECONDS, feedback=None, schedule=None, wz: float = 0.0,
                before_tick=None) -> DriveWalk:
     """Walk ``net`` (a learned HopfCpg, copied) for ``seconds`` from StandInit with the inputs ``drive``
     (ramped in as the gait starts) and ``feedback`` (a ``Feedback``; default: the body rhythm alone).
     ``schedule``: [(sim s, Drive)] changes of the inputs during the walk; ``wz``: the turn rate the
     heading hold tracks (rad/s); ``before_tick(sim, k)`` runs before each tick (a push)."""
-    from nao_cpg.cpg.walker import Feedback, Walker
+    from nao_cpg.cpg.walker import Feedback
     from nao_cpg.episode import StepController, run
     from nao_cpg.sim import NaoSim
 
     changes = sorted(schedule or [], key=lambda c: c[0])
     with NaoSim() as sim:
-        q = dict(zip(sim.joint_names, sim.joint_state()[0]))
-        walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz,
-                        Feedback(body_tau=BODY_TAU) if feedback is None else feedback,
-                        hip_yaw_pitch=q["LHipYawPitch"])
+        controller, walker = walker_on(sim, net, Feedback(body_tau=BODY_TAU) if feedback is None else feedback)
         walker.target, walker.wz = drive, wz
 
         def step():
             while changes and walker.player.time >= changes[0][0]:
                 walker.target = changes.pop(0)[1]
-            return walker.step(senses(sim))
+            return controller.step()
         walked = run(sim, StepController(walker.names, walker.dt, step), int(round(seconds * sim.control_hz)),
                      before_tick=None if before_tick is None else (lambda k: before_tick(sim, k)))
     t, pose, _ = walked.arrays()

@@ -13,10 +13,11 @@ from typing import Sequence
 
 import numpy as np
 
+from nao_cpg.cpg.walker import STEERED
 from nao_cpg.stages import InputError
 
-#: the steered walker's feedback in the walk stage: one body rhythm, the heading held from the IMU
-STEERED = {"body_tau": 4.0, "heading_kp": 1.0}
+#: cpg_node's parameters for the steered walker's feedback (``nao_cpg.cpg.walker.STEERED``)
+STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp}
 
 
 @dataclass(frozen=True)

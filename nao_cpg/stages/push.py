@@ -52,6 +52,7 @@ IMPULSES_NS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
 SETTLE_S = 4.0
 OBSERVE_S = 5.0
 PHASE_JOINT = "LHipPitch"
+GAITS = ("cpg", "walker")
 YAML_FILE = "push.yaml"
 FIGURE_FILE = "push_survival.png"
 
@@ -116,6 +117,7 @@ class PushStudy:
     wall_s: float
     workers: int
     levels: dict = field(default_factory=dict)  # direction -> [PushLevel per impulse]
+    gait: str = "cpg"  # cpg: the open-loop player; walker: with the steered feedback
     yaml_file: Path | None = None
     figure: Path | None = None
 
@@ -147,7 +149,7 @@ class PushStudy:
             cpg_file=str(self.cpg_file), seed=self.seed, trials=self.trials, push_s=self.push_s,
             settle_s=self.settle_s, observe_s=self.observe_s, period_s=self.period_s,
             robot_mass_kg=self.robot_mass_kg, impulses_ns=list(self.impulses_ns), directions=list(self.directions),
-            wall_s=round(self.wall_s, 2), workers=self.workers,
+            gait=self.gait, wall_s=round(self.wall_s, 2), workers=self.workers,
             half_survival_ns={d: self.half_survival_ns(d) for d in self.directions},
             results={d: [lv.as_dict() for lv in self.levels[d]] for d in self.directions},
             figure=str(self.figure) if self.figure else None)
@@ -170,12 +172,13 @@ def survival_table(study: dict) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(cpg_doc: dict, cpg_where: str) -> None:
+def _init_worker(cpg_doc: dict, cpg_where: str, gait: str = "cpg") -> None:
     from nao_cpg import cpg
     from nao_cpg.sim import NaoSim
     _WORKER.clear()
     _WORKER["net"] = cpg.from_dict(cpg_doc, cpg_where)
     _WORKER["sim"] = NaoSim()
+    _WORKER["gait"] = gait
 
 
 def _trial(spec: tuple) -> PushTrial:
@@ -191,6 +194,15 @@ def _trial(spec: tuple) -> PushTrial:
     end_tick = push_tick + int(round(observe_s * hz))
     ref = net.joints.index(PHASE_JOINT) if PHASE_JOINT in net.joints else 0
     at_push = dict(phase=math.nan, heading=math.nan, time=math.nan)
+    sim.reset()
+    if _WORKER["gait"] == "walker":
+        from nao_cpg.cpg.walker import STEERED
+        from nao_cpg.stages.calibrate import walker_on
+        controller, walker = walker_on(sim, net, STEERED)
+        net = walker.cpg  # the network that walks (the walker's own copy)
+    else:
+        player = CpgPlayer.from_sim(net, sim)
+        controller = StepController(net.joints, player.dt, player.step)
 
     def push_at_its_tick(k: int) -> None:
         if k != push_tick:
@@ -201,9 +213,7 @@ def _trial(spec: tuple) -> PushTrial:
         at_push["phase"] = float((net.theta0[ref] / (2 * math.pi)) % 1.0)
         sim.push([impulse / push_s * math.cos(a), impulse / push_s * math.sin(a), 0.0], push_s)
 
-    sim.reset()
-    player = CpgPlayer.from_sim(net, sim)
-    walked = run(sim, StepController(net.joints, player.dt, player.step), end_tick, before_tick=push_at_its_tick)
+    walked = run(sim, controller, end_tick, before_tick=push_at_its_tick)
     fell_at = walked.ticks - 1 if walked.fell else None  # the index of the tick it fell in
     before = fell_at is not None and fell_at < push_tick
     after = None if fell_at is None or before else (fell_at + 1 - push_tick) / hz  # the push began with push_tick
@@ -234,10 +244,14 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
                    directions: Sequence[str] = ("forward", "backward", "lateral"),
                    trials: int = 20, cpg_file: str | Path | None = None, seed: int = 0, push_s: float = 0.1,
                    workers: int | None = None, settle_s: float = SETTLE_S, observe_s: float = OBSERVE_S,
-                   log: Callable[[str], Any] = print) -> PushStudy:
+                   gait: str = "cpg", log: Callable[[str], Any] = print) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
-    ``<output>/figures/push_survival.png``. StageError naming a bad argument or a missing CPG."""
+    ``<output>/figures/push_survival.png``. ``gait``: ``cpg``, the open-loop player (the thesis), or
+    ``walker``, the CPG walker with the steered feedback (``nao_cpg.cpg.walker.STEERED``). StageError
+    naming a bad argument or a missing CPG."""
     impulses, directions = _check_args(impulses_ns, directions, trials, push_s)
+    if gait not in GAITS:
+        raise StageError(f"gait must be one of {', '.join(GAITS)}, got {gait!r}")
     if not (math.isfinite(settle_s) and settle_s >= 0 and math.isfinite(observe_s) and observe_s > 0):
         raise StageError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
     out = output_folder(output)
@@ -255,14 +269,14 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     log(f"[push] {path}: {len(directions)} directions x {len(impulses)} impulses x {trials} trials = "
         f"{len(specs)} walks of {settle_s + period / 2 + observe_s:.1f} s on {workers} worker(s)")
     wall0 = time.monotonic()
-    results = _run_trials(specs, workers, cpg.to_dict(net), str(path))
+    results = _run_trials(specs, workers, (cpg.to_dict(net), str(path), gait))
     wall = time.monotonic() - wall0
     it = iter(results)
     levels = {d: [PushLevel(d, imp, imp / push_s, [next(it) for _ in range(trials)]) for imp in impulses]
               for d in directions}
     study = PushStudy(cpg_file=path, impulses_ns=impulses, directions=directions, trials=trials, seed=int(seed),
                       push_s=push_s, settle_s=float(settle_s), observe_s=float(observe_s), period_s=period,
-                      robot_mass_kg=mass, wall_s=wall, workers=workers, levels=levels)
+                      robot_mass_kg=mass, wall_s=wall, workers=workers, levels=levels, gait=gait)
     _log_falls(results, wall, log)
     study.figure = survival_figure(study, out / "figures" / FIGURE_FILE)
     study.yaml_file = out / YAML_FILE
@@ -272,16 +286,17 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     return study
 
 
-def _run_trials(specs: list, workers: int, cpg_doc: dict, cpg_where: str) -> list:
-    """Every trial of ``specs`` (in order), in this process or in a pool of ``workers`` processes."""
+def _run_trials(specs: list, workers: int, init: tuple) -> list:
+    """Every trial of ``specs`` (in order), in this process or in a pool of ``workers`` processes,
+    each set up by ``_init_worker(*init)``."""
     if workers == 1:
-        _init_worker(cpg_doc, cpg_where)
+        _init_worker(*init)
         try:
             return [_trial(s) for s in specs]
         finally:
             _WORKER.pop("sim").close()
             _WORKER.clear()
-    with process_pool(workers, _init_worker, (cpg_doc, cpg_where)) as pool:
+    with process_pool(workers, _init_worker, init) as pool:
         return list(pool.map(_trial, specs))  # one walk per task: an interrupt waits for none
 
 

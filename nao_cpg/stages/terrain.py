@@ -44,7 +44,8 @@ from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_po
 if TYPE_CHECKING:
     from nao_cpg.sim.terrain import Terrain
 
-GAITS = ("reference", "cpg")
+GAITS = ("reference", "cpg", "walker")  # walker: the CPG with the steered walker's feedback
+DEFAULT_GAITS = ("reference", "cpg")  # the thesis' two
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
 REFERENCE_GOAL_M = 1.2  # the reference engine's moveTo: past 1 m, with the ~0.1 m it may fall short by
 FEATURE_START_M = (0.2, 0.5)  # where step / incline / rough begin, uniform per trial (m ahead of the start)
@@ -232,11 +233,16 @@ def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callabl
         net = from_dict(cpg_doc, "the CPG file")
         player = CpgPlayer.from_sim(net, sim)
         return StepController(list(net.joints), player.dt, player.step), lambda: False
+    if gait == "walker":
+        from nao_cpg.cpg.state import from_dict
+        from nao_cpg.cpg.walker import STEERED
+        from nao_cpg.stages.calibrate import walker_on
+        return walker_on(sim, from_dict(cpg_doc, "the CPG file"), STEERED)[0], lambda: False
     raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
 
 
 # ---------------------------------------------------------------- the study
-def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = GAITS,
+def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = DEFAULT_GAITS,
                       cpg_file: str | Path | None = None, seed: int = 0, workers: int | None = None,
                       timeout_s: float = TIMEOUT_S, terrains: Sequence[str] = TERRAIN_NAMES,
                       log: Callable[[str], Any] = print) -> TerrainStudy:
@@ -245,7 +251,8 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
     wall0 = time.monotonic()
     out = output_folder(output)
     gaits, terrains, trials = _check_study_args(gaits, terrains, trials, timeout_s)
-    cpg_path, cpg_doc, cpg_joints = _study_cpg(out, cpg_file, log) if "cpg" in gaits else (None, None, None)
+    cpg_path, cpg_doc, cpg_joints = _study_cpg(out, cpg_file, log) if {"cpg", "walker"} & set(gaits) \
+        else (None, None, None)
     plan, jobs = _plan(gaits, terrains, trials, seed)
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
     log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
@@ -312,7 +319,7 @@ def _simulate(jobs: dict, workers: int, timeout_s: float, cpg_doc: dict | None,
     """Run every job's trial in ``workers`` processes; (gait, Terrain) -> ``run_trial``'s result."""
     results = {}
     with process_pool(workers) as pool:
-        futures = {pool.submit(run_trial, g, ground, timeout_s, cpg_doc if g == "cpg" else None): (g, ground)
+        futures = {pool.submit(run_trial, g, ground, timeout_s, None if g == "reference" else cpg_doc): (g, ground)
                    for g, ground in jobs}
         for fut in concurrent.futures.as_completed(futures):
             key = futures[fut]

@@ -32,7 +32,7 @@ import yaml
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError
-from nao_cpg.stages.course import STEERED, boundaries, leg_results, path_figure
+from nao_cpg.stages.course import STEERED_PARAMS, boundaries, leg_results, path_figure
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver
 
 if TYPE_CHECKING:
@@ -250,7 +250,7 @@ def walk_cpg(output: str | Path, seconds: float = 20.0, model_file: str | Path |
     if course:
         if cpg.load(model).calibration is None:
             raise StageError(f"{model} has no calibration to steer by: run `nao-cpg calibrate --output {out}` first")
-        cpg_params.update(STEERED)
+        cpg_params.update(STEERED_PARAMS)
     out.mkdir(parents=True, exist_ok=True)
     target = out / f"cpg_walk{suffix}"
     if target.exists():
