@@ -194,3 +194,20 @@ def test_a_late_touchdown_moves_the_body_rhythm_back_towards_the_learned_contact
     walker.shift_body(0.4)  # the rhythm ran 0.4 rad ahead of the foot: the foot lands "late"
     reset.update(walker, left_down)
     assert reset.resets == 1 and walker.body_phase == pytest.approx(before + 0.2, abs=1e-9)
+
+
+def test_the_nominal_gyro_learns_the_gait_sway_and_sees_only_what_a_push_adds():
+    from nao_cpg.cpg.feedback import NominalGyro
+    ticks = 84
+    nominal = NominalGyro(ticks)
+    sway = lambda k: [0.3 * math.sin(2 * math.pi * k / ticks), 0.5 * math.cos(2 * math.pi * k / ticks), 0.0]  # noqa: E731
+    seen = []
+    for k in range(10 * ticks):
+        push = 0.8 if k == 9 * ticks + 20 else 0.0
+        gyro = sway(k)
+        gyro[1] += push
+        seen.append(nominal.deviation(2 * math.pi * k / ticks, gyro))
+    assert seen[0] is None  # not before every phase has been seen
+    steady = [d for d in seen[5 * ticks:9 * ticks] if d is not None]
+    assert len(steady) == 4 * ticks and max(abs(v) for d in steady for v in d) < 0.1  # the sway is not a push
+    assert seen[9 * ticks + 20][1] > 0.7  # the push is

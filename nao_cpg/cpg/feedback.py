@@ -94,3 +94,37 @@ class PhaseReset:
                 continue
             net.shift_body(self.gain * wrap_angle(self.reference[side] - phase))
             self.resets += 1
+
+
+class NominalGyro:
+    """The torso's angular velocity the steady gait has at each phase of its cycle, learned as it
+    walks: ``bins`` phase bins, each an exponential mean over ``cycles`` gait cycles of
+    ``ticks_per_cycle`` ticks. ``deviation(phase, gyro)`` is what a push or the ground adds to the
+    gait's own sway (None until every bin has been visited ``warm`` times): what a balance reflex
+    should act on, not the sway itself."""
+
+    def __init__(self, ticks_per_cycle: int, bins: int = 24, cycles: float = 4.0, warm: int = 2):
+        check(isinstance(bins, int) and bins >= 4, f"nominal gyro bins must be a whole number >= 4, got {bins!r}")
+        check(is_number(cycles) and cycles >= 1, f"nominal gyro cycles must be >= 1, got {cycles!r}")
+        check(ticks_per_cycle >= bins, f"nominal gyro: {ticks_per_cycle} ticks a cycle for {bins} bins")
+        self.bins, self.warm = bins, int(warm)
+        self.rate = min(1.0, bins / (float(cycles) * ticks_per_cycle))  # per tick spent in a bin
+        self.mean = [[0.0, 0.0, 0.0] for _ in range(bins)]
+        self.visits = [0] * bins
+        self._last_bin: int | None = None
+
+    def _bin(self, phase: float) -> int:
+        return int((phase % (2 * math.pi)) / (2 * math.pi) * self.bins) % self.bins
+
+    def deviation(self, phase: float, gyro) -> list[float] | None:
+        """The gyro's deviation from the nominal at ``phase`` (rad), then the nominal updated with it."""
+        b = self._bin(phase)
+        mean = self.mean[b]
+        out = [float(g) - m for g, m in zip(gyro, mean)] if min(self.visits) >= self.warm else None
+        if b != self._last_bin:
+            self.visits[b] += 1
+            self._last_bin = b
+        rate = 1.0 if self.visits[b] == 1 and out is None and mean == [0.0, 0.0, 0.0] else self.rate
+        for k in range(3):
+            mean[k] += rate * (float(gyro[k]) - mean[k])
+        return out

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drive import Drive, DriveFilter, hip_yaw_pitch
-from .feedback import HeadingHold, PhaseReset
+from .feedback import HeadingHold, NominalGyro, PhaseReset
 from .network import HopfCpg
 from .parameters import check, is_number
 from .player import CpgPlayer
@@ -32,7 +32,8 @@ class Feedback:
     body_tau: the body rhythm's pull on each joint's phase (1/s, ``HopfCpg.form_body``).
     heading_kp, heading_ki: the heading hold's gains (turn input per rad, per rad·s).
     phase_reset: the fraction of the body phase's error at a foot contact that is corrected at once.
-    balance_pitch, balance_roll: ankle pitch / roll offset per rad/s of torso pitch / roll rate.
+    balance_pitch, balance_roll: ankle pitch / roll offset per rad/s of torso pitch / roll rate beyond
+        the gait's own at that phase of its cycle (``NominalGyro``).
     """
 
     body_tau: float = 0.0
@@ -117,6 +118,7 @@ class Walker:
             if feedback.heading_kp > 0 else None
         self.reset = PhaseReset(feedback.phase_reset) if feedback.phase_reset > 0 else None
         self.wz = 0.0
+        self.nominal = NominalGyro(cycle) if feedback.balance_pitch or feedback.balance_roll else None
         joints = walker.joints
         self._ankles = [(joints.index(f"{s}Ankle{a}"), a) for s in "LR" for a in ("Pitch", "Roll")
                         if f"{s}Ankle{a}" in joints]
@@ -166,10 +168,13 @@ class Walker:
         f = self.feedback
         if self.reset is not None:
             self.reset.update(self.cpg, senses.fsr, self.player.ramped_in)
-        if f.balance_pitch or f.balance_roll:
+        if self.nominal is not None and self._knee is not None and self.player.ramped_in:
+            knee, phase = self._knee
+            deviation = self.nominal.deviation(float(self.cpg.theta0[knee]) - phase, senses.gyro)
+            if deviation is None:
+                return
             # the torso pitching forward (gyro y > 0) is caught by the ankles pitching the feet down
             # (AnklePitch +), rolling left (gyro x > 0) by the ankles rolling the soles right (−)
             for j, axis in self._ankles:
-                gain, rate = (f.balance_pitch, senses.gyro[1]) if axis == "Pitch" else (f.balance_roll,
-                                                                                         -senses.gyro[0])
+                gain, rate = (f.balance_pitch, deviation[1]) if axis == "Pitch" else (f.balance_roll, -deviation[0])
                 self.cpg.posture_offset[j] += gain * rate
