@@ -16,7 +16,8 @@ stored in the model (``nao-cpg calibrate``): it sets the walker's inputs (``nao_
 ramped in over ``settle_cycles`` gait cycles; a command while idle starts the walk, 0, 0 fades the
 swing out and the robot stands. ``body_tau`` > 0 gives the joints one rhythm (``HopfCpg.form_body``);
 ``heading_kp`` > 0 holds the heading from ``imu``, tracking cmd_vel's wz; ``phase_reset`` > 0 resets the rhythm at
-each foot contact seen on ``fsr`` (``nao_cpg.cpg.feedback``).
+each foot contact seen on ``fsr``; ``balance_pitch``, ``balance_roll`` > 0 move the ankles against what the
+``imu`` gyro shows beyond the gait's own sway (``nao_cpg.cpg.feedback``).
 """
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, Param
                                   number, run_node, spin_until_shutdown)
 
 #: the walker's feedback settings (``nao_cpg.cpg.walker.Feedback``) that are node parameters
-FEEDBACK_FIELDS = ("body_tau", "heading_kp", "heading_ki", "phase_reset")
+FEEDBACK_FIELDS = ("body_tau", "heading_kp", "heading_ki", "phase_reset", "balance_pitch", "balance_roll")
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
               "init_phase", "reproduction", "offset_rate", "integration_hz")
@@ -85,6 +86,10 @@ class CpgNode(Node):
                             number(0.0, 20.0))
         self.params.declare("phase_reset", 0.0, "start: at each foot contact (fsr) the body rhythm moves by this "
                             "fraction of its error (0 = off; needs body_tau > 0)", False, number(0.0, 1.0))
+        for axis in ("pitch", "roll"):
+            self.params.declare(f"balance_{axis}", 0.0, f"start: ankle {axis} per rad/s of the torso's {axis} rate "
+                                "beyond the gait's own at that phase (imu; 0 = off; 0.02-0.05 measured, docs/cpg.md)",
+                                False, number(0.0, 1.0))
         for name, (low, high) in RANGES.items():
             self.params.declare(name, getattr(Drive(), name), f"the walker's input {name} (nao_cpg.cpg.drive; "
                                 f"neutral {getattr(Drive(), name):g}): set at run time, it ramps in like a cmd_vel",
