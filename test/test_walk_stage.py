@@ -63,7 +63,7 @@ def test_a_course_needs_a_calibrated_model(learned):
 def test_a_course_turns_a_right_angle_and_the_report_draws_its_path(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
-    calibrated_model(out)
+    calibrated_model(out, sagittal=(0.6, 1.0), seconds=10.0)  # vx 0.08 lies between; the cheapest map
     lines = []
     walked = walk_cpg(out, course=parse_course(["0.08,0,4", "0.08,0.3,5.24", "0,0,3"]), log=lines.append)
     print("\n".join(line for line in lines if "leg" in line))
