@@ -1,6 +1,9 @@
 """Checks shared by the tests of the walk stage and of the demo that runs it, and the calibrated
 CPG walker the cmd_vel tests steer."""
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,3 +59,14 @@ def odom_pose(msg) -> tuple[float, float, float, float]:
     from nao_cpg.stamps import stamp_seconds
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     return stamp_seconds(msg.header.stamp), p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
+
+
+NAO_CPG = Path(sys.executable).parent / "nao-cpg"
+#: the e2e demo test's budget (test_cpg_walk compares the learning rates)
+TINY = ["--population", "4", "--generations", "1", "--episode-s", "5", "--trials", "1", "--terrains", "flat",
+        "--seconds", "12", "--no-rates"]
+
+
+def node_processes_under(folder: Path) -> str:
+    """The processes whose command line names ``folder`` (a stage's nodes), as pgrep lists them."""
+    return subprocess.run(["pgrep", "-af", str(folder)], capture_output=True, text=True).stdout.strip()

@@ -108,9 +108,9 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 # The files that take longest go first: ``./run test`` hands whole files to its two processes in
 # collection order, and a long file started last would leave one process working alone at the end.
-LONGEST_FIRST = ("test_cli.py", "test_sim_node.py", "test_ga_node.py", "test_walk_stage.py", "test_record.py",
-                 "test_recorder_replay.py", "test_walk.py", "test_network.py", "test_realtime.py", "test_push.py",
-                 "test_terrain.py", "test_falls.py", "test_cpg_node.py", "test_recorder_faults.py")
+LONGEST_FIRST = ("test_demo.py", "test_cli.py", "test_sim_node.py", "test_ga_node.py", "test_walk_stage.py",
+                 "test_record.py", "test_recorder_replay.py", "test_walk.py", "test_network.py", "test_realtime.py",
+                 "test_push.py", "test_terrain.py", "test_falls.py", "test_cpg_node.py", "test_recorder_faults.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -4,7 +4,6 @@ the bag's odometry shows and the bag's commands drive the CPG's joints; with a G
 cpg_node learns with those genes first (and the joints asked for); without a model the stage says
 to run ``nao-cpg learn``; Ctrl-C leaves the bag recorded so far readable and no node behind."""
 import shutil
-import subprocess
 import time
 from pathlib import Path
 
@@ -19,7 +18,7 @@ from nao_cpg.stages.learn import learn_cpg
 from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
 
-from checks import calibrated_model, check_walk_bag
+from checks import calibrated_model, check_walk_bag, node_processes_under
 
 pytestmark = pytest.mark.graph
 SECONDS = 6.0
@@ -30,10 +29,6 @@ MIN_DISTANCE_M = 0.25
 
 def _quiet(*_):
     pass
-
-
-def _node_processes_under(folder: Path) -> str:
-    return subprocess.run(["pgrep", "-af", str(folder)], capture_output=True, text=True).stdout.strip()
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +93,7 @@ def test_the_learned_cpg_walks_forward_without_a_fall_into_a_bag(learned):
     assert walked.bag == learned / "cpg_walk" and not list((learned / "graph_walk" / "bags").iterdir())
     check_walk_bag(walked, net.joints)
     assert bag.odometry(walked.bag).xyz[:, 2].min() > 0.29  # the torso never came down
-    assert _node_processes_under(learned) == ""
+    assert node_processes_under(learned) == ""
 
 
 def test_a_params_file_learns_the_genes_in_cpg_node_and_walks(learned, tmp_path):
@@ -120,7 +115,7 @@ def test_a_params_file_learns_the_genes_in_cpg_node_and_walks(learned, tmp_path)
     assert yaml.safe_load((learned / "walk_tuned.yaml").read_text()) == yaml.safe_load(walked.to_yaml())
     assert not walked.fell and walked.forward_m > MIN_DISTANCE_M
     check_walk_bag(walked, LEG_JOINTS)
-    assert _node_processes_under(learned) == ""
+    assert node_processes_under(learned) == ""
 
 
 def test_ctrl_c_mid_walk_leaves_a_readable_bag_and_no_node(learned, tmp_path):
@@ -133,7 +128,7 @@ def test_ctrl_c_mid_walk_leaves_a_readable_bag_and_no_node(learned, tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         walk_cpg(out, seconds=60.0, model_file=out.parent / "model.yaml", log=ctrl_c_on_the_first_progress_line)
-    assert _node_processes_under(out) == ""
+    assert node_processes_under(out) == ""
     assert not (out / "walk.yaml").exists() and not (out / "cpg_walk").exists()
     (partial,) = list((out / "graph_walk" / "bags").iterdir())
     assert len(bag.joint_states(partial).t) >= 150  # the recorder closed what it had (2 s of sim time)
