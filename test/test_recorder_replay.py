@@ -233,9 +233,9 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     assert not trigger(call, "recorder_node/stop", expect=False).success  # not recording
 
 
-def test_stop_writes_what_had_reached_the_recorder_but_not_been_taken(ros, tmp_path):
-    """A recorder whose executor has fallen behind (here: never spun) still writes, on ~/stop, every
-    message that had reached it."""
+def test_a_bag_holds_what_reached_the_recorder_between_start_and_stop_however_late_it_is_taken(ros, tmp_path):
+    """A recorder whose executor has fallen behind (here: never spun) leaves out, at ~/start, what had
+    reached it before, and writes, at ~/stop, every message that had reached it since."""
     import rclpy
     from rclpy.parameter import Parameter as RosParameter
     from rclpy.signals import SignalHandlerOptions
@@ -251,15 +251,18 @@ def test_stop_writes_what_had_reached_the_recorder_but_not_been_taken(ros, tmp_p
             RosParameter("topics", value=[f"{topic}=sensor_msgs/msg/JointState"])])
         pub = ros.publisher(JointState, topic, depth=1000)
         assert ros.wait_for_subscriber(pub)
+        for _ in range(50):
+            pub.publish(JointState(name=["HeadYaw"], position=[-1.0]))
+        time.sleep(1.0)  # delivered into the recorder's queue by the DDS threads, not by its executor
         ok, message = recorder.start()
         assert ok, message
         for k in range(300):
             pub.publish(JointState(name=["HeadYaw"], position=[k * 1e-3]))
-        time.sleep(1.0)  # delivered into the recorder's queue by the DDS threads, not by its executor
+        time.sleep(1.0)
         ok, message = recorder.stop()
         assert ok and "300 messages" in message, message
-        got = bag.read_topic(message.split()[1].rstrip(":"), topic)
-        assert len(got.t) == 300
+        got = bag.joint_states(message.split()[1].rstrip(":"))
+        np.testing.assert_array_equal(got.position[:, 0], np.arange(300) * 1e-3)
         recorder.destroy_node()
     finally:
         context.try_shutdown()

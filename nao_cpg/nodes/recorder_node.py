@@ -3,9 +3,10 @@
 Each topic is subscribed with ``raw=True`` (its type from ``nao_cpg.bag.MSGTYPES``) and the CDR bytes
 go to the bag unchanged, stamped with the time they were received (the node's clock: wall time, or
 sim time with ``use_sim_time``). ``~/start`` opens a new bag folder under ``output_dir``; ``~/stop``
-closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is. What had
-reached the recorder when it was stopped is in the bag, even the messages its executor had not taken
-yet (on a loaded machine it can run a second or more behind the publishers).
+closes it (so does the end of the process on Ctrl-C or SIGTERM) and says where it is. A bag holds
+what reached the recorder between the two, whenever its executor takes it (on a loaded machine it can
+run a second or more behind the publishers): what is still waiting at ``~/start`` is left out, what
+is waiting at ``~/stop`` is written.
 
 A killed recorder (SIGKILL) loses at most the last second of messages: the bag's file is flushed
 (an mcap chunk written, a sqlite3 transaction committed) every ``FLUSH_S`` of wall time, by the
@@ -114,6 +115,7 @@ class RecorderNode(Node):
     def start(self) -> tuple[bool, str]:
         if self.writer is not None:
             return False, f"already recording to {self.writer.path}"
+        self._drain(write=False)  # what reached the recorder before the start is not the recording's
         try:
             output_dir = self.get_parameter("output_dir").value
             writer = bag.BagWriter(bag.new_bag_path(output_dir), self.storage, self.compression, FLUSH_S).open()
@@ -124,19 +126,23 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording to {writer.path}")
         return True, f"recording to {writer.path}"
 
-    def _drain(self) -> None:
-        """Write the messages waiting in the subscriptions' queues, as the executor would have."""
+    def _drain(self, write: bool) -> None:
+        """Take the messages waiting in the subscriptions' queues: into the bag (``write``), as the
+        executor would have, or away."""
         for topic, msgtype, sub in self.readers:
-            while self.writer is not None:
+            while True:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None:
                     break
-                self._on_message(topic, msgtype, taken[0])
+                if write:
+                    self._on_message(topic, msgtype, taken[0])
+                    if self.writer is None:  # the write failed: the bag is closed
+                        return
 
     def stop(self) -> tuple[bool, str]:
         if self.writer is not None and rclpy.ok(context=self.context):
-            self._drain()
+            self._drain(write=True)
         writer, self.writer = self.writer, None
         if writer is None:
             return False, f"not recording ({self.failure})" if self.failure else "not recording"
