@@ -13,8 +13,10 @@ them, save/load the learned network (numpy + PyYAML, no ROS).
     net.learn_step(sample, 0.01)                            # or learn online, one tick at a time
     r = cpg.perturbation_response(net, dx=5.0)              # Fig. 3.1.6: pushed 2-2.5 s, r.recovered_s()
     net.body_tau = 4.0                                      # one rhythm for the body (Righetti & Ijspeert 2006)
-    f = cpg.DriveFilter(1 / net.fundamental_hz); f.target = cpg.Drive(cadence=1.1, turn=0.2)
+    f = cpg.DriveFilter(1 / net.fundamental_hz); f.target = cpg.Drive(cadence=1.1, sagittal=1.2)
     f.step(net, 0.01); net.reproduce_step(0.01)             # the walker's inputs, ramped over a cycle
+    w = walker.Walker(net, start, 0.01, walker.STEERED)     # (from nao_cpg.cpg import walker) the walker:
+    w.target = cpg.Drive(turn=0.2); w.step(senses)          # inputs, feedback, turning: angles for w.names
 
 Where things are: ``parameters`` the constants (``CpgParameters``) and the sub-step split;
 ``kernel`` the compiled integration loop (every line cites its equation); ``network`` the network
@@ -22,7 +24,8 @@ Where things are: ``parameters`` the constants (``CpgParameters``) and the sub-s
 where learning starts; ``learning`` the learning loop, its stop rule and log; ``state`` the YAML file
 format; ``teach`` the teaching signal from a bag; ``perturb`` the recovery after a push; ``player``
 a network driving the robot; ``drive`` the walker's modulation inputs (cadence, swing, posture,
-turning). The measurements behind the defaults: docs/cpg.md. A blown-up state
+turning); ``feedback`` and ``walker`` the CPG walker with its sensory feedback; ``calibration`` its
+map from cmd_vel. The measurements behind the defaults: docs/cpg.md. A blown-up state
 raises ``CpgDiverged`` naming the joint; bad parameters or input a ValueError naming the parameter; a
 bad file ``CpgFileError`` (a ValueError).
 """
