@@ -121,10 +121,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
     ``course`` (``stages.course.Leg``s, as long as ``seconds`` in all): cpg_node starts on the first
     leg's cmd_vel instead of ~/start, and each further leg is sent while the sim has paused itself at
     the end of the one before."""
-    from geometry_msgs.msg import Twist, Vector3
     from std_msgs.msg import Bool
-
-    from nao_cpg.stages.course import boundaries
 
     from nao_cpg.client import ClientError
     from nao_cpg.nodes.episode import EpisodeDriver, tick_pose
@@ -142,40 +139,21 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         drive.trigger("reset_simulation")
         learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
         message = drive.trigger("recorder_node/start")
-        ends = boundaries(course) if course else [seconds]
-        legs = {"next": 1, "t0": 0.0}
-        if course:
-            cmd_vel = ros.publisher(Twist, "cmd_vel")
-            drive.wait(lambda: cmd_vel.get_subscription_count() > 0, START_TIMEOUT,
-                       "cpg_node not subscribed to cmd_vel")
-
-        def command(k: int) -> None:
-            cmd_vel.publish(Twist(linear=Vector3(x=course[k].vx), angular=Vector3(z=course[k].wz)))
-            ros.spin_for(0.3)  # delivery on this machine takes well under a millisecond
-            log(f"[{tag}] leg {k + 1}/{len(course)}: cmd_vel vx {course[k].vx:g} m/s, wz {course[k].wz:+g} rad/s "
-                f"for {course[k].seconds:g} s")
+        legs = _Legs(drive, ros, course, tag, log) if course else None
 
         def start() -> None:
-            if course:
-                command(0)  # an idle cpg_node starts on it, at the next joint_states: the reset posture
+            if legs:
+                legs.send(0)  # an idle cpg_node starts on it, at the next joint_states: the reset posture
             else:
                 drive.trigger("cpg_node/start")  # begins at the next joint_states: the reset posture
             drive.set_parameter("sim_node", "pause_on_fall", True)  # the bag and the walk end at a fall
             drive.trigger("unpause_physics")
             drive.wait(lambda: episode.odometry, CALL_TIMEOUT, "no odometry after unpause_physics")
-            legs["t0"] = t0 = episode.odometry[0][0]
-            # the sim pauses itself at t0 + seconds (or the leg's end), so the bag ends there however
-            # far behind we read
-            drive.set_parameter("sim_node", "pause_at_s", t0 + ends[0])
+            t0 = episode.odometry[0][0]
+            # the sim pauses itself at t0 + seconds (or the first leg's end), so the bag ends there
+            # however far behind we read
+            drive.set_parameter("sim_node", "pause_at_s", t0 + (legs.begin(t0) if legs else seconds))
             log(f"[{tag}] the CPG walks for {seconds:g} s of sim time from t={t0:.2f} s")
-
-        def next_leg(odometry) -> None:
-            k = legs["next"]
-            if k < len(ends) and odometry and odometry[-1][0] >= legs["t0"] + ends[k - 1] - 1e-6:
-                command(k)  # the sim has paused itself at the end of leg k
-                drive.set_parameter("sim_node", "pause_at_s", legs["t0"] + ends[k])
-                drive.trigger("unpause_physics")
-                legs["next"] = k + 1
 
         def progress(first, last) -> None:
             (x0, y0, _), (x, y, _) = tick_pose(first), tick_pose(last)
@@ -183,7 +161,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
 
         # the last tick: where the physics stopped (pause_at_s, the fall, or this call if later)
         walked = episode.run(seconds, start, lambda: drive.trigger("pause_physics"),
-                             timeout=120.0 + 20.0 * seconds, progress=progress, poll=next_leg if course else None)
+                             timeout=120.0 + 20.0 * seconds, progress=progress, poll=legs.poll if legs else None)
         drive.set_parameter("sim_node", "pause_at_s", 0.0)
         drive.set_parameter("sim_node", "pause_on_fall", False)
         drive.trigger("cpg_node/stop")
@@ -193,6 +171,40 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         raise drive.failed(str(exc)) from None
     return RecordedCpgWalk(Path(message.removeprefix("recording to ")), walked.start, walked.end, walked.t_start,
                            walked.t_end, walked.fell, learned)
+
+
+class _Legs:
+    """A course's legs sent to cpg_node as cmd_vel: the first at the start, each further one once the
+    sim has paused itself at the end of the leg before (``pause_at_s``), which then runs on."""
+
+    def __init__(self, drive: GraphDriver, ros: GraphClient, course: list, tag: str, log):
+        from geometry_msgs.msg import Twist
+        self.drive, self.ros, self.course, self.tag, self.log = drive, ros, course, tag, log
+        self.ends = boundaries(course)
+        self.t0, self.next = 0.0, 1
+        self.pub = ros.publisher(Twist, "cmd_vel")
+        drive.wait(lambda: self.pub.get_subscription_count() > 0, START_TIMEOUT, "cpg_node not subscribed to cmd_vel")
+
+    def send(self, k: int) -> None:
+        from geometry_msgs.msg import Twist, Vector3
+        leg = self.course[k]
+        self.pub.publish(Twist(linear=Vector3(x=leg.vx), angular=Vector3(z=leg.wz)))
+        self.ros.spin_for(0.3)  # delivery on this machine takes well under a millisecond
+        self.log(f"[{self.tag}] leg {k + 1}/{len(self.course)}: cmd_vel vx {leg.vx:g} m/s, wz {leg.wz:+g} rad/s "
+                 f"for {leg.seconds:g} s")
+
+    def begin(self, t0: float) -> float:
+        """The walk began at sim time ``t0``: the sim seconds after it at which the first leg ends."""
+        self.t0 = t0
+        return self.ends[0]
+
+    def poll(self, odometry: list) -> None:
+        k = self.next
+        if k < len(self.ends) and odometry and odometry[-1][0] >= self.t0 + self.ends[k - 1] - 1e-6:
+            self.send(k)  # the sim has paused itself at the end of leg k
+            self.drive.set_parameter("sim_node", "pause_at_s", self.t0 + self.ends[k])
+            self.drive.trigger("unpause_physics")
+            self.next = k + 1
 
 
 def _cpg_to_walk(out: Path, model_file: str | Path | None, params_file: str | Path | None,
