@@ -88,7 +88,8 @@ class CpgNode(Node):
                             "fraction of its error (0 = off; needs body_tau > 0)", False, number(0.0, 1.0))
         for axis in ("pitch", "roll"):
             self.params.declare(f"balance_{axis}", 0.0, f"start: ankle {axis} per rad/s of the torso's {axis} rate "
-                                "beyond the gait's own at that phase (imu; 0 = off; 0.02-0.05 measured, docs/cpg.md)",
+                                "beyond the gait's own at that phase (imu; 0 = off; 0.02-0.08 tried: a small "
+                                "effect, docs/cpg.md)",
                                 False, number(0.0, 1.0))
         for name, (low, high) in RANGES.items():
             self.params.declare(name, getattr(Drive(), name), f"the walker's input {name} (nao_cpg.cpg.drive; "
