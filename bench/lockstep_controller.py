@@ -17,6 +17,7 @@ from trajectory_msgs.msg import JointTrajectory
 from bench_sim import TrivialController
 from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import make_executor
+from nao_cpg.stamps import stamp_seconds
 
 
 def main() -> int:
@@ -28,7 +29,7 @@ def main() -> int:
     run = {"t0": None, "wall0": 0.0, "t": 0.0, "ticks": 0}
 
     def on_state(msg: JointState) -> None:
-        t = m.seconds(msg.header.stamp)
+        t = stamp_seconds(msg.header.stamp)
         if run["t0"] is None:
             run["t0"], run["wall0"] = t, time.perf_counter()
         pub.publish(m.set_angles_msg(t, ctl.names, ctl.targets(t - run["t0"])))

@@ -108,10 +108,10 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 # The files that take longest go first: ``./run test`` hands whole files to its processes in
 # collection order, and a long file started last would leave one process working alone at the end.
-# The graph pass's order is by the wall seconds each file took in it (2026-12-20: test_sim_node 117,
-# test_demo 113, test_walk_stage 105, test_ga_node 82, test_cmd_vel 78, test_record 75, ...).
-LONGEST_FIRST = ("test_sim_node.py", "test_demo.py", "test_walk_stage.py", "test_ga_node.py", "test_cmd_vel.py",
-                 "test_record.py", "test_recorder_replay.py", "test_network.py", "test_cpg_node.py", "test_cli.py",
+# The graph pass's order is by the wall seconds each file took in it (2026-12-20: test_demo 80-160,
+# test_sim_node 135, test_cmd_vel ~120 with the course, test_ga_node 93, test_recorder_replay 84, ...).
+LONGEST_FIRST = ("test_demo.py", "test_sim_node.py", "test_cmd_vel.py", "test_ga_node.py", "test_recorder_replay.py",
+                 "test_walk_stage.py", "test_record.py", "test_network.py", "test_cli.py", "test_cpg_node.py",
                  "test_recorder_faults.py", "test_falls.py", "test_walk_node.py", "test_colcon.py",
                  "test_realtime.py", "test_walk.py", "test_push.py", "test_terrain.py")
 

@@ -2,11 +2,15 @@
 from cmd_vel to its inputs and stores it in the model file; cpg_node (beside a lockstep sim_node)
 then follows a cmd_vel sequence published like `ros2 topic pub /cmd_vel`: it walks with inputs set
 as parameters (~/start), walks faster or slower as asked, holds its heading (IMU feedback) or turns at
-the rate asked, and stands at 0, 0."""
+the rate asked, and stands at 0, 0; `nao-cpg walk --course` walks a right angle with the same model and
+the report draws its path."""
 import math
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from geometry_msgs.msg import Twist, Vector3
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -16,9 +20,12 @@ from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
+from nao_cpg.stages.course import parse_course
+from nao_cpg.stages.report import write_report
+from nao_cpg.stages.walk import walk_cpg
 from nao_cpg.stamps import stamp_seconds
 
-from checks import calibrated_model, odom_pose, turn_rate
+from checks import calibrated_model, check_walk_bag, odom_pose, turn_rate
 
 pytestmark = pytest.mark.graph
 WALL_TIMEOUT = 300.0  # wall s for the sequence's ~40 s of sim time in lockstep
@@ -87,3 +94,21 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     assert abs(straight) * 10.0 < math.radians(8)
     assert abs(left - wz) < 0.2 * wz and abs(right + wz) < 0.2 * wz
     assert v_stop < 0.01, "0, 0 stops the walk"
+
+
+def test_a_course_turns_a_right_angle_and_the_report_draws_its_path(calibrated, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    shutil.copy(calibrated[0], out / "cpg.yaml")
+    lines = []
+    walked = walk_cpg(out, course=parse_course(["0.08,0,4", "0.08,0.3,5.24", "0,0,3"]), log=lines.append)
+    print("\n".join(line for line in lines if "leg" in line))
+    assert not walked.fell and walked.walk_s == pytest.approx(12.24, abs=0.011)
+    straight, turn, stop = walked.course
+    assert abs(straight["turned_deg"]) < 5 and abs(turn["turned_deg"] - 90.0) < 18.0  # ±20 % of 0.3 rad/s
+    assert stop["speed_m_s"] < 0.05
+    check_walk_bag(walked, cpg.load(out / "cpg.yaml").joints)
+    assert yaml.safe_load((out / "walk_course.yaml").read_text())["course"] == walked.course
+    assert Path(walked.figure).stat().st_size > 10_000
+    report = write_report(out, gif=False, log=print).path.read_text()
+    assert "## The steered CPG walker (cmd_vel)" in report and "](figures/walk_course_path.png)" in report

@@ -10,6 +10,7 @@ import pytest
 
 from nao_cpg import cpg
 from nao_cpg.cpg.drive import RANGES, Drive, DriveFilter, hip_yaw_pitch, joint_inputs
+from nao_cpg.cpg.feedback import HeadingHold
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import teaching_signal
 from nao_cpg.cpg.walker import Feedback
@@ -211,3 +212,27 @@ def test_the_nominal_gyro_learns_the_gait_sway_and_sees_only_what_a_push_adds():
     steady = [d for d in seen[5 * ticks:9 * ticks] if d is not None]
     assert len(steady) == 4 * ticks and max(abs(v) for d in steady for v in d) < 0.1  # the sway is not a push
     assert seen[9 * ticks + 20][1] > 0.7  # the push is
+
+
+def test_the_heading_hold_steers_back_and_a_new_command_counts_from_where_the_body_is():
+    sway = [0.1 * math.sin(2 * math.pi * k / 84) for k in range(84)]  # ±6° per step, over a cycle of 84 ticks
+    hold = HeadingHold(kp=1.0, ki=0.0, limit=0.1, window=84)
+    # straight, the body 0.05 rad left of where it began: the hold turns right, whatever the sway
+    corrections = [hold.update((0.05 if k else 0.0) + sway[k % 84], 0.0, DT) for k in range(3 * 84)]
+    assert corrections[-1] == pytest.approx(-0.05, abs=1e-9)
+    # asked to turn left at 0.3 rad/s while the body does not follow: the lead grows to the limit
+    yaw = 0.05
+    for k in range(2 * 84):
+        correction = hold.update(yaw + sway[k % 84], 0.3, DT)
+    assert correction == pytest.approx(0.1)
+    # then straight: what lagged behind the turn is not made up; the body's heading now is held
+    assert hold.update(yaw + sway[0], 0.0, DT) == pytest.approx(0.0, abs=0.01)
+    corrections = [hold.update(yaw + sway[k % 84], 0.0, DT) for k in range(1, 2 * 84)]
+    assert max(abs(c) for c in corrections) < 0.01
+    # the same across ±pi
+    hold = HeadingHold(kp=1.0, ki=0.0, limit=0.1, window=84)
+    for k in range(2 * 84):
+        hold.update(math.pi - 0.02 + 0.3 * k * DT + sway[k % 84], 0.3, DT)
+    yaw = math.pi - 0.02 + 0.3 * 2 * 84 * DT
+    corrections = [hold.update(yaw + sway[k % 84], 0.0, DT) for k in range(2 * 84)]
+    assert max(abs(c) for c in corrections) < 0.01

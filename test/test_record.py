@@ -34,9 +34,10 @@ def _forward(start, end) -> float:
 
 def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path):
     start_nodes(graph, tmp_path / "bags", compression="none")
-    js = ros.listen(JointState, "joint_states")
-    odom = ros.listen(Odometry, "odom")
-    cmds = ros.listen(JointTrajectory, "joint_trajectory")
+    # deep queues: under load this node can fall seconds of sim time behind a lockstep sim
+    js = ros.listen(JointState, "joint_states", depth=5000)
+    odom = ros.listen(Odometry, "odom", depth=5000)
+    cmds = ros.listen(JointTrajectory, "joint_trajectory", depth=5000)
     assert ros.spin_until(lambda: js.last and odom.last and cmds.last, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
     assert not walked.fallen

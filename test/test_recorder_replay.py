@@ -315,13 +315,14 @@ def test_signal_leaves_a_readable_bag(procs, graph, ros, sig, storage):
     proc = graph.start("recorder_node", name=n, namespace=NS, log=n, params={
         "output_dir": str(graph.workdir / n), "storage": storage, "autostart": True})
     wait_log(graph, n, "recording to", ros)
-    # recording from the sim: wait until the recorder's ~/status counts joint_states in its bag (DDS
-    # discovery takes seconds on a busy machine: the subscription showing in the graph was not
-    # enough once), then record for 2 s more
-    def recorded() -> int:
+    # recording from the sim: wait until the recorder's ~/status counts messages of every topic the sim
+    # publishes (DDS discovery takes seconds on a busy machine: a publisher showing in the graph was not
+    # enough, and one loaded run matched joint_states 3 s before cop), then record for 2 s more
+    def fewest_recorded() -> int:
         status = ros.call(Trigger, name(f"{n}/status"), timeout=START_TIMEOUT).message
-        return int(re.search(r"joint_states: \d+ publisher\(s\), (\d+) messages", status).group(1))
-    assert ros.spin_until(lambda: recorded() > 0, START_TIMEOUT), graph.log(n)[-3000:]
+        counts = dict(re.findall(r"/(\w+): \d+ publisher\(s\), (\d+) messages", status))
+        return min(int(counts[t]) for t in (*STAMPED, "fsr"))
+    assert ros.spin_until(lambda: fewest_recorded() > 0, START_TIMEOUT), graph.log(n)[-3000:]
     ros.spin_for(2.0)
     proc.send_signal(sig)
     try:

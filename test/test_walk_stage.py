@@ -5,7 +5,6 @@ cpg_node learns with those genes first (and the joints asked for); without a mod
 to run ``nao-cpg learn``; Ctrl-C leaves the bag recorded so far readable and no node behind."""
 import shutil
 import time
-from pathlib import Path
 
 import pytest
 import yaml
@@ -15,10 +14,9 @@ from nao_cpg.model import LEG_JOINTS
 from nao_cpg.stages import StageError
 from nao_cpg.stages.course import parse_course
 from nao_cpg.stages.learn import learn_cpg
-from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
 
-from checks import calibrated_model, check_walk_bag, node_processes_under
+from checks import check_walk_bag, node_processes_under
 
 pytestmark = pytest.mark.graph
 SECONDS = 6.0
@@ -53,24 +51,6 @@ def test_without_a_model_the_stage_says_to_run_learn(tmp_path):
 def test_a_course_needs_a_calibrated_model(learned):
     with pytest.raises(StageError, match="no calibration.*nao-cpg calibrate"):
         walk_cpg(learned, course=parse_course(["0.08,0,4"]), log=_quiet)
-
-
-def test_a_course_turns_a_right_angle_and_the_report_draws_its_path(tmp_path):
-    out = tmp_path / "out"
-    out.mkdir()
-    calibrated_model(out, sagittal=(0.6, 1.0), seconds=10.0)  # vx 0.08 lies between; the cheapest map
-    lines = []
-    walked = walk_cpg(out, course=parse_course(["0.08,0,4", "0.08,0.3,5.24", "0,0,3"]), log=lines.append)
-    print("\n".join(line for line in lines if "leg" in line))
-    assert not walked.fell and walked.walk_s == pytest.approx(12.24, abs=0.011)
-    straight, turn, stop = walked.course
-    assert abs(straight["turned_deg"]) < 5 and abs(turn["turned_deg"] - 90.0) < 18.0  # ±20 % of 0.3 rad/s
-    assert stop["speed_m_s"] < 0.05
-    check_walk_bag(walked, cpg.load(out / "cpg.yaml").joints)
-    assert yaml.safe_load((out / "walk_course.yaml").read_text())["course"] == walked.course
-    assert Path(walked.figure).stat().st_size > 10_000
-    report = write_report(out, gif=False, log=_quiet).path.read_text()
-    assert "## The steered CPG walker (cmd_vel)" in report and "](figures/walk_course_path.png)" in report
 
 
 def test_the_learned_cpg_walks_forward_without_a_fall_into_a_bag(learned):

@@ -22,26 +22,54 @@ class HeadingHold:
     """turn correction from the measured yaw; ``kp`` (per rad of error), ``ki`` (per rad·s), the
     correction clipped to ±``limit`` (the integral held where it would push past it). The error is
     averaged over the last ``window`` ticks (a gait cycle: the torso's yaw sways with every step, and
-    a hold that followed the sway would steer against each step)."""
+    a hold that followed the sway would steer against each step). A change of the commanded rate
+    rebases the reference on the body's heading: each command counts from where the body is when it
+    comes, as NAOqi's move does, so what lagged behind a turn is not made up after it."""
 
     def __init__(self, kp: float = 1.0, ki: float = 0.2, limit: float = 0.1, window: int = 1):
         for name, v in (("kp", kp), ("ki", ki), ("limit", limit)):
             check(is_number(v) and math.isfinite(v) and v >= 0, f"heading {name} must be a number >= 0, got {v!r}")
         check(isinstance(window, int) and window >= 1, f"heading window must be a whole number >= 1, got {window!r}")
         self.kp, self.ki, self.limit = float(kp), float(ki), float(limit)
+        self.window = window
         self.reference: float | None = None
         self.integral = 0.0
         self.errors: deque[float] = deque(maxlen=window)
+        self.yaws: deque[float] = deque(maxlen=2 * window)  # unwrapped: continuous across ±pi
+        self.wz: float | None = None
 
     def reset(self, yaw: float) -> None:
         self.reference, self.integral = float(yaw), 0.0
         self.errors.clear()
+        self.yaws.clear()
+
+    def _trend(self) -> tuple[float, float]:
+        """(heading, rate): the body's heading now (unwrapped, rad) and its turn (rad per tick). The
+        yaw averaged over the last window (the sway averaged out) moved on by half a window at the
+        rate between the last two windows' averages (none before there are two)."""
+        yaws, w = list(self.yaws), self.window
+        last = sum(yaws[-w:]) / len(yaws[-w:])
+        rate = (last - sum(yaws[:w]) / w) / w if len(yaws) == 2 * w else 0.0
+        return last + 0.5 * w * rate, rate
+
+    def _rebase(self) -> None:
+        """The reference on the body's heading; the window keeps the sway about the trend (its ticks'
+        yaws moved on to now at the trend's rate), so the averaged error starts from zero."""
+        heading, rate = self._trend()
+        recent = list(self.yaws)[-self.window:]
+        n = len(recent)
+        self.errors = deque((heading - y - rate * (n - 0.5 - i) for i, y in enumerate(recent)), maxlen=self.window)
+        self.reference, self.integral = wrap_angle(heading), 0.0
 
     def update(self, yaw: float, wz: float, dt: float) -> float:
         """The turn correction after ``dt`` more seconds at the commanded rate ``wz`` (rad/s), the torso
         now at ``yaw`` (rad)."""
         if self.reference is None:
             self.reset(yaw)
+        elif wz != self.wz and self.yaws:
+            self._rebase()
+        self.wz = wz
+        self.yaws.append(yaw if not self.yaws else self.yaws[-1] + wrap_angle(yaw - self.yaws[-1]))
         self.reference = wrap_angle(self.reference + wz * dt)
         self.errors.append(wrap_angle(self.reference - yaw))
         error = sum(self.errors) / len(self.errors)

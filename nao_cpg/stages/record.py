@@ -48,13 +48,26 @@ class Recording:
 
 @dataclass
 class Walked:
-    """What ``walk_and_record`` saw on odometry (sim time in s, poses (x, y, yaw) in the odom frame)."""
+    """The walk ``walk_and_record`` recorded, from its bag (sim time in s, poses (x, y, yaw) in the odom
+    frame): a loaded machine's client can fall seconds behind a lockstep sim, the recorder cannot."""
     bag: Path  # as the recorder closed it
-    start: tuple
-    end: tuple
+    start: tuple  # the first state after the reset
+    end: tuple  # the state the physics paused after
     t_goal: float
-    t_end: float  # walking went false (or the fall)
+    t_end: float  # walk_node's last command that moved a joint (it answers with empty ones once idle)
     fallen: bool
+
+
+def _walked(path: Path, fallen: bool) -> tuple[Walked, float | None]:
+    """(the walk, the sim time of walk_node's first command that moved a joint)."""
+    from nao_cpg import bag
+    from nao_cpg.geometry import yaw_of_quaternion
+
+    o = bag.odometry(path)
+    poses = [(float(o.xyz[k, 0]), float(o.xyz[k, 1]), yaw_of_quaternion(*o.quaternion[k])) for k in (0, -1)]
+    moving = [c.stamp for c in bag.commands(path) if c.points]
+    walked = Walked(path, poses[0], poses[1], float(o.t[0]), moving[-1] if moving else float(o.t[0]), fallen)
+    return walked, moving[0] if moving else None
 
 
 def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage: str = "mcap",
@@ -78,12 +91,8 @@ class _Recording:
         self.ros, self.log = ros, log
         self.driver = GraphDriver(graph, ros, "record", log)
         self.wait, self.trigger = self.driver.wait, self.driver.trigger
-        self.odom = odom = ros.listen(Odometry, "odom")
+        self.odom = ros.listen(Odometry, "odom")
         self.walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
-        self.first_walking: list[float] = []  # sim time of the first state walk_node answered as walking
-        ros.subscribe(Bool, "walk_node/walking",
-                      lambda m: self.first_walking.append(stamp(odom.last)) if m.data and not self.first_walking
-                      else None)
         self.fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
         self.move_to = ros.publisher(Pose2D, "move_to")
         self.Pose2D = Pose2D
@@ -117,8 +126,8 @@ class _Recording:
         wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
         return pose(odom.msgs[n_odom]), stamp(odom.msgs[n_odom]), message
 
-    def follow(self, start: tuple, t_goal: float, walk_timeout_s: float) -> float:
-        """Log the walk every 2 s of sim time until it ends (or the robot falls): its sim time then."""
+    def follow(self, start: tuple, t_goal: float, walk_timeout_s: float) -> None:
+        """Log the walk every 2 s of sim time until it ends (or the robot falls)."""
         odom, walking, wait = self.odom, self.walking, self.wait
         last_print = t_goal
         wait(lambda: walking.last.data, 30.0, "walk_node did not start walking")
@@ -128,19 +137,16 @@ class _Recording:
             last_print = stamp(odom.last)
             x, y, _ = pose(odom.last)
             self.log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
-        return stamp(odom.last)
 
-    def finish(self, settle_s: float) -> tuple:
-        """Stand ``settle_s`` (unless fallen), pause, stop the recorder, unpause: the end pose."""
+    def finish(self, settle_s: float) -> None:
+        """Stand ``settle_s`` (unless fallen), pause, stop the recorder, unpause."""
         if not self.has_fallen():
             self.stand(settle_s)
         # paused first, so the bag ends on a whole tick: every topic's last message is the same tick's
         self.trigger("pause_physics", CALL_TIMEOUT)
         self.ros.spin_for(0.3)
-        end = pose(self.odom.last)
         self.trigger("recorder_node/stop", 30.0)
         self.trigger("unpause_physics", CALL_TIMEOUT)  # as it was before the call
-        return end
 
 
 def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 1.0,
@@ -155,15 +161,15 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
     try:
         start, t_goal, message = rec.start(distance_m)
         log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
-        t_end = rec.follow(start, t_goal, walk_timeout_s)
-        walking_from = rec.first_walking[0] if rec.first_walking else None
-        end = rec.finish(settle_s)
-        if walking_from is None or walking_from > t_goal + 0.025:
-            log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
-                f"(t={t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")
+        rec.follow(start, t_goal, walk_timeout_s)
+        rec.finish(settle_s)
     except ClientError as exc:
         raise rec.driver.failed(str(exc)) from None
-    return Walked(Path(message.removeprefix("recording to ")), start, end, t_goal, t_end, rec.has_fallen())
+    walked, walking_from = _walked(Path(message.removeprefix("recording to ")), rec.has_fallen())
+    if walking_from is None or walking_from > walked.t_goal + 0.025:
+        log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
+            f"(t={walked.t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")
+    return walked
 
 
 def record_reference(output: str | Path, distance_m: float = 1.0, settle_s: float = 1.0,
