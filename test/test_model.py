@@ -112,10 +112,16 @@ def test_unknown_joint_name_raises_keyerror_naming_it():
 
 
 # ---------------------------------------------------------------- links, masses
-def test_torso_is_the_root_link(tree):
+def test_base_link_is_the_root_link_and_torso_is_fixed_to_it_at_identity(tree):
+    """naoqi_driver's NAO URDF puts base_link at the root, so TF's odom -> base_footprint -> base_link
+    gives it one parent; the torso's body sits on base_link (see nao_cpg.model.urdf)."""
     links = {link.get("name") for link in tree.findall("link")}
     children = {j.find("child").get("link") for j in tree.findall("joint")}
-    assert links - children == {"torso"}
+    assert links - children == {"base_link"} and "base_footprint" not in links
+    (torso,) = [j for j in tree.findall("joint") if j.find("child").get("link") == "torso"]
+    assert torso.get("type") == "fixed" and torso.find("parent").get("link") == "base_link"
+    origin = torso.find("origin")
+    assert [float(v) for v in origin.get("xyz").split() + origin.get("rpy").split()] == [0.0] * 6
 
 
 @pytest.mark.parametrize("name", ROS_NAOQI_NAMES)
@@ -133,6 +139,7 @@ def test_urdf_masses_carry_the_facts(tree):
     """Every mass-carrying link has its published mass (the wrists lend 1 g to their gripper),
     every other link (frames) is next to massless, and no link lacks an <inertial> (1 kg in pybullet)."""
     masses = {link.get("name"): _mass(link) for link in tree.findall("link")}
+    masses["torso"], masses["base_link"] = masses["base_link"], masses["torso"]  # the torso's body is base_link
     facts = {link.name: link.mass for link in model.links()}
     for name, mass in facts.items():
         gripper = {"l_wrist": "l_gripper", "r_wrist": "r_gripper"}.get(name)

@@ -4,7 +4,7 @@
   <material name="white"><color rgba="0.92 0.92 0.9 1.0"/></material>
   <material name="grey"><color rgba="0.45 0.47 0.5 1.0"/></material>
   <material name="blue"><color rgba="0.2 0.45 0.8 1.0"/></material>
-  <link name="torso">
+  <link name="base_link">
     <inertial>
       <origin xyz="-0.00413 0.0 0.04342" rpy="0 0 0"/>
       <mass value="1.04956"/>
@@ -13,7 +13,7 @@
     <visual>
       <origin xyz="-0.01 0.0 0.045" rpy="0 0 0"/>
       <geometry><box size="0.085 0.13 0.16"/></geometry>
-      <material name="white"/>
+      <material name="grey"/>
     </visual>
     <collision>
       <origin xyz="-0.01 0.0 0.045" rpy="0 0 0"/>
@@ -331,7 +331,7 @@
     </collision>
   </link>
   <joint name="HeadYaw" type="revolute">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="Neck"/>
     <origin xyz="0.0 0.0 0.1265" rpy="0 0 0"/>
     <axis xyz="0.0 0.0 1.0"/>
@@ -345,7 +345,7 @@
     <limit lower="-0.672" upper="0.5149" effort="1.532" velocity="7.19407"/>
   </joint>
   <joint name="LShoulderPitch" type="revolute">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="LShoulder"/>
     <origin xyz="0.0 0.098 0.1" rpy="0 0 0"/>
     <axis xyz="0.0 1.0 0.0"/>
@@ -394,7 +394,7 @@
     <limit lower="0.0" upper="1.0" effort="0.292" velocity="8.33"/>
   </joint>
   <joint name="LHipYawPitch" type="revolute">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="LPelvis"/>
     <origin xyz="0.0 0.05 -0.085" rpy="0 0 0"/>
     <axis xyz="0.0 0.707106 -0.707106"/>
@@ -436,7 +436,7 @@
     <limit lower="-0.39788" upper="0.769001" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="RHipYawPitch" type="revolute">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="RPelvis"/>
     <origin xyz="0.0 -0.05 -0.085" rpy="0 0 0"/>
     <axis xyz="0.0 0.707106 0.707106"/>
@@ -479,7 +479,7 @@
     <limit lower="-0.768992" upper="0.397935" effort="3.348" velocity="4.16174"/>
   </joint>
   <joint name="RShoulderPitch" type="revolute">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="RShoulder"/>
     <origin xyz="0.0 -0.098 0.1" rpy="0 0 0"/>
     <axis xyz="0.0 1.0 0.0"/>
@@ -527,16 +527,16 @@
     <axis xyz="1.0 0.0 0.0"/>
     <limit lower="0.0" upper="1.0" effort="0.292" velocity="8.33"/>
   </joint>
-  <link name="base_link">
+  <link name="torso">
     <inertial>
       <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
       <mass value="1e-06"/>
       <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"/>
     </inertial>
   </link>
-  <joint name="base_link_fixedjoint" type="fixed">
-    <parent link="torso"/>
-    <child link="base_link"/>
+  <joint name="torso_fixedjoint" type="fixed">
+    <parent link="base_link"/>
+    <child link="torso"/>
     <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
   </joint>
   <link name="l_sole">
@@ -631,7 +631,7 @@
     </inertial>
   </link>
   <joint name="ImuTorsoAccelerometer_frame_fixedjoint" type="fixed">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="ImuTorsoAccelerometer_frame"/>
     <origin xyz="-0.008 0.00606 0.027" rpy="0.0 0.0 0.0"/>
   </joint>
@@ -643,7 +643,7 @@
     </inertial>
   </link>
   <joint name="ImuTorsoGyrometer_frame_fixedjoint" type="fixed">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="ImuTorsoGyrometer_frame"/>
     <origin xyz="-0.008 0.006 0.029" rpy="0.0 0.0 0.0"/>
   </joint>
@@ -655,7 +655,7 @@
     </inertial>
   </link>
   <joint name="ChestButton_frame_fixedjoint" type="fixed">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="ChestButton_frame"/>
     <origin xyz="0.049871 0.001588 0.055163" rpy="0.0 0.0 0.0"/>
   </joint>
@@ -667,7 +667,7 @@
     </inertial>
   </link>
   <joint name="LSonar_frame_fixedjoint" type="fixed">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="LSonar_frame"/>
     <origin xyz="0.00558253 0.0192068 0.0623853" rpy="-0.00478508 0.0436497 0.392441"/>
   </joint>
@@ -679,7 +679,7 @@
     </inertial>
   </link>
   <joint name="RSonar_frame_fixedjoint" type="fixed">
-    <parent link="torso"/>
+    <parent link="base_link"/>
     <child link="RSonar_frame"/>
     <origin xyz="0.00558253 -0.0192068 0.0623853" rpy="0.00478508 0.0436497 -0.392441"/>
   </joint>

@@ -10,8 +10,8 @@ Frames are taken every ``1/fps`` of sim time (the bags' header stamps) over the 
 cover; the joint angles and the torso position are interpolated linearly between the two recorded
 ticks around a frame's time, the torso orientation normalised-linearly (nlerp, along the shorter
 way). ``odom`` is the torso link's frame in the world (sim_node publishes ``NaoSim.torso()``, frame
-``odom`` -> ``base_link``; in the URDF ``base_link`` is fixed to ``torso`` with a zero offset, and
-``torso`` is the root link), so the recorded pose is applied to the torso link frame as is; the only
+``odom`` -> ``base_link``; in the URDF ``base_link`` is the root link, carrying the torso's body,
+with ``torso`` fixed to it at a zero offset), so the recorded pose is applied to the root link frame as is; the only
 transform is pybullet's own: its base pose is the root link's centre of mass frame, so the torso
 link pose is composed with the link's inertial offset (what ``NaoSim`` does itself). A robot
 recorded standing on flat ground therefore stands on the rendered ground. The ground is the sim's

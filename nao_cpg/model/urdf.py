@@ -9,7 +9,12 @@ Choices made here (not facts; see urdf/README.md):
   bottom face is the sole plane. Visual shapes are the same primitives, coloured.
 - Frames (soles, FSRs, cameras, IMU, ...) are fixed links with a tiny inertial so that a loader that
   does not merge fixed links does not give them 1 kg; the grippers (children of LHand/RHand) likewise.
-- ``base_link`` is a frame fixed to ``torso`` at identity (the naoqi_driver odometry child frame).
+- ``base_link`` is the root, as in naoqi_driver's NAO URDF, with ``torso`` fixed under it at identity,
+  so that TF's odom -> base_footprint -> base_link gives base_link one parent. The sim merges fixed
+  links, and the order of a merge shows in the last bits of every step; so that the body pybullet
+  moves is bit for bit the one before, base_link (not torso) carries the torso's mass and shapes:
+  the two frames are one. ``base_footprint`` (REP 120: on the ground below the torso) is not a
+  link: it moves against the torso with every step, so sim_node and the recorder put it on TF.
 """
 from __future__ import annotations
 
@@ -23,6 +28,8 @@ from nao_cpg import model
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[2] / "urdf" / "nao.urdf"
 
 FRAME_MASS = 1e-6
+#: the URDF's root link: the torso's body under naoqi_driver's name for it (see the module doc)
+ROOT_LINK = "base_link"
 FRAME_INERTIA = 1e-10
 # The hand actuator (LHand/RHand) needs a body that pybullet can move: 1 g of the published hand mass
 # (the finger mass, which the doc books on l_wrist/r_wrist) is moved to the gripper link.
@@ -117,6 +124,11 @@ def _frame_link(name: str) -> list[str]:
     return _link_xml(name, FRAME_MASS, (0, 0, 0), (i, 0, 0, i, 0, i), [], [])
 
 
+def _parent(link: str) -> str:
+    """The URDF link a facts-table child of ``link`` hangs from (the torso's body is ROOT_LINK)."""
+    return ROOT_LINK if link == "torso" else link
+
+
 def _fixed_joint(name: str, parent: str, child: str, xyz, rpy) -> list[str]:
     return [f'  <joint name={quoteattr(name)} type="fixed">',
             f"    <parent link={quoteattr(parent)}/>", f"    <child link={quoteattr(child)}/>",
@@ -134,14 +146,15 @@ def generate() -> str:
         out.append(f'  <material name="{cname}"><color rgba="{_v(rgba)}"/></material>')
     for link in model.links():
         mass = link.mass - (GRIPPER_MASS if link.name in _GRIPPERS.values() else 0.0)
-        out += _link_xml(link.name, mass, link.com, link.inertia, shapes(link.name), _VISUAL_ONLY.get(link.name, []))
+        out += _link_xml(_parent(link.name), mass, link.com, link.inertia, shapes(link.name),
+                         _VISUAL_ONLY.get(link.name, []))
     joint_children = {j.child for j in model.joints()}
     for j in model.joints():
         if j.child in _GRIPPERS:
             g = GRIPPER_INERTIA
             out += _link_xml(j.child, GRIPPER_MASS, (0, 0, 0), (g, 0, 0, g, 0, g), [], [])
         out += [f'  <joint name={quoteattr(j.name)} type="revolute">',
-                f"    <parent link={quoteattr(j.parent)}/>", f"    <child link={quoteattr(j.child)}/>",
+                f"    <parent link={quoteattr(_parent(j.parent))}/>", f"    <child link={quoteattr(j.child)}/>",
                 f'    <origin xyz="{_v(j.origin_xyz)}" rpy="0 0 0"/>',
                 f'    <axis xyz="{_v(j.axis)}"/>',
                 f'    <limit lower="{_f(j.lower)}" upper="{_f(j.upper)}" effort="{_f(j.max_effort)}"'
@@ -149,9 +162,10 @@ def generate() -> str:
         if j.mimic:
             out.append(f'    <mimic joint={quoteattr(j.mimic)} multiplier="1" offset="0"/>')
         out.append("  </joint>")
-    frames = [("base_link", "torso", (0, 0, 0), (0, 0, 0))]
-    frames += [(n, fr["parent"], fr["xyz"], fr["rpy"]) for n, fr in f["frames"].items() if n not in joint_children]
-    frames += [(f"{n}_frame", s["parent"], s["xyz"], (0, 0, 0)) for n, s in model.fsr_sensors().items()]
+    frames = [("torso", ROOT_LINK, (0, 0, 0), (0, 0, 0))]
+    frames += [(n, _parent(fr["parent"]), fr["xyz"], fr["rpy"]) for n, fr in f["frames"].items()
+               if n not in joint_children]
+    frames += [(f"{n}_frame", _parent(s["parent"]), s["xyz"], (0, 0, 0)) for n, s in model.fsr_sensors().items()]
     for name, parent, xyz, rpy in frames:
         out += _frame_link(name)
         out += _fixed_joint(f"{name}_fixedjoint", parent, name, xyz, rpy)
