@@ -13,7 +13,7 @@
     <visual>
       <origin xyz="-0.01 0.0 0.045" rpy="0 0 0"/>
       <geometry><box size="0.085 0.13 0.16"/></geometry>
-      <material name="grey"/>
+      <material name="white"/>
     </visual>
     <collision>
       <origin xyz="-0.01 0.0 0.045" rpy="0 0 0"/>

@@ -62,7 +62,7 @@ _VISUAL_ONLY: dict[str, list[tuple[str, tuple[float, ...], tuple[float, float, f
     "RHip": [("box", (0.05, 0.05, 0.04), (-0.01, 0.0, -0.01))],
 }
 _COLOURS = {"white": (0.92, 0.92, 0.9, 1.0), "grey": (0.45, 0.47, 0.5, 1.0), "blue": (0.2, 0.45, 0.8, 1.0)}
-_LINK_COLOUR = {"torso": "white", "Head": "white", "l_ankle": "blue", "r_ankle": "blue",
+_LINK_COLOUR = {ROOT_LINK: "white", "Head": "white", "l_ankle": "blue", "r_ankle": "blue",
                 "LThigh": "white", "RThigh": "white", "LTibia": "white", "RTibia": "white"}
 #: Links between which self-collision is kept (the legs can hit each other while walking).
 SELF_COLLISION_LINKS = ("LTibia", "l_ankle", "RTibia", "r_ankle")
