@@ -228,6 +228,24 @@ def float32(value: float) -> bytes:
     return _HEADER + struct.pack("<f", value)
 
 
+def tf_message(t: float, transforms) -> bytes:
+    """tf2_msgs/TFMessage: every transform (parent, child, (x, y, z), (qx, qy, qz, qw)) stamped ``t``."""
+    w = CdrWriter()
+    w.u32(len(transforms))
+    for parent, child, xyz, q in transforms:
+        w.header(t, parent)
+        w.string(child)
+        w.f64((*xyz, *q))
+    return w.bytes()
+
+
+def string(text: str) -> bytes:
+    """std_msgs/String (unpadded, as rosbags and rclpy serialise it)."""
+    w = CdrWriter()
+    w.string(text)
+    return bytes(w.buf)
+
+
 def clock(t: float) -> bytes:
     """rosgraph_msgs/Clock."""
     w = CdrWriter()

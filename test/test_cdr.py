@@ -50,6 +50,25 @@ def test_odometry():
     assert (still.twist.twist.linear.x, still.twist.twist.angular.z, still.pose.pose.position.z) == (0.0, 0.0, 0.3)
 
 
+def test_tf_message_and_string():
+    transforms = [("odom", "base_footprint", (1.0, 2.0, 0.0), (0.0, 0.0, 0.6, 0.8)),
+                  ("base_link", "Neck", (0.0, 0.0, 0.1265), (0.0, 0.0, 0.2474, 0.9689))]
+    data = cdr.tf_message(T, transforms)
+    msg = _decode(data, "tf2_msgs/msg/TFMessage")
+    assert len(msg.transforms) == 2
+    for (parent, child, xyz, q), t in zip(transforms, msg.transforms):
+        _stamp_ok(t.header)
+        tr, rot = t.transform.translation, t.transform.rotation
+        assert (t.header.frame_id, t.child_frame_id) == (parent, child)
+        assert (tr.x, tr.y, tr.z, rot.x, rot.y, rot.z, rot.w) == (*xyz, *q)
+    _same_bytes(data, msg)
+    assert not _decode(cdr.tf_message(T, []), "tf2_msgs/msg/TFMessage").transforms
+    urdf = '<robot name="NaoH25V40">\n  <link name="base_link"/>\n</robot>\n'
+    text = _decode(cdr.string(urdf), "std_msgs/msg/String")
+    assert text.data == urdf
+    _same_bytes(cdr.string(urdf), text)
+
+
 def test_imu():
     data = cdr.imu(T, (0.0, 0.0, 0.0, 1.0), (0.1, 0.2, 0.3), (0.0, 0.0, 9.81), "ImuTorsoAccelerometer_frame")
     msg = _decode(data, "sensor_msgs/msg/Imu")
