@@ -218,6 +218,11 @@ def read_odometry(data: bytes) -> tuple[float, tuple]:
     return seconds(sec, nanosec), r.f64(7)
 
 
+def read_string(data: bytes) -> str:
+    """std_msgs/String bytes: the text."""
+    return CdrReader(data).string()
+
+
 def read_float32(data: bytes) -> float:
     """std_msgs/Float32 bytes: the value."""
     return CdrReader(data).unpack("<f", 4, 4)[0]

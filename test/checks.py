@@ -12,6 +12,40 @@ from nao_cpg import bag
 from nao_cpg.cpg.walker import walker_joints
 
 
+def check_bag_tf(path, ticks: int = 5) -> None:
+    """The bag's robot_description is the shipped URDF and its tf_static + tf, chained from odom at a
+    few ticks, put base_link at the odometry's pose and a sole on the ground (the other at most a
+    step's height above it)."""
+    from nao_cpg.files import package_file
+    from nao_cpg.model.tf import quaternion_multiply, rotate
+
+    _, (description,) = bag.read_messages(path, "robot_description")
+    assert description.data == package_file("urdf/nao.urdf").read_text()
+    _, (static,) = bag.read_messages(path, "tf_static")
+    _, tf = bag.read_messages(path, "tf")
+    by_stamp: dict[float, list] = {}
+    for msg in tf:
+        t = msg.transforms[0].header.stamp
+        by_stamp.setdefault(round(t.sec + t.nanosec * 1e-9, 6), []).extend(msg.transforms)
+    o = bag.odometry(path)
+    for k in np.linspace(0, len(o.t) - 1, ticks).astype(int):
+        edges = {tr.child_frame_id: tr for tr in list(static.transforms) + by_stamp[round(float(o.t[k]), 6)]}
+        poses = {"odom": (np.zeros(3), (0.0, 0.0, 0.0, 1.0))}
+
+        def pose(frame):
+            if frame not in poses:
+                tr = edges[frame]
+                parent_xyz, parent_q = pose(tr.header.frame_id)
+                v, r = tr.transform.translation, tr.transform.rotation
+                poses[frame] = (parent_xyz + rotate(parent_q, (v.x, v.y, v.z)),
+                                quaternion_multiply(parent_q, (r.x, r.y, r.z, r.w)))
+            return poses[frame]
+        xyz, q = pose("base_link")
+        assert np.allclose(xyz, o.xyz[k], atol=1e-9) and abs(abs(np.dot(q, o.quaternion[k])) - 1) < 1e-6
+        soles = sorted(float(pose(s)[0][2]) for s in ("l_sole", "r_sole"))
+        assert -0.01 < soles[0] < 0.01 and soles[1] < 0.06, (o.t[k], soles)
+
+
 def check_walk_bag(walked, joints) -> None:
     """walk.yaml's numbers are the bag's odometry at its first tick and at t_end; its commands drive ``joints``."""
     o = bag.odometry(walked.bag)
@@ -23,7 +57,8 @@ def check_walk_bag(walked, joints) -> None:
     assert math.hypot(*(o.xyz[k, :2] - o.xyz[0, :2])) == pytest.approx(walked.distance_m, abs=1e-9)
     assert o.t[-1] == pytest.approx(walked.t_end, abs=1e-6), "the sim paused itself at t_end (pause_at_s)"
     counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
-    assert counts == walked.messages and set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
+    assert counts == walked.messages and set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS + bag.TF_TOPICS}
+    check_bag_tf(walked.bag)
     commands = bag.commands(walked.bag)
     moving = [c for c in commands if c.points]
     assert len(moving) >= walked.walk_s * 100, (len(moving), len(commands))  # the CPG answered every tick

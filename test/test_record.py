@@ -49,7 +49,9 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     t0, t1 = states.t[0], states.t[-1]
     # what was still on its way to this node when the recorder stopped
     assert ros.spin_until(lambda: _stamp(js.last) >= t1 and _stamp(odom.last) >= t1, 60.0)
-    assert t1 - t0 >= walked.t_end - walked.t_goal + 0.5  # the walk and the standing around it
+    # the walk and the standing after it (settle_s from when walking went false, a few ticks before
+    # the last command that moved a joint)
+    assert t1 - t0 >= walked.t_end - walked.t_goal + 0.4
     assert np.allclose(np.diff(states.t), 0.01, atol=1e-6), "one joint_states per 10 ms tick, none lost"
 
     seen = {round(_stamp(m), 6): m for m in js.msgs if t0 - 1e-6 <= _stamp(m) <= t1 + 1e-6}
@@ -74,7 +76,7 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
         assert np.array_equal(c.points[0][1], got[round(c.stamp, 6)].points[0].positions)
 
     counts = {t.name: t.count for t in bag.info(walked.bag).topics.values()}
-    assert set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS}
+    assert set(counts) == {"/" + t for t in bag.DEFAULT_TOPICS + bag.TF_TOPICS}
     for topic in ("/odom", "/imu", "/cop", "/com", "/fsr"):  # published once per tick, like joint_states
         # (the recording may stop between two topics of one tick: one message either way)
         assert abs(counts[topic] - len(states.t)) <= 1, (topic, counts[topic], len(states.t))

@@ -190,7 +190,10 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     info = bag.info(path)
     assert info.storage == "mcap"
     counts = {k.rsplit("/", 1)[1]: v.count for k, v in info.topics.items()}
-    assert set(counts) == set(TOPICS), counts
+    assert set(counts) == set(TOPICS) | set(bag.TF_TOPICS), counts
+    # the robot once, its TF with each joint_states and each odom
+    assert counts["robot_description"] == counts["tf_static"] == 1
+    assert counts["tf"] == counts["joint_states"] + counts["odom"]
     for k in TOPICS:  # at least what we received between start's answer and the stop call
         print(f"{k}: bag {counts[k]}, this process {end[k] - start[k]} while it recorded")
         assert counts[k] >= end[k] - start[k] - 2, (k, counts[k], end[k] - start[k])

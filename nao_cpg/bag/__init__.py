@@ -32,8 +32,8 @@ from .arrays import (Command, ImuData, JointStates, Odometry, TopicData, command
 from .reader import BagInfo, TopicInfo, info, read_messages, read_raw
 from .recovery import Reindexed, reindex
 from .replay import SOURCES, Replay, Step
-from .store import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, BagError, BagRecoveredWarning, encode,
-                    topic_type, typestore)
+from .store import (COMPRESSIONS, DEFAULT_TOPICS, MSGTYPES, STORAGES, TF_TOPICS, BagError, BagRecoveredWarning,
+                    encode, topic_type, typestore)
 from .writer import BagWriter, new_bag_path, write_bag
 
 __all__ = [
@@ -45,7 +45,8 @@ __all__ = [
     "BagInfo", "TopicInfo", "info", "read_messages", "read_raw",
     "Reindexed", "reindex",
     "SOURCES", "Replay", "Step",
-    "COMPRESSIONS", "DEFAULT_TOPICS", "MSGTYPES", "STORAGES", "BagError", "BagRecoveredWarning", "encode",
+    "COMPRESSIONS", "DEFAULT_TOPICS", "MSGTYPES", "STORAGES", "TF_TOPICS", "BagError", "BagRecoveredWarning",
+    "encode",
     "topic_type", "typestore",
     "BagWriter", "new_bag_path", "write_bag",
 ]

@@ -25,8 +25,13 @@ MSGTYPES = {
     "move_to": "geometry_msgs/msg/Pose2D",
     "walk_node/walking": "std_msgs/msg/Bool",
     "cpg_node/output": "sensor_msgs/msg/JointState",
+    "tf": "tf2_msgs/msg/TFMessage",
+    "tf_static": "tf2_msgs/msg/TFMessage",
+    "robot_description": "std_msgs/msg/String",
 }
 DEFAULT_TOPICS = ("joint_states", "joint_trajectory", "odom", "imu", "cop", "com", "fsr")
+#: what the recorder adds to every bag (with its ``tf`` parameter): the robot and its TF tree
+TF_TOPICS = ("tf", "tf_static", "robot_description")
 
 
 class BagError(ValueError):

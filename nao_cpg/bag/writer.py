@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterable
 
 import yaml
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
@@ -20,6 +21,9 @@ from .recovery import metadata, write_metadata
 from .scan import Scan
 from .storage import FlushingWriter
 from .store import COMPRESSIONS, STORAGES, BagError, typestore
+
+_LATCHED = Qos(QosHistory.KEEP_LAST, 1, QosReliability.RELIABLE, QosDurability.TRANSIENT_LOCAL, QosTime(0, 0),
+               QosTime(0, 0), QosLiveliness.AUTOMATIC, QosTime(0, 0), False)
 
 
 def new_bag_path(output_dir: str | Path, prefix: str = "rosbag2", now: _dt.datetime | None = None) -> Path:
@@ -109,8 +113,10 @@ class BagWriter:
         self._writer = writer
         return self
 
-    def write(self, topic: str, msgtype: str, timestamp_ns: int, data) -> None:
-        """Append one message: its topic (as it should appear in the bag), type, time and CDR bytes."""
+    def write(self, topic: str, msgtype: str, timestamp_ns: int, data, latched: bool = False) -> None:
+        """Append one message: its topic (as it should appear in the bag), type, time and CDR bytes.
+        ``latched`` (at a topic's first message): the topic was offered transient local, as
+        ``/tf_static`` and ``/robot_description`` are, so that ``ros2 bag play`` latches it too."""
         if self._writer is None:
             raise BagError(f"bag {self.path} is not open for writing"
                            + (f" (it was closed when writing failed: {self.failure})" if self.failure else ""))
@@ -118,7 +124,8 @@ class BagWriter:
             conn = self._connections.get((topic, msgtype))
             if conn is None:
                 try:
-                    conn = self._writer.add_connection(topic, msgtype, typestore=typestore())
+                    conn = self._writer.add_connection(topic, msgtype, typestore=typestore(),
+                                                       offered_qos_profiles=[_LATCHED] if latched else ())
                 except KeyError:
                     raise BagError(f"bag {self.path}: unknown message type {msgtype!r} for topic {topic}") from None
                 self._connections[(topic, msgtype)] = conn

@@ -109,6 +109,21 @@ def joint_inputs(drive: Drive, joints: tuple[str, ...]) -> tuple[np.ndarray, np.
     return amplitude, offset
 
 
+def critically_damped(value, rate, goal, omega: float, dt: float):
+    """(value, rate) after ``dt`` of x'' = ω²(goal − x) − 2ωx', discretised exactly (stable at any dt);
+    numpy arrays or floats. At the goal (within 1e-12, at rest) it stays there exactly."""
+    value, rate, goal = np.asarray(value, float), np.asarray(rate, float), np.asarray(goal, float)
+    if (value == goal).all() and not rate.any():
+        return value, rate
+    e, de = value - goal, rate
+    decay = math.exp(-omega * dt)
+    value = goal + (e + (de + omega * e) * dt) * decay
+    rate = (de - omega * (de + omega * e) * dt) * decay
+    if np.abs(value - goal).max() < 1e-12 and np.abs(rate).max() < 1e-12:
+        return goal.copy(), np.zeros_like(goal)
+    return value, rate
+
+
 class DriveFilter:
     """Moves a network's modulation inputs towards ``target`` (a ``Drive``) tick by tick:
     x'' = ω²(target − x) − 2ωx' per input (critically damped), ω such that a step settles to 2 % in
@@ -136,15 +151,7 @@ class DriveFilter:
         """``turn_offset``: feedback added to the turn input as it is now (``nao_cpg.cpg.feedback``).
         The inputs the network runs with from now on (the turn input acts through ``hip_yaw_pitch``)."""
         goal = np.array(astuple(self.target), float)
-        if not (self.value == goal).all() or self.rate.any():
-            # exact discretisation of the critically damped filter over dt (stable at any dt)
-            w = self.omega
-            e, de = self.value - goal, self.rate
-            decay = math.exp(-w * dt)
-            self.value = goal + (e + (de + w * e) * dt) * decay
-            self.rate = (de - w * (de + w * e) * dt) * decay
-            if np.abs(self.value - goal).max() < 1e-12 and np.abs(self.rate).max() < 1e-12:
-                self.value, self.rate = goal, np.zeros_like(goal)
+        self.value, self.rate = critically_damped(self.value, self.rate, goal, self.omega, dt)
         d = self.current
         if turn_offset:
             low, high = RANGES["turn"]

@@ -61,16 +61,17 @@ class HeadingHold:
         self.errors = deque((heading - y - rate * (n - 0.5 - i) for i, y in enumerate(recent)), maxlen=self.window)
         self.reference, self.integral = wrap_angle(heading), 0.0
 
-    def update(self, yaw: float, wz: float, dt: float) -> float:
-        """The turn correction after ``dt`` more seconds at the commanded rate ``wz`` (rad/s), the torso
-        now at ``yaw`` (rad)."""
+    def update(self, yaw: float, wz: float, dt: float, rate: float | None = None) -> float:
+        """The turn correction after ``dt`` more seconds of the commanded rate ``wz`` (rad/s), the torso
+        now at ``yaw`` (rad). ``rate``: what the reference turns at meanwhile, if not ``wz`` (the
+        walker's: ``wz`` ramped in and out as its turn input is)."""
         if self.reference is None:
             self.reset(yaw)
         elif wz != self.wz and self.yaws:
             self._rebase()
         self.wz = wz
         self.yaws.append(yaw if not self.yaws else self.yaws[-1] + wrap_angle(yaw - self.yaws[-1]))
-        self.reference = wrap_angle(self.reference + wz * dt)
+        self.reference = wrap_angle(self.reference + (wz if rate is None else rate) * dt)
         self.errors.append(wrap_angle(self.reference - yaw))
         error = sum(self.errors) / len(self.errors)
         integral = self.integral + error * dt

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .drive import Drive, DriveFilter, hip_yaw_pitch
+from .drive import Drive, DriveFilter, critically_damped, hip_yaw_pitch
 from .feedback import HeadingHold, NominalGyro, PhaseReset
 from .network import HopfCpg
 from .parameters import check, is_number
@@ -118,6 +118,7 @@ class Walker:
             if feedback.heading_kp > 0 else None
         self.reset = PhaseReset(feedback.phase_reset) if feedback.phase_reset > 0 else None
         self.wz = 0.0
+        self._wz = np.zeros(2)  # wz as the turn input follows it (the drive filter's ramp): value, rate
         self.nominal = NominalGyro(cycle) if feedback.balance_pitch or feedback.balance_roll else None
         joints = walker.joints
         self._ankles = [(joints.index(f"{s}Ankle{a}"), a) for s in "LR" for a in ("Pitch", "Roll")
@@ -143,9 +144,11 @@ class Walker:
         p = self.player
         if p.time >= p.move_s:
             turn = 0.0
+            value, rate = critically_damped(self._wz[0], self._wz[1], self.wz, self.drive.omega, p.dt)
+            self._wz = np.array([value, rate])
             if senses is not None and self.heading is not None:
                 if self.target.sagittal > 0 or self.wz != 0:
-                    turn = self.heading.update(senses.yaw, self.wz, p.dt)
+                    turn = self.heading.update(senses.yaw, self.wz, p.dt, rate=float(value))
                 else:  # asked to stand: no turning on the spot; the heading held from where it stops
                     self.heading.reset(senses.yaw)
             self._turn = self.drive.step(p.cpg, p.dt, turn).turn

@@ -16,6 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from nao_cpg import cdr
+from nao_cpg.stamps import seconds
+
 ODOM, FOOTPRINT, BASE = "odom", "base_footprint", "base_link"
 
 Transform = tuple[str, str, tuple[float, float, float], tuple[float, float, float, float]]
@@ -134,3 +137,16 @@ class TfTree:
         for frame in edges:
             pose(frame)
         return poses
+
+
+def tf_of_joint_state(tree: TfTree, data: bytes) -> tuple[float, bytes]:
+    """(stamp, TFMessage bytes) of the moving joints for a sensor_msgs/JointState's CDR bytes."""
+    (sec, nanosec), names, positions = cdr.read_joint_state(data)
+    t = seconds(sec, nanosec)
+    return t, cdr.tf_message(t, tree.moving(dict(zip(names, positions.tolist()))))
+
+
+def tf_of_odometry(data: bytes) -> tuple[float, bytes]:
+    """(stamp, TFMessage bytes) of odom -> base_footprint -> base_link for a nav_msgs/Odometry's bytes."""
+    t, pose = cdr.read_odometry(data)
+    return t, cdr.tf_message(t, TfTree.footprint(pose[:3], pose[3:]))

@@ -8,6 +8,12 @@ what reached the recorder between the two, whenever its executor takes it (on a 
 run a second or more behind the publishers): what is still waiting at ``~/start`` is left out, what
 is waiting at ``~/stop`` is written.
 
+With ``tf`` (the default) every bag also holds the robot: ``robot_description`` (the URDF sim_node
+publishes, latched) and ``tf_static`` once at the start, and ``tf`` computed from each joint_states
+(the moving joints) and odom (odom -> base_footprint -> base_link) it records, as robot_state_publisher
+and an odometry node would publish them (``nao_cpg.model.tf``), so ``ros2 bag play`` of any bag shows
+the walking robot in RViz whether or not tf2_msgs is installed where it was recorded.
+
 A killed recorder (SIGKILL) loses at most the last second of messages: the bag's file is flushed
 (an mcap chunk written, a sqlite3 transaction committed) every ``FLUSH_S`` of wall time, by the
 message that finds it due or by a timer when messages stop. A write that fails (disk full, file size
@@ -26,9 +32,14 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from nao_cpg import bag
-from nao_cpg.nodes.common import ParameterError, declare, run_node, spin_until_shutdown
+from std_msgs.msg import String
+
+from nao_cpg import bag, cdr
+from nao_cpg.model.tf import TfTree, tf_of_joint_state, tf_of_odometry
+from nao_cpg.nodes.common import LATCHED, ParameterError, declare, run_node, spin_until_shutdown
 from nao_cpg.nodes.messages import message_class
+
+TF_TYPE = bag.MSGTYPES["tf"]
 
 FLUSH_S = 0.5  # wall s: the most a message waits before it is in the bag's file
 
@@ -43,6 +54,8 @@ class RecorderNode(Node):
         topics = declare(self, "topics", list(bag.DEFAULT_TOPICS),
                          "topics to record (relative names; name=pkg/msg/Type for a type not in the table)")
         autostart = declare(self, "autostart", False, "start recording at once")
+        record_tf = declare(self, "tf", True, "also write robot_description, tf_static and tf (the robot's TF tree "
+                            "from robot_description, joint_states and odom) into every bag")
         if self.storage not in bag.STORAGES:
             raise ParameterError(f"storage must be one of {', '.join(bag.STORAGES)}, got {self.storage!r}")
         if self.compression not in bag.COMPRESSIONS:
@@ -68,6 +81,15 @@ class RecorderNode(Node):
                                            event_callbacks=events)
             self.topics.append(name)
             self.readers.append((name, msgtype, sub))
+        self.tree: TfTree | None = None  # from robot_description, once it came
+        self.description: bytes | None = None
+        self.description_written = False
+        self.tf_sources: dict[str, str] = {}  # recorded topic -> what TF comes of it
+        if record_tf:
+            self.tf_topics = {name: self.resolve_topic_name(name) for name in bag.TF_TOPICS}
+            self.tf_sources = {self.resolve_topic_name("joint_states"): "joint_states",
+                               self.resolve_topic_name("odom"): "odom"}
+            self.create_subscription(String, "robot_description", self._on_description, LATCHED, raw=True)
         self.create_service(Trigger, "~/start", self._on_start)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.create_service(Trigger, "~/status", self._on_status)
@@ -87,9 +109,37 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.writer is not None:
             try:
-                self.writer.write(topic, msgtype, self.get_clock().now().nanoseconds, data)
+                now = self.get_clock().now().nanoseconds
+                self.writer.write(topic, msgtype, now, data)
+                source = self.tf_sources.get(topic) if self.tree is not None else None
+                if source is not None:
+                    _, tf = tf_of_joint_state(self.tree, data) if source == "joint_states" else tf_of_odometry(data)
+                    self.writer.write(self.tf_topics["tf"], TF_TYPE, now, tf)
             except bag.BagError as exc:
                 self._failed(exc)
+
+    def _on_description(self, data: bytes) -> None:
+        try:
+            tree = TfTree(cdr.read_string(data))
+        except Exception as exc:  # a URDF this tree cannot take: the bags go without TF, the node lives on
+            self.get_logger().error(f"robot_description: {exc}; recording without tf")
+            return
+        self.tree, self.description, self.description_written = tree, data, False
+        self._write_description()
+
+    def _write_description(self) -> None:
+        """robot_description and tf_static into the open bag, once per bag, latched."""
+        if self.writer is None or self.tree is None or self.description_written:
+            return
+        now = self.get_clock().now()
+        try:
+            self.writer.write(self.tf_topics["robot_description"], bag.MSGTYPES["robot_description"],
+                              now.nanoseconds, self.description, latched=True)
+            self.writer.write(self.tf_topics["tf_static"], TF_TYPE, now.nanoseconds,
+                              cdr.tf_message(now.nanoseconds * 1e-9, self.tree.static()), latched=True)
+            self.description_written = True
+        except bag.BagError as exc:
+            self._failed(exc)
 
     def _flush_due(self) -> None:
         if self.writer is not None:
@@ -123,6 +173,8 @@ class RecorderNode(Node):
             self.get_logger().error(str(exc))
             return False, str(exc)
         self.writer, self.failure = writer, None
+        self.description_written = False
+        self._write_description()
         self.get_logger().info(f"recording to {writer.path}")
         return True, f"recording to {writer.path}"
 

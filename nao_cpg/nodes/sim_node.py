@@ -9,14 +9,15 @@ from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float32, Float32MultiArray
+from std_msgs.msg import Float32, Float32MultiArray, String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, model
+from nao_cpg.model.tf import TfTree
 from nao_cpg.nodes import messages as m
-from nao_cpg.nodes.common import (STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher, make_executor,
-                                  number, run_node)
+from nao_cpg.nodes.common import (LATCHED, STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher,
+                                  make_executor, number, run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
 from nao_cpg.stamps import stamp_seconds
 
@@ -40,6 +41,7 @@ class SimNode(Node):
         self.fallen = StatePublisher(self, "fallen")
         self.fell_now = False  # fallen turned true in the last state published
         self.pub_clock = self.create_publisher(Clock, "clock", STREAM)
+        self._publish_robot()
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
@@ -149,6 +151,34 @@ class SimNode(Node):
         response.success, response.message = True, m.pause_message(paused, self.state_stamp, self.fallen.value)
         return response
 
+    def _publish_robot(self) -> None:
+        """robot_description (latched: the URDF this sim runs) and, where tf2_msgs can be imported (a
+        system ROS install; it is not a wheel), the TF tree: tf_static once, tf every tick."""
+        text = self.sim.urdf.read_text(encoding="utf-8")
+        self.pub_description = self.create_publisher(String, "robot_description", LATCHED)
+        self.pub_description.publish(cdr.string(text))
+        self.tree = self.pub_tf = None
+        try:
+            from tf2_msgs.msg import TFMessage
+        except ImportError:
+            self.get_logger().info("TF is off: tf2_msgs cannot be imported here (it comes with a system ROS "
+                                   "install, not as a wheel); recorder_node still writes tf into its bags")
+            return
+        try:
+            self.tree = TfTree(text)
+        except ValueError as exc:
+            self.get_logger().warning(f"TF is off: {exc}")
+            return
+        self.pub_tf = self.create_publisher(TFMessage, "tf", STREAM)
+        self.pub_tf_static = self.create_publisher(TFMessage, "tf_static", LATCHED)
+        self.pub_tf_static.publish(cdr.tf_message(0.0, self.tree.static()))  # static: valid at any time
+
+    def _publish_tf(self, t: float, torso) -> None:
+        q, _, _ = self.sim.joint_state()
+        transforms = self.tree.footprint(torso.position, torso.orientation)
+        transforms += self.tree.moving(dict(zip(self.sim.joint_names, q.tolist())))
+        self.pub_tf.publish(cdr.tf_message(t, transforms))
+
     def publish_state(self) -> None:
         """Everything the sim senses, stamped with sim time (as CDR bytes: see nao_cpg/cdr.py), on every
         topic that has a subscriber (computing and sending the rest costs a GA worker a fifth of its
@@ -165,6 +195,8 @@ class SimNode(Node):
             rot = torso.rotation()
             self.pub_odom.publish(cdr.odometry(t, torso.position, torso.orientation, rot.T @ torso.linear_velocity,
                                                rot.T @ torso.angular_velocity))
+        if self.pub_tf is not None and wanted(self.pub_tf):
+            self._publish_tf(t, sim.torso())
         if wanted(self.pub_imu):
             reading = sim.imu()
             self.pub_imu.publish(cdr.imu(t, reading.orientation, reading.angular_velocity,
