@@ -236,3 +236,14 @@ def test_the_heading_hold_steers_back_and_a_new_command_counts_from_where_the_bo
     yaw = math.pi - 0.02 + 0.3 * 2 * 84 * DT
     corrections = [hold.update(yaw + sway[k % 84], 0.0, DT) for k in range(2 * 84)]
     assert max(abs(c) for c in corrections) < 0.01
+
+
+def test_the_heading_hold_takes_old_senses_against_the_reference_of_their_time():
+    """A controller 0.3 s ahead of the sim (cpg_node's look-ahead) senses a body 30 ticks in the past:
+    one that turns exactly as asked needs no correction, however fast it turns."""
+    lag, hold = 30, HeadingHold(kp=1.0, ki=0.0, limit=0.1, window=84)
+    corrections = [hold.update(0.3 * max(k - lag, 0) * DT, 0.3, DT, age=lag) for k in range(4 * 84)]
+    assert max(abs(c) for c in corrections) < 0.004  # one tick's turn: it holds the yaw against the tick's end
+    unaware = HeadingHold(kp=1.0, ki=0.0, limit=0.1, window=84)
+    corrections = [unaware.update(0.3 * max(k - lag, 0) * DT, 0.3, DT) for k in range(4 * 84)]
+    assert corrections[-1] > 0.08  # it would take the lag for an error and turn faster

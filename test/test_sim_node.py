@@ -900,3 +900,27 @@ def test_fallen_is_latched_sent_on_change_and_pause_on_fall_stops_at_the_fall(si
     sim.trigger("reset_simulation")  # paused: fallen goes false at once, not at the next tick
     assert ros.spin_until(lambda: not fallen.last.data, 5.0)
     assert [mm.data for mm in fallen.msgs] == [False, True, False]
+
+
+def test_robot_description_reaches_a_late_subscriber_and_tf_is_on_where_tf2_msgs_is(sim, ros, module_graph):
+    """robot_description is latched: a subscriber that comes long after the start gets the URDF the
+    sim runs. /tf and /tf_static come where tf2_msgs can be imported; here (it is not a wheel) the
+    log says once why TF is off."""
+    from std_msgs.msg import String
+
+    from nao_cpg.files import package_file
+    from nao_cpg.model.tf import TfTree
+
+    description = ros.listen(String, "robot_description", latched=True)
+    assert ros.spin_until(lambda: description.last is not None, 20.0), "no robot_description"
+    assert description.last.data == package_file("urdf/nao.urdf").read_text()
+    assert TfTree(description.last.data).static()
+    try:
+        from tf2_msgs.msg import TFMessage
+    except ImportError:
+        assert module_graph.log("sim_node").count("TF is off: tf2_msgs cannot be imported") == 1
+        return
+    tf = ros.listen(TFMessage, "tf")
+    static = ros.listen(TFMessage, "tf_static", latched=True)
+    assert ros.spin_until(lambda: tf.last is not None and static.last is not None, 20.0)
+    assert {t.child_frame_id for t in tf.last.transforms} >= {"base_footprint", "base_link", "l_ankle"}

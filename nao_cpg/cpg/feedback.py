@@ -18,6 +18,10 @@ from nao_cpg.geometry import wrap_angle
 from .parameters import check, is_number
 
 
+#: the oldest senses the heading hold accounts for (ticks; cpg_node's look-ahead is at most 5 s)
+MAX_AGE_TICKS = 512
+
+
 class HeadingHold:
     """turn correction from the measured yaw; ``kp`` (per rad of error), ``ki`` (per rad·s), the
     correction clipped to ±``limit`` (the integral held where it would push past it). The error is
@@ -36,12 +40,18 @@ class HeadingHold:
         self.integral = 0.0
         self.errors: deque[float] = deque(maxlen=window)
         self.yaws: deque[float] = deque(maxlen=2 * window)  # unwrapped: continuous across ±pi
+        self.steps: deque[float] = deque(maxlen=MAX_AGE_TICKS)  # the reference's last steps (rad)
         self.wz: float | None = None
 
     def reset(self, yaw: float) -> None:
         self.reference, self.integral = float(yaw), 0.0
         self.errors.clear()
         self.yaws.clear()
+        self.steps.clear()
+
+    def _lead(self, age: int) -> float:
+        """How far the reference turned over the last ``age`` ticks."""
+        return sum(list(self.steps)[-age:]) if age > 0 else 0.0
 
     def _trend(self) -> tuple[float, float]:
         """(heading, rate): the body's heading now (unwrapped, rad) and its turn (rad per tick). The
@@ -52,27 +62,31 @@ class HeadingHold:
         rate = (last - sum(yaws[:w]) / w) / w if len(yaws) == 2 * w else 0.0
         return last + 0.5 * w * rate, rate
 
-    def _rebase(self) -> None:
+    def _rebase(self, age: int) -> None:
         """The reference on the body's heading; the window keeps the sway about the trend (its ticks'
         yaws moved on to now at the trend's rate), so the averaged error starts from zero."""
         heading, rate = self._trend()
         recent = list(self.yaws)[-self.window:]
         n = len(recent)
         self.errors = deque((heading - y - rate * (n - 0.5 - i) for i, y in enumerate(recent)), maxlen=self.window)
-        self.reference, self.integral = wrap_angle(heading), 0.0
+        self.reference, self.integral = wrap_angle(heading + self._lead(age)), 0.0
 
-    def update(self, yaw: float, wz: float, dt: float, rate: float | None = None) -> float:
+    def update(self, yaw: float, wz: float, dt: float, rate: float | None = None, age: int = 0) -> float:
         """The turn correction after ``dt`` more seconds of the commanded rate ``wz`` (rad/s), the torso
-        now at ``yaw`` (rad). ``rate``: what the reference turns at meanwhile, if not ``wz`` (the
-        walker's: ``wz`` ramped in and out as its turn input is)."""
+        at ``yaw`` (rad) ``age`` ticks ago (a controller that runs ahead of the sim senses the past: the
+        yaw is held against the reference of then). ``rate``: what the reference turns at meanwhile,
+        if not ``wz`` (the walker's: ``wz`` ramped in and out as its turn input is)."""
+        age = min(int(age), MAX_AGE_TICKS - 1)
         if self.reference is None:
             self.reset(yaw)
         elif wz != self.wz and self.yaws:
-            self._rebase()
+            self._rebase(age)
         self.wz = wz
         self.yaws.append(yaw if not self.yaws else self.yaws[-1] + wrap_angle(yaw - self.yaws[-1]))
-        self.reference = wrap_angle(self.reference + (wz if rate is None else rate) * dt)
-        self.errors.append(wrap_angle(self.reference - yaw))
+        step = (wz if rate is None else rate) * dt
+        self.reference = wrap_angle(self.reference + step)
+        self.steps.append(step)
+        self.errors.append(wrap_angle(self.reference - self._lead(age) - yaw))
         error = sum(self.errors) / len(self.errors)
         integral = self.integral + error * dt
         out = self.kp * error + self.ki * integral

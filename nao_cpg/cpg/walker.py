@@ -61,10 +61,12 @@ STEERED = Feedback(body_tau=4.0, heading_kp=1.0)
 class Senses:
     """What the walker reads each tick: ``yaw`` (rad, from the IMU orientation), ``gyro`` (3,) the
     torso's angular velocity in its own frame (rad/s), ``fsr`` (8,) the foot forces (N, left foot's
-    four first)."""
+    four first); ``age_s``: how long before the tick being planned they were measured (a controller
+    that runs ahead of the sim)."""
     yaw: float
     gyro: np.ndarray
     fsr: np.ndarray
+    age_s: float = 0.0
 
 
 HIP_YAW_PITCH = "LHipYawPitch"
@@ -148,7 +150,8 @@ class Walker:
             self._wz = np.array([value, rate])
             if senses is not None and self.heading is not None:
                 if self.target.sagittal > 0 or self.wz != 0:
-                    turn = self.heading.update(senses.yaw, self.wz, p.dt, rate=float(value))
+                    turn = self.heading.update(senses.yaw, self.wz, p.dt, rate=float(value),
+                                               age=round(senses.age_s / p.dt))
                 else:  # asked to stand: no turning on the spot; the heading held from where it stops
                     self.heading.reset(senses.yaw)
             self._turn = self.drive.step(p.cpg, p.dt, turn).turn

@@ -265,10 +265,12 @@ class CpgNode(Node):
             self.walker.target, self.walker.wz = target, wz
 
     def senses(self) -> Senses | None:
-        """The newest IMU and FSR readings, once both have come."""
+        """The newest IMU and FSR readings, once both have come, with their age at the tick the walker
+        plans (it runs ``lookahead_s`` ahead of the state it answers)."""
         if self.imu is None or self.fsr is None:
             return None
-        return Senses(*self.imu, self.fsr)
+        ahead = self.ahead
+        return Senses(*self.imu, self.fsr, age_s=max(0.0, ahead.time - ahead.controller_time(ahead.last)))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         """vx = linear.x, wz = angular.z through the model's calibration onto the walker's inputs; a
