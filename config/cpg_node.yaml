@@ -27,4 +27,4 @@
     move_s: 1.0                   # start: from the measured posture to the learned means
     ramp_cycles: 2.0              # start: gait cycles over which the swing fades in
     lookahead_s: 0.3              # each command plans this far ahead: a late command does not stall the robot
-    autostart: false              # load model_file and walk at once
+    autostart: false              # walk at once (learning model_file from teach_bag first if it does not exist)

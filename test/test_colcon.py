@@ -61,6 +61,8 @@ def test_colcon_build_installs_the_ros_layout(install):
                 "share/nao_cpg/data/reference_walk/metadata.yaml",
                 "share/nao_cpg/config/sim_node.yaml",
                 "share/nao_cpg/urdf/nao.urdf",
+                "share/nao_cpg/config/nao.rviz",
+                *(f"share/nao_cpg/launch/{n}.launch.py" for n in ("sim", "walk", "cpg_walk", "record", "ga")),
                 "share/ament_index/resource_index/packages/nao_cpg"):
         path = install / rel
         assert path.is_file(), f"{rel} missing from the colcon install"

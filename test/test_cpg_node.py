@@ -156,3 +156,19 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     assert output.last is not None and tuple(output.last.name) == walker_joints(WALK_JOINTS)
     assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
     assert ros.spin_until(lambda: not running.last.data, 10.0)
+
+
+def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path):
+    """What cpg_walk.launch.py starts: autostart with a model_file that does not exist yet learns it
+    from the shipped walk, saves it and walks at once."""
+    model = tmp_path / "cpg.yaml"
+    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model), "autostart": True})
+    odom = ros.listen(Odometry, "odom")
+    running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
+    assert ros.spin_until(lambda: running.last is not None and running.last.data, 120.0), graph.log("cpg_node")
+    assert model.is_file() and cpg.load(model).joints == WALK_JOINTS
+    assert ros.spin_until(lambda: odom.last is not None, 30.0)
+    x0, t0 = odom.last.pose.pose.position.x, stamp_seconds(odom.last.header.stamp)
+    assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + 6.0, WALK_TIMEOUT)
+    assert odom.last.pose.pose.position.x - x0 > 0.2 and odom.last.pose.pose.position.z > 0.25

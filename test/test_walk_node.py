@@ -55,3 +55,26 @@ def test_stop_service_ends_the_walk_early(walk_graph, ros, graph):
     assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT)
     walked = odom.last.pose.pose.position.x - x0
     assert 0.1 < walked < 0.6 and odom.last.pose.pose.position.z > 0.25, walked
+
+
+def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(walk_graph, ros, graph):
+    """move_base_simple/goal as naoqi_driver takes it (RViz's goal tool publishes it): a PoseStamped in
+    odom is walked to as moveTo; a frame the node cannot place is refused with the reason, and the
+    robot stays."""
+    from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
+    from std_msgs.msg import Header
+
+    odom, walking = walk_graph
+    pub = ros.publisher(PoseStamped, "move_base_simple/goal")
+    assert ros.wait_for_subscriber(pub)
+    x0, y0, _ = _xy_yaw(odom.last)
+    pub.publish(PoseStamped(header=Header(frame_id="map"), pose=Pose(position=Point(x=x0 + 0.3))))
+    assert ros.spin_until(lambda: "frame_id 'map' is not odom" in graph.log("walk_node"), 30.0), graph.log("walk_node")
+    assert not walking.last.data
+    pub.publish(PoseStamped(header=Header(frame_id="odom"),
+                            pose=Pose(position=Point(x=x0 + 0.3, y=y0), orientation=Quaternion(w=1.0))))
+    assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
+    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
+    ros.spin_for(1.0)  # the last odometry of the walk
+    x, y, yaw = _xy_yaw(odom.last)
+    assert abs(x - (x0 + 0.3)) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)

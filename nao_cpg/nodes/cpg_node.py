@@ -97,7 +97,8 @@ class CpgNode(Node):
                                 False, number(low, high))
         self.add_on_set_parameters_callback(self.params.refuse)
         self.add_post_set_parameters_callback(self._on_parameters)
-        autostart = declare(self, "autostart", False, "load model_file and walk at once")
+        autostart = declare(self, "autostart", False, "walk at once: with model_file, or learned from teach_bag "
+                            "(and saved to model_file) when model_file does not exist")
         if rate <= 0:
             raise ParameterError(f"rate_hz must be > 0, got {rate}")
         self.dt = 1.0 / rate
@@ -133,6 +134,12 @@ class CpgNode(Node):
         self.start_pending = False
         self.set_running(None)
         if autostart:
+            model_file = self.get_parameter("model_file").value
+            if not model_file or not Path(model_file).exists():
+                learned, message = self.learn()
+                if not learned:
+                    raise ParameterError(f"autostart: {message}")
+                self.get_logger().info(message)
             try:
                 self.load()
             except ValueError as exc:

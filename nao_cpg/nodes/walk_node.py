@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import fields
 
-from geometry_msgs.msg import Pose2D, Twist
+from geometry_msgs.msg import Pose2D, PoseStamped, Twist
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -25,7 +25,7 @@ from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.ahead import Ahead
 from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, StatePublisher, declare, number, run_node,
                                   spin_until_shutdown)
-from nao_cpg.geometry import yaw_of_quaternion
+from nao_cpg.geometry import wrap_angle, yaw_of_quaternion
 from nao_cpg.stamps import stamp_seconds
 from nao_cpg.walk.engine import WalkEngine
 from nao_cpg.walk.params import WalkParameters
@@ -58,14 +58,36 @@ class WalkNode(Node):
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Pose2D, "move_to", self._on_move_to, 10)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
-        if feedback:
-            self.create_subscription(Odometry, "odom", self._on_odom, 10)
+        self.create_subscription(PoseStamped, "move_base_simple/goal", self._on_goal_pose, 10)
+        self.feedback = feedback
+        self.pose: tuple[float, float, float] | None = None  # the torso's (x, y, yaw) in odom, last seen
+        self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.was_walking = False
         self.goal = None  # a goal received while standing, applied with the next joint_states
 
     def _on_move_to(self, msg: Pose2D) -> None:
         self._goal("move_to", msg.x, msg.y, msg.theta)
+
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        """A goal pose as naoqi_driver takes it (RViz's goal tool): in odom, or relative to the robot
+        in base_link / base_footprint (an empty frame_id counts as base_link); walked as moveTo."""
+        frame = msg.header.frame_id.lstrip("/")
+        p, q = msg.pose.position, msg.pose.orientation
+        x, y, yaw = p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
+        if frame == "odom":
+            if self.pose is None:
+                self.get_logger().warning("move_base_simple/goal rejected: no odom yet to place an odom goal")
+                return
+            px, py, pyaw = self.pose
+            dx, dy = x - px, y - py
+            x, y, yaw = (math.cos(pyaw) * dx + math.sin(pyaw) * dy, -math.sin(pyaw) * dx + math.cos(pyaw) * dy,
+                         wrap_angle(yaw - pyaw))
+        elif frame not in ("", "base_link", "base_footprint"):
+            self.get_logger().warning(f"move_base_simple/goal rejected: frame_id {frame!r} is not odom, base_link "
+                                      "or base_footprint")
+            return
+        self._goal("move_to", x, y, yaw)
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         self._goal("move", msg.linear.x, msg.linear.y, msg.angular.z)
@@ -91,9 +113,9 @@ class WalkNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
-        self.engine.observe_torso(msg.pose.pose.position.x, msg.pose.pose.position.y,
-                                  yaw_of_quaternion(q.x, q.y, q.z, q.w),
-                                  self.ahead.controller_time(stamp_seconds(msg.header.stamp)))
+        self.pose = (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
+        if self.feedback:
+            self.engine.observe_torso(*self.pose, self.ahead.controller_time(stamp_seconds(msg.header.stamp)))
 
     def _on_fallen(self, msg: Bool) -> None:
         was, self.fallen = self.fallen, msg.data
