@@ -17,6 +17,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <!-- optional: TF on the graph where tf2_msgs is there; the launch files and RViz view -->
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>launch</exec_depend>

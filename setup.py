@@ -16,6 +16,7 @@ ROS_WHEELS = [
     "ros-geometry-msgs>=5.5,<6",
     "ros-nav-msgs>=5.5,<6",
     "ros-trajectory-msgs>=5.5,<6",
+    "ros-diagnostic-msgs>=5.5,<6",
 ]
 
 setup(

@@ -209,6 +209,14 @@ def read_joint_state(data: bytes) -> tuple[tuple[int, int], list[str], np.ndarra
     return stamp, r.strings(), r.f64_seq()
 
 
+def read_trajectory_head(data: bytes) -> tuple[float, int]:
+    """trajectory_msgs/JointTrajectory bytes: (stamp in s, how many joints it names); the points unread."""
+    r = CdrReader(data)
+    sec, nanosec = r.stamp()
+    r.string()
+    return seconds(sec, nanosec), r.u32()
+
+
 def read_odometry(data: bytes) -> tuple[float, tuple]:
     """nav_msgs/Odometry bytes: (stamp in s, (x, y, z, qx, qy, qz, qw) of the pose)."""
     r = CdrReader(data)

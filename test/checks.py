@@ -12,6 +12,24 @@ from nao_cpg import bag
 from nao_cpg.cpg.walker import walker_joints
 
 
+def odom_at(ros, odom, t: float, timeout: float = 60.0):
+    """The first odometry of sim time ``t`` or later that ``odom`` (a Listener) holds, once it has come
+    (a loaded machine's client reads odom seconds behind a lockstep sim: its newest is no measure)."""
+    from nao_cpg.stamps import stamp_seconds
+
+    assert ros.spin_until(lambda: odom.last is not None and stamp_seconds(odom.last.header.stamp) >= t - 1e-6,
+                          timeout), f"no odom of t={t:.3f} s"
+    return next(m for m in odom.msgs if stamp_seconds(m.header.stamp) >= t - 1e-6)
+
+
+def paused_odom(ros, odom, timeout: float = 60.0):
+    """pause_physics, and the odometry of the tick the physics stopped after."""
+    from std_srvs.srv import Trigger
+
+    from nao_cpg.nodes.messages import paused_after
+    return odom_at(ros, odom, paused_after(ros.call(Trigger, "pause_physics", timeout=30.0).message)[0], timeout)
+
+
 def check_bag_tf(path, ticks: int = 5) -> None:
     """The bag's robot_description is the shipped URDF and its tf_static + tf, chained from odom at a
     few ticks, put base_link at the odometry's pose and a sole on the ground (the other at most a

@@ -69,6 +69,12 @@ def test_tf_message_and_string():
     _same_bytes(cdr.string(urdf), text)
 
 
+def test_the_head_of_a_trajectory_is_read_without_its_points():
+    moving = cdr.joint_trajectory(12, 345678901, ["HeadYaw", "HeadPitch"], [0.1], [[0.2, 0.3]])
+    assert cdr.read_trajectory_head(moving) == pytest.approx((T, 2))
+    assert cdr.read_trajectory_head(cdr.joint_trajectory(12, 345678901, [])) == pytest.approx((T, 0))
+
+
 def test_imu():
     data = cdr.imu(T, (0.0, 0.0, 0.0, 1.0), (0.1, 0.2, 0.3), (0.0, 0.0, 9.81), "ImuTorsoAccelerometer_frame")
     msg = _decode(data, "sensor_msgs/msg/Imu")

@@ -23,6 +23,7 @@ from nao_cpg.cpg.calibration import Calibration
 from nao_cpg.stages.course import parse_course
 from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
+from nao_cpg.nodes.messages import paused_after
 from nao_cpg.stamps import stamp_seconds
 
 from checks import calibrated_model, check_walk_bag, odom_pose, turn_rate
@@ -49,21 +50,36 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
     graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0,
                                     "heading_kp": 1.0})
-    odom = ros.listen(Odometry, "odom")
+    odom = ros.listen(Odometry, "odom", depth=5000)
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     pub = ros.publisher(Twist, "cmd_vel")
     assert ros.spin_until(lambda: odom.last is not None and running.last is not None
                           and pub.get_subscription_count() > 0, 60.0), graph.log("cpg_node")
+
+    def set_parameter(node: str, name: str, value: ParameterValue) -> None:
+        result = ros.call(SetParameters, f"{node}/set_parameters",
+                          SetParameters.Request(parameters=[Parameter(name=name, value=value)]), timeout=60.0)
+        assert result.results[0].successful, result.results[0].reason
+
+    def leg(command, sim_s: float) -> float:
+        """``command()`` sent with the physics paused, then ``sim_s`` of sim time to the tick the sim
+        pauses itself after (a loaded machine's odom comes seconds late: the leg is timed by the sim):
+        the sim time it began at."""
+        t0, _ = paused_after(ros.call(Trigger, "pause_physics", timeout=30.0).message)
+        command()
+        ros.spin_for(0.3)
+        set_parameter("sim_node", "pause_at_s", ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                                double_value=t0 + sim_s))
+        assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
+        assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s - 1e-6
+                              or fallen.last.data, WALL_TIMEOUT), graph.log("cpg_node")
+        return t0
+
     # a walker input set as a parameter: ~/start walks with it
-    value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.5)
-    result = ros.call(SetParameters, "cpg_node/set_parameters",
-                      SetParameters.Request(parameters=[Parameter(name="sagittal", value=value)]), timeout=60.0)
-    assert result.results[0].successful, result.results[0].reason
-    assert ros.call(Trigger, "cpg_node/start", timeout=30.0).success
-    t0 = stamp_seconds(odom.last.header.stamp)
-    assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + 10.0, WALL_TIMEOUT)
-    half = np.array([odom_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0 + 5.0])
+    set_parameter("cpg_node", "sagittal", ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=0.5))
+    t0 = leg(lambda: ros.call(Trigger, "cpg_node/start", timeout=30.0).success, 10.0)
+    half = np.array([odom_pose(m) for m in odom.msgs if t0 + 5.0 <= stamp_seconds(m.header.stamp) <= t0 + 10.0])
     v_param = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
     v_calibrated = float(np.interp(0.5, calibration.sagittal, calibration.vx))
     print(f"parameter sagittal 0.5: {v_param:.3f} m/s (calibrated {v_calibrated:.3f})")
@@ -74,12 +90,9 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     period = 1.0 / cpg.load(path).fundamental_hz
     legs = []
     for vx, w, sim_s in sequence:
-        t0 = stamp_seconds(odom.last.header.stamp)
-        pub.publish(Twist(linear=Vector3(x=vx), angular=Vector3(z=w)))
-        assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s or fallen.last.data,
-                              WALL_TIMEOUT), graph.log("cpg_node")
+        t0 = leg(lambda: pub.publish(Twist(linear=Vector3(x=vx), angular=Vector3(z=w))), sim_s)
         assert not fallen.last.data, f"fell during cmd_vel ({vx}, {w})"
-        poses = np.array([odom_pose(m) for m in odom.msgs if stamp_seconds(m.header.stamp) >= t0])
+        poses = np.array([odom_pose(m) for m in odom.msgs if t0 <= stamp_seconds(m.header.stamp) <= t0 + sim_s])
         poses[:, 3] = np.unwrap(poses[:, 3])
         rate = turn_rate(poses, t0, period)
         half = poses[poses[:, 0] >= t0 + sim_s / 2]

@@ -168,7 +168,9 @@ def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path):
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     assert ros.spin_until(lambda: running.last is not None and running.last.data, 120.0), graph.log("cpg_node")
     assert model.is_file() and cpg.load(model).joints == WALK_JOINTS
-    assert ros.spin_until(lambda: odom.last is not None, 30.0)
-    x0, t0 = odom.last.pose.pose.position.x, stamp_seconds(odom.last.header.stamp)
-    assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + 6.0, WALK_TIMEOUT)
-    assert odom.last.pose.pose.position.x - x0 > 0.2 and odom.last.pose.pose.position.z > 0.25
+    fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
+    # (the odom in hand when running turns true can be seconds old on a loaded machine: the walk is
+    # judged by where it gets, from the start at the origin)
+    assert ros.spin_until(lambda: odom.last is not None and (odom.last.pose.pose.position.x > 0.2
+                                                             or (fallen.last and fallen.last.data)), WALK_TIMEOUT)
+    assert not fallen.last.data and odom.last.pose.pose.position.z > 0.25

@@ -43,10 +43,14 @@ def _wait_for(condition, timeout, what):
 
 
 @pytest.fixture(scope="module")
-def killed_worker_run(module_graph, tmp_path_factory):
-    """The GA on /w0 and /w1; /w1 is killed while it runs its first episode."""
+def killed_worker_run(module_graph, tmp_path_factory, ros_node):
+    """The GA on /w0 and /w1; /w1 is killed while it runs its first episode. (graph, output folder,
+    exit code, the ~/progress messages this node heard)"""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
     graph = module_graph
     out = tmp_path_factory.mktemp("ga_run")
+    progress = ros_node.listen(DiagnosticStatus, "ga_node/progress", latched=True)
     names = start_workers(graph, 2, "", out)
     ga = graph.start("ga_node", params={**SETTINGS, "workers": names, "output_dir": str(out)}, log="ga_node_1")
     _wait_for(lambda: "walking with the CPG" in graph.log("w1_cpg_node") or ga.poll() is not None, 180.0,
@@ -54,12 +58,26 @@ def killed_worker_run(module_graph, tmp_path_factory):
     for p in graph.procs:
         if p.args[-1] == "__ns:=/w1":
             p.send_signal(signal.SIGKILL)
-    rc = _wait(ga, RUN_TIMEOUT)
-    return graph, out, rc
+    if not ros_node.spin_until(lambda: ga.poll() is not None, RUN_TIMEOUT):
+        pytest.fail(f"ga_node did not finish within {RUN_TIMEOUT} s")
+    return graph, out, ga.returncode, list(progress.msgs)
+
+
+def test_the_progress_topic_follows_the_run_to_its_end(killed_worker_run):
+    """`ros2 topic echo /ga_node/progress`: a DiagnosticStatus after each generation and at the end,
+    its values the log's (the best cost so far, the dropped worker)."""
+    _, out, _, progress = killed_worker_run
+    values = [{kv.key: kv.value for kv in m.values} for m in progress]
+    assert [v["generation"] for v in values][-4:] == ["0", "1", "2", "2"], [m.message for m in progress]
+    last = progress[-1]
+    assert last.message.startswith("done: generation 2/2") and last.level == last.OK
+    rows = _rows(out)
+    assert float(values[-1]["best_cost"]) == pytest.approx(min(float(r["cost"]) for r in rows), rel=1e-3)
+    assert values[-1]["dropped_workers"] == "/w1" and set(values[-1]) >= {"epsilon", "eta", "episodes", "eta_s"}
 
 
 def test_the_run_completes_when_a_worker_dies_and_writes_its_outputs(killed_worker_run):
-    graph, out, rc = killed_worker_run
+    graph, out, rc, _ = killed_worker_run
     log = graph.log("ga_node_1")
     assert rc == 0, log[-3000:]
     assert "worker /w1 dropped" in log and "dropped workers: ['/w1']" in log, log[-3000:]
@@ -83,7 +101,7 @@ def test_the_run_completes_when_a_worker_dies_and_writes_its_outputs(killed_work
 
 
 def test_the_best_params_file_loads_into_cpg_node(killed_worker_run, ros):
-    graph, out, _ = killed_worker_run
+    graph, out, _, _ = killed_worker_run
     graph.start("cpg_node", namespace="/check", params_file=out / "best.yaml", log="check_cpg_node")
     response = ros.call(GetParameters, "/check/cpg_node/get_parameters",
                         GetParameters.Request(names=["epsilon", "eta", "max_learning_s", "joints"]), timeout=60.0)
@@ -95,7 +113,7 @@ def test_the_best_params_file_loads_into_cpg_node(killed_worker_run, ros):
 
 
 def test_killed_and_started_again_it_resumes_to_the_same_result(killed_worker_run, tmp_path):
-    graph, first, _ = killed_worker_run
+    graph, first, _, _ = killed_worker_run
     out = tmp_path / "ga"
     params = {**SETTINGS, "workers": ["/w0"], "output_dir": str(out)}
     ga = graph.start("ga_node", params=params, log="ga_node_2")

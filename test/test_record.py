@@ -17,7 +17,10 @@ from trajectory_msgs.msg import JointTrajectory
 from nao_cpg import bag
 from nao_cpg.figures.gait import reference_gait_figures
 from nao_cpg.stages.record import start_nodes, walk_and_record
+from nao_cpg.nodes.messages import reset_at
 from nao_cpg.stamps import stamp_seconds
+
+from checks import odom_at, paused_odom
 
 pytestmark = pytest.mark.graph
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
@@ -28,17 +31,34 @@ def _stamp(msg) -> float:
     return stamp_seconds(msg.header.stamp)
 
 
+class _RawListener:
+    """Serialized messages of one topic, decoded (by rosbags) when asked for."""
+
+    def __init__(self, msg_type):
+        self.msg_type, self.data = msg_type, []
+        self.name = f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+    @property
+    def msgs(self) -> list:
+        return [bag.typestore().deserialize_cdr(bytes(d), self.name) for d in self.data]
+
+    @property
+    def last(self):
+        return bag.typestore().deserialize_cdr(bytes(self.data[-1]), self.name)
+
+
 def _forward(start, end) -> float:
     return math.cos(start[2]) * (end[0] - start[0]) + math.sin(start[2]) * (end[1] - start[1])
 
 
 def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path):
     start_nodes(graph, tmp_path / "bags", compression="none")
-    # deep queues: under load this node can fall seconds of sim time behind a lockstep sim
-    js = ros.listen(JointState, "joint_states", depth=5000)
-    odom = ros.listen(Odometry, "odom", depth=5000)
-    cmds = ros.listen(JointTrajectory, "joint_trajectory", depth=5000)
-    assert ros.spin_until(lambda: js.last and odom.last and cmds.last, 60.0)  # this node hears them all
+    # what this node hears, as the bytes it was sent: converting each to a message object as it
+    # comes lets a loaded machine's node fall more than the sim's 10 s of history behind
+    js, odom, cmds = _RawListener(JointState), _RawListener(Odometry), _RawListener(JointTrajectory)
+    for listener, topic in ((js, "joint_states"), (odom, "odom"), (cmds, "joint_trajectory")):
+        ros.subscribe(listener.msg_type, topic, listener.data.append, depth=5000, raw=True)
+    assert ros.spin_until(lambda: js.data and odom.data and cmds.data, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
     assert not walked.fallen
     forward = _forward(walked.start, walked.end)
@@ -116,17 +136,17 @@ def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, sour
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("replay_node"))
+    answers = {}
     for service in ("pause_physics", "reset_simulation", "replay_node/start"):  # from the reset on: repeatable
-        assert ros.call(Trigger, service, timeout=30.0).success, service
+        answers[service] = ros.call(Trigger, service, timeout=30.0)
+        assert answers[service].success, service
     assert ros.spin_until(lambda: playing.last.data, 30.0)
-    n = odom.count
     assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
-    assert ros.spin_until(lambda: odom.count > n, 30.0)
-    start = odom.msgs[n].pose.pose.position
+    start = odom_at(ros, odom, reset_at(answers["reset_simulation"].message)).pose.pose.position
     assert ros.spin_until(lambda: not playing.last.data or fallen.last.data, WALK_TIMEOUT), graph.log("replay_node")
-    end = odom.last.pose.pose.position
+    end = paused_odom(ros, odom).pose.pose.position
     walked = math.hypot(end.x - start.x, end.y - start.y)  # the thesis' walkDistance
     print(f"replay ({source}): {walked:.3f} m of the recorded {recorded:.3f} m ({walked / recorded:.1%}), "
           f"fallen {fallen.last.data}")
-    assert not fallen.last.data and odom.last.pose.pose.position.z > 0.29
+    assert not fallen.last.data and end.z > 0.29
     assert walked >= 0.8 * recorded

@@ -8,6 +8,8 @@ from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from checks import paused_odom
+
 pytestmark = pytest.mark.graph
 WALK_TIMEOUT = 240.0  # wall s: a 0.5 m walk is ~8 s of sim time, ~2-4 s wall at 2-5x real time
 
@@ -37,9 +39,9 @@ def test_move_to_walks_there_and_walking_goes_false(walk_graph, ros, graph):
     pub.publish(Pose2D(x=0.5, y=0.0, theta=0.0))
     assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
     assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
-    x, y, yaw = _xy_yaw(odom.last)
+    x, y, yaw = _xy_yaw(paused_odom(ros, odom))
     assert abs((x - x0) - 0.5) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
-    assert odom.last.pose.pose.position.z > 0.25  # standing, not fallen
+    assert odom.msgs[-1].pose.pose.position.z > 0.25  # standing, not fallen
 
 
 def test_stop_service_ends_the_walk_early(walk_graph, ros, graph):
@@ -75,6 +77,52 @@ def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(wal
                             pose=Pose(position=Point(x=x0 + 0.3, y=y0), orientation=Quaternion(w=1.0))))
     assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
     assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
-    ros.spin_for(1.0)  # the last odometry of the walk
-    x, y, yaw = _xy_yaw(odom.last)
+    x, y, yaw = _xy_yaw(paused_odom(ros, odom))
     assert abs(x - (x0 + 0.3)) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
+
+
+def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(walk_graph, ros, graph):
+    """`ros2 param set /walk_node step_period_s 0.6`: refused whole if WalkParameters refuses it, else
+    the next goal walks with it (a slower step period walks the same distance in more time)."""
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import DescribeParameters, SetParameters
+    from trajectory_msgs.msg import JointTrajectory
+
+    from nao_cpg import cdr
+
+    def set_period(value: float):
+        v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+        request = SetParameters.Request(parameters=[Parameter(name="step_period_s", value=v)])
+        return ros.call(SetParameters, "walk_node/set_parameters", request, timeout=30.0).results[0]
+
+    moving: list[float] = []  # the sim time of each command that moved a joint (exact, however late it comes)
+
+    def on_command(data: bytes) -> None:
+        t, joints = cdr.read_trajectory_head(data)
+        if joints:
+            moving.append(t)
+    ros.subscribe(JointTrajectory, "joint_trajectory", on_command, depth=5000, raw=True)
+
+    def walk_s() -> float:
+        n = len(moving)
+        pub.publish(Pose2D(x=0.3, y=0.0, theta=0.0))
+        assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
+        assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
+        ros.spin_for(0.5)  # the walk's last commands
+        return moving[-1] - moving[n]
+
+    odom, walking = walk_graph
+    pub = ros.publisher(Pose2D, "move_to")
+    assert ros.wait_for_subscriber(pub)
+    refused = set_period(-1.0)
+    assert not refused.successful and "walk parameters" in refused.reason, refused.reason
+    described = ros.call(DescribeParameters, "walk_node/describe_parameters",
+                         DescribeParameters.Request(names=["step_period_s"]), timeout=30.0).descriptors[0]
+    assert not described.read_only
+    walk_s()  # the first walk starts from the sim's start posture (moveInit); the second from the last
+    quick = walk_s()
+    assert set_period(0.6).successful
+    assert ros.spin_until(lambda: "gait step_period_s 0.6: from the next goal" in graph.log("walk_node"), 10.0)
+    slow = walk_s()
+    print(f"0.3 m: {quick:.2f} s with 0.42 s steps, {slow:.2f} s with 0.6 s steps")
+    assert slow > quick * 1.2  # (the start and stop of a walk do not slow down)

@@ -6,11 +6,11 @@ the output folder's files, settings.py for the GA's settings, objectives.py for 
 take them.
 """
 from .checkpoint import CheckpointError, load_checkpoint, read_individuals, resumable
-from .driver import GaResult, GenerationStats, run_ga
+from .driver import GaResult, GenerationStats, Progress, run_ga
 from .objectives import OBJECTIVES, EpisodeResult, cost_of, get_objective
 from .params import PARAMETERS, GaRun, ga_run
 from .settings import EXPERIMENTS, GaSettings
 
-__all__ = ["EXPERIMENTS", "CheckpointError", "GaResult", "GaSettings", "GenerationStats", "load_checkpoint",
+__all__ = ["EXPERIMENTS", "CheckpointError", "GaResult", "GaSettings", "GenerationStats", "Progress", "load_checkpoint",
            "read_individuals", "resumable", "run_ga", "OBJECTIVES", "EpisodeResult", "cost_of", "get_objective",
            "PARAMETERS", "GaRun", "ga_run"]

@@ -66,6 +66,18 @@ class GenerationStats:
 
 
 @dataclass
+class Progress:
+    """Where a run is after a generation (what ga_node puts on ``~/progress``)."""
+    generation: int
+    generations: int
+    best_cost: float  # this generation's
+    mean_cost: float
+    evaluations: int  # episodes run so far, in all
+    eta_s: float
+    best_genes: dict[str, float]
+
+
+@dataclass
 class GaResult:
     best_genes: dict[str, float]
     best_cost: float
@@ -96,8 +108,10 @@ def _nudge_mutation(settings: GaSettings) -> Callable[[np.ndarray, Any], np.ndar
 
 class _Run:
     def __init__(self, settings: GaSettings, evaluate: Evaluate, out: Path, log: Callable[[str], Any],
-                 fixed: dict[str, Any], conditions: dict[str, Any]):
+                 fixed: dict[str, Any], conditions: dict[str, Any],
+                 progress: Callable[[Progress], Any] | None = None):
         self.s, self.evaluate, self.out, self.log, self.fixed = settings, evaluate, out, log, dict(fixed)
+        self.progress = progress
         self.conditions = {**fixed, **conditions}
         self.cache: dict[tuple[float, ...], EpisodeResult] = {}
         self.cost: dict[tuple[float, ...], float] = {}
@@ -163,6 +177,9 @@ class _Run:
         self.log(f"generation {g}/{self.s.generations}: cost best {stats.best_cost:.4g} mean {stats.mean_cost:.4g} "
                  f"worst {stats.worst_cost:.4g}; {stats.evaluated} episodes in {stats.wall_s:.1f} s; best "
                  + " ".join(f"{n}={v:.4g}" for n, v in zip(self.s.genes, best)) + f"; ETA {eta:.0f} s")
+        if self.progress is not None:
+            self.progress(Progress(g, self.s.generations, stats.best_cost, stats.mean_cost, self.evaluations, eta,
+                                   dict(zip(self.s.genes, (float(v) for v in best)))))
         self.t_gen = now
 
     def _write_checkpoint(self, ga: Any, g: int, keys: list[tuple[float, ...]], costs: list[float]) -> None:
@@ -247,7 +264,7 @@ def _make_ga(s: GaSettings, run: _Run, num_generations: int, initial_population:
 
 def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLike,
            log: Callable[[str], Any] = print, fixed: dict[str, Any] | None = None,
-           conditions: dict[str, Any] | None = None) -> GaResult:
+           conditions: dict[str, Any] | None = None, progress: Callable[[Progress], Any] | None = None) -> GaResult:
     """Evolve ``settings.genes`` with ``evaluate`` scoring each generation's new individuals.
 
     ``evaluate(genes_batch)`` gets a list of {gene name: value} (only individuals never evaluated
@@ -259,11 +276,11 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
     after its generation (settings and conditions must match, since results are cached by genes;
     ``generations`` may grow: see ``resumable``, whose CheckpointError names what does not match or
     is damaged), and gives the same generations as an uninterrupted run; a finished run is just
-    re-reported, or extended to more generations.
+    re-reported, or extended to more generations. ``progress`` gets a ``Progress`` after each generation.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(settings, evaluate, out, log, fixed or {}, conditions or {})
+    run = _Run(settings, evaluate, out, log, fixed or {}, conditions or {}, progress)
     ckpt = resumable(out, settings, run.conditions)
     if ckpt is None:
         (out / INDIVIDUALS).unlink(missing_ok=True)  # a kill during generation 0 left nothing to resume

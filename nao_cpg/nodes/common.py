@@ -8,8 +8,8 @@ import time
 from typing import Any, Callable
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -36,7 +36,8 @@ class ParameterError(ValueError):
 
 def number(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False, zero: bool = False) -> Check:
     """A check for a finite number in [lo, hi] (``lo_open``: (lo, hi]); ``zero``: 0 is also accepted
-    (a switch-off value such as real_time_factor 0)."""
+    (a switch-off value such as real_time_factor 0). A closed range also goes into the parameter's
+    descriptor (``declare``), so ``ros2 param describe`` shows it and rcl refuses a set outside it."""
     bounds = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
     what = f"must be 0 or a finite number in {bounds}" if zero else f"must be a finite number in {bounds}"
 
@@ -45,7 +46,25 @@ def number(lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False
             return None
         ok = math.isfinite(value) and (lo < value if lo_open else lo <= value) and value <= hi
         return None if ok else what
+    check.range = None if lo_open or zero else (lo, hi)
     return check
+
+
+def _descriptor(description: str, read_only: bool, default, check: Check | None) -> ParameterDescriptor:
+    """The parameter's descriptor: its description and, for a number checked against a closed range,
+    that range (an integer one for an integer parameter)."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    span = getattr(check, "range", None)
+    if span is not None and isinstance(default, bool):
+        span = None
+    if span is not None and isinstance(default, int):
+        big = 2**63 - 1
+        lo, hi = (max(-big, int(math.ceil(span[0]))) if math.isfinite(span[0]) else -big,
+                  min(big, int(span[1])) if math.isfinite(span[1]) else big)
+        desc.integer_range = [IntegerRange(from_value=lo, to_value=hi, step=1)]
+    elif span is not None and isinstance(default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(span[0]), to_value=float(span[1]), step=0.0)]
+    return desc
 
 
 def declare(node: Node, name: str, default, description: str, read_only: bool = True,
@@ -56,9 +75,12 @@ def declare(node: Node, name: str, default, description: str, read_only: bool = 
     A floating-point parameter also takes an integer value (``-p real_time_factor:=0`` and
     ``real_time_factor: 1`` in a YAML file are integers to ROS); any other type mismatch is a
     ParameterError that names the parameter."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
+    desc = _descriptor(description, read_only, default, check)
     try:
         value = node.declare_parameter(name, default, desc).value
+    except InvalidParameterValueException:  # an override outside the descriptor's range
+        value = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
+        raise ParameterError(f"parameter {name} {check(value) or 'is out of range'}, got {value!r}") from None
     except InvalidParameterTypeException:
         # read the override with loose typing, then declare the parameter properly typed
         loose = node.declare_parameter(name, default, ParameterDescriptor(dynamic_typing=True)).value
@@ -66,6 +88,9 @@ def declare(node: Node, name: str, default, description: str, read_only: bool = 
         if not (isinstance(default, float) and isinstance(loose, int) and not isinstance(loose, bool)):
             raise ParameterError(f"parameter {name} must be of type {type(default).__name__}, "
                                  f"got {loose!r} ({type(loose).__name__})") from None
+        reason = check(float(loose)) if check is not None else None
+        if reason:
+            raise ParameterError(f"parameter {name} {reason}, got {float(loose)!r}") from None
         value = node.declare_parameter(name, float(loose), desc, ignore_override=True).value
     reason = check(value) if check is not None else None
     if reason:

@@ -5,18 +5,21 @@ A batch job: it runs the GA when started, writes ``output_dir`` as it goes (indi
 checkpoint.json, best.yaml, fitness.png) and exits 0 when the run is complete, 1 if it cannot go on
 (no worker left), 2 on a bad parameter, 3 if ``output_dir`` holds a checkpoint it cannot resume
 (damaged, or of other settings). Started again on the same ``output_dir`` it resumes (and, with more
-``generations``, extends a finished run).
+``generations``, extends a finished run). Its progress goes out on ``~/progress``
+(diagnostic_msgs/DiagnosticStatus, latched: `ros2 topic echo /ga_node/progress`) after each
+generation and at the end.
 """
 from __future__ import annotations
 
 import sys
 import threading
 
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from nao_cpg import ga
-from nao_cpg.nodes.common import ParameterError, declare, run_node
+from nao_cpg.nodes.common import LATCHED, ParameterError, declare, run_node
 from nao_cpg.nodes.episode import RosWorker, WorkerPool
 
 
@@ -42,13 +45,30 @@ class GaNode(Node):
         self.episode_workers = [RosWorker(w, *timeouts, cop_margin=cop_margin) for w in self.workers]
         self.pool = WorkerPool(list(self.episode_workers), self.episode_s, self.fixed,
                                self.retries, log=self.get_logger().warning)
+        self.pub_progress = self.create_publisher(DiagnosticStatus, "~/progress", LATCHED)
+
+    def report(self, p: ga.Progress) -> None:
+        """One generation done: ~/progress says where the run is."""
+        values = {"generation": p.generation, "generations": p.generations, "best_cost": p.best_cost,
+                  "mean_cost": p.mean_cost, "episodes": p.evaluations, "eta_s": round(p.eta_s, 1),
+                  "dropped_workers": ",".join(self.pool.dropped), **p.best_genes}
+        done = p.generation >= p.generations
+        self.pub_progress.publish(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=self.get_fully_qualified_name(), hardware_id="nao_cpg GA",
+            message=f"{'done' if done else 'running'}: generation {p.generation}/{p.generations}, "
+                    f"best cost {p.best_cost:.4g}",
+            values=[KeyValue(key=k, value=str(v)) for k, v in values.items()]))
 
     def run(self) -> ga.GaResult:
         log = self.get_logger()
         log.info(f"GA over {self.settings.genes} on workers {self.workers}, {self.settings.population} x "
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
         result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
-                           conditions={"episode_s": self.episode_s})
+                           conditions={"episode_s": self.episode_s}, progress=self.report)
+        last = result.history[-1] if result.history else None
+        self.report(ga.Progress(self.settings.generations, self.settings.generations, result.best_cost,
+                                last.mean_cost if last else result.best_cost, result.evaluations, 0.0,
+                                dict(result.best_genes)))
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
         log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")

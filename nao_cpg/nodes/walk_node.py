@@ -15,6 +15,7 @@ from dataclasses import fields
 
 from geometry_msgs.msg import Pose2D, PoseStamped, Twist
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
@@ -39,18 +40,23 @@ class WalkNode(Node):
                            "re-plan moveTo steps from measured odometry (false: open loop, repeatable)")
         lookahead = declare(self, "lookahead_s", 0.3, "each command plans this far ahead (s): a late "
                             "command does not stall the robot", check=number(0.0, 2.0))
-        gait = {}
+        self.gait = {}
         for f in fields(WalkParameters):
             if f.default is not None:
-                gait[f.name] = declare(self, f.name, f.default, f"WalkParameters.{f.name} (see nao_cpg.walk.params)")
+                self.gait[f.name] = declare(self, f.name, f.default, f"WalkParameters.{f.name} (see nao_cpg.walk."
+                                            "params); a change takes effect at the next goal from standing", False)
         if control_hz <= 0:
             raise ParameterError(f"control_hz must be > 0, got {control_hz}")
         try:
-            params = WalkParameters(**gait)
+            params = WalkParameters(**self.gait)
         except ValueError as exc:
             raise ParameterError(f"walk parameters: {exc}") from None
+        self.control_hz, self.odometry_feedback = control_hz, feedback
         self.engine = WalkEngine(params, control_hz=control_hz, odometry_feedback=feedback)
-        self.ahead = Ahead(self.engine.step, 1.0 / control_hz, lookahead, lambda: self.engine.walking)
+        self.gait_changed = False
+        self.add_on_set_parameters_callback(self._check_gait)
+        self.add_post_set_parameters_callback(self._set_gait)
+        self.ahead = Ahead(lambda: self.engine.step(), 1.0 / control_hz, lookahead, lambda: self.engine.walking)
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.walking = StatePublisher(self, "~/walking")
         self.fallen = False
@@ -61,33 +67,54 @@ class WalkNode(Node):
         self.create_subscription(PoseStamped, "move_base_simple/goal", self._on_goal_pose, 10)
         self.feedback = feedback
         self.pose: tuple[float, float, float] | None = None  # the torso's (x, y, yaw) in odom, last seen
+        self.odom_goal: tuple[float, float, float] | None = None  # an odom goal, until the next odometry
         self.create_subscription(Odometry, "odom", self._on_odom, 10)
         self.create_service(Trigger, "~/stop", self._on_stop)
         self.was_walking = False
         self.goal = None  # a goal received while standing, applied with the next joint_states
 
+    def _check_gait(self, params) -> SetParametersResult:
+        """A set of gait parameters is refused, whole, if WalkParameters refuses what it makes."""
+        changed = {p.name: p.value for p in params if p.name in self.gait}
+        if changed:
+            try:
+                WalkParameters(**{**self.gait, **changed})
+            except (TypeError, ValueError) as exc:
+                return SetParametersResult(successful=False, reason=f"walk parameters: {exc}")
+        return SetParametersResult(successful=True)
+
+    def _set_gait(self, params) -> None:
+        changed = {p.name: p.value for p in params if p.name in self.gait}
+        if changed:
+            self.gait.update(changed)
+            self.gait_changed = True
+            self.get_logger().info(f"gait {', '.join(f'{k} {v}' for k, v in changed.items())}: from the next goal")
+
     def _on_move_to(self, msg: Pose2D) -> None:
         self._goal("move_to", msg.x, msg.y, msg.theta)
 
     def _on_goal_pose(self, msg: PoseStamped) -> None:
-        """A goal pose as naoqi_driver takes it (RViz's goal tool): in odom, or relative to the robot
-        in base_link / base_footprint (an empty frame_id counts as base_link); walked as moveTo."""
+        """A goal pose as naoqi_driver takes it (RViz's goal tool): in odom (placed against the next
+        odometry), or relative to the robot in base_link / base_footprint (an empty frame_id counts as
+        base_link); walked as moveTo."""
         frame = msg.header.frame_id.lstrip("/")
         p, q = msg.pose.position, msg.pose.orientation
         x, y, yaw = p.x, p.y, yaw_of_quaternion(q.x, q.y, q.z, q.w)
         if frame == "odom":
-            if self.pose is None:
-                self.get_logger().warning("move_base_simple/goal rejected: no odom yet to place an odom goal")
-                return
-            px, py, pyaw = self.pose
-            dx, dy = x - px, y - py
-            x, y, yaw = (math.cos(pyaw) * dx + math.sin(pyaw) * dy, -math.sin(pyaw) * dx + math.cos(pyaw) * dy,
-                         wrap_angle(yaw - pyaw))
-        elif frame not in ("", "base_link", "base_footprint"):
+            self.odom_goal = (x, y, yaw)  # placed against the next odometry (the first may not have come)
+        elif frame in ("", "base_link", "base_footprint"):
+            self._goal("move_to", x, y, yaw)
+        else:
             self.get_logger().warning(f"move_base_simple/goal rejected: frame_id {frame!r} is not odom, base_link "
                                       "or base_footprint")
-            return
-        self._goal("move_to", x, y, yaw)
+
+    def _place_odom_goal(self) -> None:
+        """The odom goal waiting, relative to the torso's pose now."""
+        (x, y, yaw), (px, py, pyaw) = self.odom_goal, self.pose
+        self.odom_goal = None
+        dx, dy = x - px, y - py
+        self._goal("move_to", math.cos(pyaw) * dx + math.sin(pyaw) * dy, -math.sin(pyaw) * dx + math.cos(pyaw) * dy,
+                   wrap_angle(yaw - pyaw))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         self._goal("move", msg.linear.x, msg.linear.y, msg.angular.z)
@@ -114,6 +141,8 @@ class WalkNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         q = msg.pose.pose.orientation
         self.pose = (msg.pose.pose.position.x, msg.pose.pose.position.y, yaw_of_quaternion(q.x, q.y, q.z, q.w))
+        if self.odom_goal is not None:
+            self._place_odom_goal()
         if self.feedback:
             self.engine.observe_torso(*self.pose, self.ahead.controller_time(stamp_seconds(msg.header.stamp)))
 
@@ -140,6 +169,10 @@ class WalkNode(Node):
             self.get_logger().warning(f"{self.goal[0]} rejected: the robot has fallen; reset_simulation first")
             self.goal = None
         if self.goal is not None:
+            if self.gait_changed:  # standing: the engine is built anew for the changed gait
+                self.engine = WalkEngine(WalkParameters(**self.gait), control_hz=self.control_hz,
+                                         odometry_feedback=self.odometry_feedback)
+                self.gait_changed = False
             known = set(self.engine.names)
             self.engine.reset({n: q for n, q in zip(msg.name, msg.position) if n in known})
             self.ahead.reset(t)

@@ -87,23 +87,37 @@ class _Recording:
         from geometry_msgs.msg import Pose2D
         from nav_msgs.msg import Odometry
         from std_msgs.msg import Bool
+        from trajectory_msgs.msg import JointTrajectory
 
         self.ros, self.log = ros, log
         self.driver = GraphDriver(graph, ros, "record", log)
         self.wait, self.trigger = self.driver.wait, self.driver.trigger
         self.odom = ros.listen(Odometry, "odom")
         self.walking = ros.listen(Bool, "walk_node/walking", maxlen=10, latched=True)
+        # the sim time the walk ended, exactly: the stamp of walk_node's first empty command after it
+        # (a loaded client reads odom seconds behind the sim, so the odom in hand when walking turns
+        # false is no measure of when it did)
+        self.t_goal: float | None = None
+        self.t_idle: float | None = None
+        self.moved = False
+        ros.subscribe(JointTrajectory, "joint_trajectory", self._on_command, raw=True)
         self.fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
         self.move_to = ros.publisher(Pose2D, "move_to")
         self.Pose2D = Pose2D
 
+    def _on_command(self, data: bytes) -> None:
+        from nao_cpg import cdr
+
+        t, joints = cdr.read_trajectory_head(data)
+        if self.t_goal is None or self.t_idle is not None or t < self.t_goal - 1e-6:
+            return
+        if joints:
+            self.moved = True
+        elif self.moved:
+            self.t_idle = t
+
     def has_fallen(self) -> bool:
         return self.fallen.last is not None and self.fallen.last.data
-
-    def stand(self, seconds: float) -> None:
-        odom = self.odom
-        t0 = stamp(odom.last)
-        self.wait(lambda: stamp(odom.last) - t0 >= seconds, 60.0 + 10 * seconds, f"no {seconds} s of sim time")
 
     def start(self, distance_m: float) -> tuple[tuple, float, str]:
         """With the physics paused: reset, start the recorder, hand walk_node the goal; unpause.
@@ -124,7 +138,8 @@ class _Recording:
         n_odom = odom.count
         trigger("unpause_physics", START_TIMEOUT)
         wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
-        return pose(odom.msgs[n_odom]), stamp(odom.msgs[n_odom]), message
+        self.t_goal = stamp(odom.msgs[n_odom])
+        return pose(odom.msgs[n_odom]), self.t_goal, message
 
     def follow(self, start: tuple, t_goal: float, walk_timeout_s: float) -> None:
         """Log the walk every 2 s of sim time until it ends (or the robot falls)."""
@@ -139,9 +154,13 @@ class _Recording:
             self.log(f"[record] t={last_print:6.2f} s  x={x - start[0]:+.3f} m  y={y - start[1]:+.3f} m")
 
     def finish(self, settle_s: float) -> None:
-        """Stand ``settle_s`` (unless fallen), pause, stop the recorder, unpause."""
+        """Stand ``settle_s`` from the walk's end (unless fallen), pause, stop the recorder, unpause."""
         if not self.has_fallen():
-            self.stand(settle_s)
+            self.wait(lambda: self.t_idle is not None or self.has_fallen(), 60.0, "no command from walk_node "
+                      "after the walk")
+            end = self.t_idle if self.t_idle is not None else stamp(self.odom.last)
+            self.wait(lambda: stamp(self.odom.last) >= end + settle_s, 60.0 + 10 * settle_s,
+                      f"no {settle_s} s of sim time after the walk")
         # paused first, so the bag ends on a whole tick: every topic's last message is the same tick's
         self.trigger("pause_physics", CALL_TIMEOUT)
         self.ros.spin_for(0.3)
