@@ -42,6 +42,7 @@ setup(
         "rosbags>=0.10,<0.12",
         "matplotlib>=3.7,<4",
         "PyYAML>=6,<7",
+        "tqdm>=4.60,<5",
     ],
     extras_require={
         "ros": ROS_WHEELS,

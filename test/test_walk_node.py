@@ -95,21 +95,27 @@ def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(walk_graph
         request = SetParameters.Request(parameters=[Parameter(name="step_period_s", value=v)])
         return ros.call(SetParameters, "walk_node/set_parameters", request, timeout=30.0).results[0]
 
-    moving: list[float] = []  # the sim time of each command that moved a joint (exact, however late it comes)
+    # each walk as walk_node's commands show it, in sim time (exact, however late this node reads them):
+    # a run of ticks whose commands move joints, ended by an idle (empty) command
+    runs: list[list[float]] = []  # [first, last] sim time of each run
+    idle = [0.0]  # the newest idle command's sim time
 
     def on_command(data: bytes) -> None:
         t, joints = cdr.read_trajectory_head(data)
-        if joints:
-            moving.append(t)
+        if not joints:
+            idle[0] = t
+        elif runs and t - runs[-1][1] < 0.015:
+            runs[-1][1] = t
+        else:
+            runs.append([t, t])
     ros.subscribe(JointTrajectory, "joint_trajectory", on_command, depth=5000, raw=True)
 
     def walk_s() -> float:
-        n = len(moving)
+        n = len(runs)
         pub.publish(Pose2D(x=0.3, y=0.0, theta=0.0))
-        assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
-        assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
-        ros.spin_for(0.5)  # the walk's last commands
-        return moving[-1] - moving[n]
+        assert ros.spin_until(lambda: len(runs) > n and idle[0] > runs[-1][1], WALK_TIMEOUT), graph.log("walk_node")
+        assert len(runs) == n + 1
+        return runs[-1][1] - runs[-1][0]
 
     odom, walking = walk_graph
     pub = ros.publisher(Pose2D, "move_to")

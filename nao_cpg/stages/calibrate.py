@@ -16,6 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from nao_cpg.progress import tracked
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool
 
 SAGITTAL = (0.3, 0.5, 0.7, 0.9, 1.1, 1.3, 1.5)
@@ -120,7 +121,7 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, sagi
         f"±{turn:g}) on {workers} worker(s)")
     wall0 = time.monotonic()
     with process_pool(workers, _init_worker, (cpg.to_dict(net),)) as pool:
-        walks = list(pool.map(_walk_task, specs))
+        walks = list(tracked(pool.map(_walk_task, specs), len(specs), "calibration walks"))
     straight, left, right = walks[0::3], walks[1::3], walks[2::3]
     for s, a, b, c in zip(sagittal, straight, left, right):
         log(f"[calibrate] sagittal {s:4.2f}: straight {_speed(a)}; turn {turn:g}: {_speed(b)}; "

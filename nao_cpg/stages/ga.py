@@ -15,6 +15,7 @@ from pathlib import Path
 
 from nao_cpg import ga
 from nao_cpg.graph import NodeGraph
+from nao_cpg.progress import bar
 from nao_cpg.stages import InputError, ResumeError, StageError, output_folder
 
 #: What a worker's sim_node runs with: lockstep (repeatable episodes), as fast as it can.
@@ -105,16 +106,20 @@ def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = 
         offset = log_path.stat().st_size if log_path.exists() else 0
         proc = graph.start("ga_node", params={**run.parameters, "workers": names, "output_dir": str(ga_dir)})
         said: list[str] = []
-        while True:
-            running = proc.poll() is None
-            lines, offset = _new_lines(log_path, offset)
-            said += lines
-            for line in lines:
-                if any(w in line for w in ("generation", "best", "dropped", "resum", "extending")):
-                    log(f"[ga] {_text(line)}")
-            if not running:
-                break
-            time.sleep(0.5)
+        with bar(generations + 1, "GA generations") as generations_done:
+            while True:
+                running = proc.poll() is None
+                lines, offset = _new_lines(log_path, offset)
+                said += lines
+                for line in lines:
+                    if any(w in line for w in ("generation", "best", "dropped", "resum", "extending")):
+                        log(f"[ga] {_text(line)}")
+                    done = re.search(r"generation (\d+)/\d+:", line)
+                    if done:
+                        generations_done.update(int(done.group(1)) + 1 - generations_done.n)
+                if not running:
+                    break
+                time.sleep(0.5)
         if proc.returncode != 0:
             raise _ga_node_failed(proc.returncode, said, log_path)
     return ga_dir

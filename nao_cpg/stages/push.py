@@ -42,6 +42,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 
+from nao_cpg.progress import tracked
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
 #: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
@@ -297,7 +298,8 @@ def _run_trials(specs: list, workers: int, init: tuple) -> list:
             _WORKER.pop("sim").close()
             _WORKER.clear()
     with process_pool(workers, _init_worker, init) as pool:
-        return list(pool.map(_trial, specs))  # one walk per task: an interrupt waits for none
+        return list(tracked(pool.map(_trial, specs), len(specs), "push walks"))  # a walk per task: an
+        # interrupt waits for none
 
 
 def _log_falls(results: list, wall: float, log: Callable[[str], Any]) -> None:

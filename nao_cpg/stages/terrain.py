@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 import numpy as np
 import yaml
 
+from nao_cpg.progress import tracked
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
 if TYPE_CHECKING:
@@ -321,7 +322,7 @@ def _simulate(jobs: dict, workers: int, timeout_s: float, cpg_doc: dict | None,
     with process_pool(workers) as pool:
         futures = {pool.submit(run_trial, g, ground, timeout_s, None if g == "reference" else cpg_doc): (g, ground)
                    for g, ground in jobs}
-        for fut in concurrent.futures.as_completed(futures):
+        for fut in tracked(concurrent.futures.as_completed(futures), len(futures), "terrain trials"):
             key = futures[fut]
             try:
                 results[key] = fut.result()
