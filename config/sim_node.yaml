@@ -20,3 +20,4 @@
     terrain_rough_amplitude_m: 0.01
     seed: 0
     solver_iterations: 50
+    tf_joints: true           # tf (where tf2_msgs is): the joints too; false when robot_state_publisher runs

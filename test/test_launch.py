@@ -14,6 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILES = sorted(p.name for p in (ROOT / "launch").glob("*.launch.py"))
 EXECUTABLES = {"sim_node", "walk_node", "recorder_node", "replay_node", "cpg_node", "ga_node"}
+OTHERS = {("rviz2", "rviz2"), ("robot_state_publisher", "robot_state_publisher")}  # a system ROS's
 
 
 def _console_scripts() -> set[str]:
@@ -56,12 +57,15 @@ def _standins() -> tuple[dict[str, types.ModuleType], list]:
     mods = {name: types.ModuleType(name) for name in (
         "launch", "launch.actions", "launch.conditions", "launch.substitutions", "launch.event_handlers",
         "launch.events", "launch.launch_description_sources", "launch_ros", "launch_ros.actions",
-        "launch_ros.substitutions")}
+        "launch_ros.substitutions", "launch_ros.parameter_descriptions")}
     mods["launch"].LaunchDescription = type("LaunchDescription", (_Recorded,), {})
     for name in ("DeclareLaunchArgument", "IncludeLaunchDescription", "OpaqueFunction", "RegisterEventHandler",
                  "EmitEvent"):
         setattr(mods["launch.actions"], name, type(name, (_Recorded,), {}))
     mods["launch.conditions"].IfCondition = type("IfCondition", (_Recorded,), {})
+    mods["launch.conditions"].UnlessCondition = type("UnlessCondition", (_Recorded,), {})
+    mods["launch.substitutions"].Command = type("Command", (_Recorded,), {})
+    mods["launch_ros.parameter_descriptions"].ParameterValue = type("ParameterValue", (_Recorded,), {})
     mods["launch.substitutions"].LaunchConfiguration = _Config
     mods["launch.substitutions"].PathJoinSubstitution = _Join
     mods["launch.event_handlers"].OnProcessExit = type("OnProcessExit", (_Recorded,), {})
@@ -125,6 +129,8 @@ def _walk(name: str, standins: tuple, given: set[str], seen: list) -> None:
         elif isinstance(value, (list, tuple)):
             for v in value:
                 check(v)
+        elif isinstance(value, _Recorded):  # a condition, a Command, a ParameterValue: what it is made of
+            check(list(value.args) + list(value.kwargs.values()))
 
     queue = list(entities)
     while queue:
@@ -132,8 +138,8 @@ def _walk(name: str, standins: tuple, given: set[str], seen: list) -> None:
         kind = type(e).__name__
         if kind == "Node":
             package, executable = e.kwargs["package"], e.kwargs["executable"]
-            assert (package, executable) == ("rviz2", "rviz2") or (package == "nao_cpg" and executable in EXECUTABLES
-                                                                     and executable in _console_scripts()), e.kwargs
+            assert (package, executable) in OTHERS or (package == "nao_cpg" and executable in EXECUTABLES
+                                                       and executable in _console_scripts()), e.kwargs
             for v in e.kwargs.values():
                 check(v)
             seen.append((name, executable))
@@ -168,9 +174,9 @@ def test_a_launch_file_builds_and_names_only_what_the_package_installs(name):
     seen: list = []
     _walk(name, _standins(), set(), seen)
     executables = [e for _, e in seen]
-    expected = {"sim.launch.py": ["sim_node", "rviz2"], "walk.launch.py": ["sim_node", "rviz2", "walk_node"],
-                "cpg_walk.launch.py": ["sim_node", "rviz2", "cpg_node"],
-                "record.launch.py": ["sim_node", "rviz2", "walk_node", "recorder_node"],
+    sim = ["sim_node", "robot_state_publisher", "rviz2"]
+    expected = {"sim.launch.py": sim, "walk.launch.py": sim + ["walk_node"], "cpg_walk.launch.py": sim + ["cpg_node"],
+                "record.launch.py": sim + ["walk_node", "recorder_node"],
                 "ga.launch.py": ["sim_node", "cpg_node", "sim_node", "cpg_node", "ga_node"]}[name]
     assert sorted(executables) == sorted(expected), executables
 

@@ -87,6 +87,8 @@ class SimNode(Node):
                                 check=number(0.0, 0.1)),
             seed=d("seed", 0, "random seed (rough terrain)", check=number(0, 2**32 - 1)))
         solver_iterations = d("solver_iterations", 50, "pybullet solver iterations", check=number(1, 1000))
+        self.tf_joints = d("tf_joints", True, "on tf: the joints' transforms and tf_static too (false: "
+                           "robot_state_publisher publishes them; odom -> base_footprint -> base_link stays here)")
         try:
             model.posture(posture)
         except KeyError as exc:
@@ -170,13 +172,15 @@ class SimNode(Node):
             self.get_logger().warning(f"TF is off: {exc}")
             return
         self.pub_tf = self.create_publisher(TFMessage, "tf", STREAM)
-        self.pub_tf_static = self.create_publisher(TFMessage, "tf_static", LATCHED)
-        self.pub_tf_static.publish(cdr.tf_message(0.0, self.tree.static()))  # static: valid at any time
+        if self.tf_joints:
+            self.pub_tf_static = self.create_publisher(TFMessage, "tf_static", LATCHED)
+            self.pub_tf_static.publish(cdr.tf_message(0.0, self.tree.static()))  # static: valid at any time
 
     def _publish_tf(self, t: float, torso) -> None:
         q, _, _ = self.sim.joint_state()
         transforms = self.tree.footprint(torso.position, torso.orientation)
-        transforms += self.tree.moving(dict(zip(self.sim.joint_names, q.tolist())))
+        if self.tf_joints:
+            transforms += self.tree.moving(dict(zip(self.sim.joint_names, q.tolist())))
         self.pub_tf.publish(cdr.tf_message(t, transforms))
 
     def publish_state(self) -> None:
