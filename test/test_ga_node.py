@@ -50,7 +50,10 @@ def killed_worker_run(module_graph, tmp_path_factory, ros_node):
 
     graph = module_graph
     out = tmp_path_factory.mktemp("ga_run")
-    progress = ros_node.listen(DiagnosticStatus, "ga_node/progress", latched=True)
+    from nao_cpg.client import Listener
+    from nao_cpg.nodes.ga_node import PROGRESS_QOS
+    progress = Listener(100)
+    ros_node.subscribe(DiagnosticStatus, "ga_node/progress", progress, PROGRESS_QOS)
     names = start_workers(graph, 2, "", out)
     ga = graph.start("ga_node", params={**SETTINGS, "workers": names, "output_dir": str(out)}, log="ga_node_1")
     _wait_for(lambda: "walking with the CPG" in graph.log("w1_cpg_node") or ga.poll() is not None, 180.0,
@@ -68,7 +71,7 @@ def test_the_progress_topic_follows_the_run_to_its_end(killed_worker_run):
     its values the log's (the best cost so far, the dropped worker)."""
     _, out, _, progress = killed_worker_run
     values = [{kv.key: kv.value for kv in m.values} for m in progress]
-    assert [v["generation"] for v in values][-4:] == ["0", "1", "2", "2"], [m.message for m in progress]
+    assert [v["generation"] for v in values] == ["0", "1", "2", "2"], [m.message for m in progress]
     last = progress[-1]
     assert last.message.startswith("done: generation 2/2") and last.level == last.OK
     rows = _rows(out)

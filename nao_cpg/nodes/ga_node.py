@@ -17,10 +17,14 @@ import threading
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from nao_cpg import ga
-from nao_cpg.nodes.common import LATCHED, ParameterError, declare, run_node
+from nao_cpg.nodes.common import ParameterError, declare, run_node
 from nao_cpg.nodes.episode import RosWorker, WorkerPool
+
+
+PROGRESS_QOS = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class GaNode(Node):
@@ -45,7 +49,8 @@ class GaNode(Node):
         self.episode_workers = [RosWorker(w, *timeouts, cop_margin=cop_margin) for w in self.workers]
         self.pool = WorkerPool(list(self.episode_workers), self.episode_s, self.fixed,
                                self.retries, log=self.get_logger().warning)
-        self.pub_progress = self.create_publisher(DiagnosticStatus, "~/progress", LATCHED)
+        # latched, and kept 10 deep: a reader that falls behind (or comes late) still gets each generation
+        self.pub_progress = self.create_publisher(DiagnosticStatus, "~/progress", PROGRESS_QOS)
 
     def report(self, p: ga.Progress) -> None:
         """One generation done: ~/progress says where the run is."""
