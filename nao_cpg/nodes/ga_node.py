@@ -6,7 +6,7 @@ checkpoint.json, best.yaml, fitness.png) and exits 0 when the run is complete, 1
 (no worker left), 2 on a bad parameter, 3 if ``output_dir`` holds a checkpoint it cannot resume
 (damaged, or of other settings). Started again on the same ``output_dir`` it resumes (and, with more
 ``generations``, extends a finished run). Its progress goes out on ``~/progress``
-(diagnostic_msgs/DiagnosticStatus, latched: `ros2 topic echo /ga_node/progress`) after each
+(diagnostic_msgs/DiagnosticStatus, transient local, the last 10: `ros2 topic echo /ga_node/progress`) after each
 generation and at the end.
 """
 from __future__ import annotations
