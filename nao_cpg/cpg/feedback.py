@@ -10,6 +10,7 @@ the CPG's modulation inputs as the place where feedback and descending commands 
 """
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 
@@ -51,7 +52,7 @@ class HeadingHold:
 
     def _lead(self, age: int) -> float:
         """How far the reference turned over the last ``age`` ticks."""
-        return sum(list(self.steps)[-age:]) if age > 0 else 0.0
+        return sum(itertools.islice(reversed(self.steps), age)) if age > 0 else 0.0
 
     def _trend(self) -> tuple[float, float]:
         """(heading, rate): the body's heading now (unwrapped, rad) and its turn (rad per tick). The

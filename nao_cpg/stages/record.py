@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from nao_cpg import cdr
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import StageError, output_folder
@@ -106,8 +107,6 @@ class _Recording:
         self.Pose2D = Pose2D
 
     def _on_command(self, data: bytes) -> None:
-        from nao_cpg import cdr
-
         t, joints = cdr.read_trajectory_head(data)
         if self.t_goal is None or self.t_idle is not None or t < self.t_goal - 1e-6:
             return
