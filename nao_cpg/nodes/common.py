@@ -21,10 +21,13 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, relia
 #: what a controller subscribes the sim's state with: only the newest is kept, stale ones are dropped
 NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
-#: what a per-tick topic is published with: a DDS writer keeping the last N drops the oldest sample even
-#: when a reliable reader has not got it yet, so N is 10 s of ticks, for a reader (a recorder on a
-#: loaded machine) that falls behind for a while
-STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+#: what a per-tick topic is published with. A reliable DDS writer keeping the last N drops the oldest
+#: sample even when a reader has not got it yet, and Fast DDS repairs a sample lost on the way only
+#: after its next heartbeat (every 3 s of wall time). N must hold more than 3 s of wall time at the
+#: fastest a sim runs (6.6x real time in process): 5000 ticks is 50 s of sim time, 7.5 s at that pace.
+#: With 1000, a recorder on a loaded CI machine lost the first 18 joint_states of a walk for good.
+STREAM_DEPTH = 5000
+STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
 
 #: a parameter check: the value -> None if acceptable, else what it must be ("must be > 0")
 Check = Callable[[Any], "str | None"]

@@ -29,14 +29,13 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
 from std_msgs.msg import String
 
 from nao_cpg import bag, cdr
 from nao_cpg.model.tf import TfTree, tf_of_joint_state, tf_of_odometry
-from nao_cpg.nodes.common import LATCHED, ParameterError, declare, run_node, spin_until_shutdown
+from nao_cpg.nodes.common import LATCHED, STREAM, ParameterError, declare, run_node, spin_until_shutdown
 from nao_cpg.nodes.messages import message_class
 
 TF_TYPE = bag.MSGTYPES["tf"]
@@ -63,7 +62,7 @@ class RecorderNode(Node):
                                  f"got {self.compression!r}")
         if not topics or topics == [""]:
             raise ParameterError("topics: give at least one topic to record")
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        qos = STREAM  # as deep as the writers keep
         self.writer: bag.BagWriter | None = None
         self.failure: str | None = None  # why the last recording ended by itself (a failed write)
         self.topics = []
