@@ -24,7 +24,8 @@ NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: what a per-tick topic is published with. A reliable DDS writer keeping the last N drops the oldest
 #: sample even when a reader has not got it yet, and Fast DDS repairs a sample lost on the way only
 #: after its next heartbeat (every 3 s of wall time). N must hold more than 3 s of wall time at the
-#: fastest a sim runs (6.6x real time in process): 5000 ticks is 50 s of sim time, 7.5 s at that pace.
+#: fastest a sim runs (10x real time in lockstep with a trivial controller): 5000 ticks is 50 s of sim
+#: time, 5 s of wall time at that pace (docs/environment.md: what the depth costs).
 #: With 1000, a recorder on a loaded CI machine lost the first 18 joint_states of a walk for good.
 STREAM_DEPTH = 5000
 STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
