@@ -72,19 +72,19 @@ class GraphClient:
     its own context)."""
 
     def __init__(self, name: str = "nao_cpg_client", env: dict | None = None, namespace: str = "",
-                 context=None, events: bool = False):
+                 context=None):
         """``env``: a graph's environment (``NodeGraph.env``) whose DDS settings (domain id, discovery,
         the loopback-only Fast DDS profile: ``graph.DDS_ENV_KEYS``) this process takes on (in
         os.environ: rclpy and Fast DDS read them at init), so it joins that graph as one of it.
         ``namespace``: the node's, against which relative topic and service names resolve.
         ``context``: an initialised rclpy context to make the node in (a node process's own, which
         the client then leaves running at ``close()``); default: a context of the client's own.
-        ``events``: spin with rclpy's EventsExecutor where there is one (``nodes.common.make_executor``),
-        a third of the single-threaded executor's cost per message, for a client that takes every tick."""
+        It spins with rclpy's EventsExecutor where there is one (``nodes.common.make_executor``): a
+        third of the single-threaded executor's cost per message, and a client that follows a walk
+        takes every tick."""
         import os
 
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from nao_cpg.graph import DDS_ENV_KEYS
@@ -101,7 +101,7 @@ class GraphClient:
             rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         self.context = context
         self.node = rclpy.create_node(name, namespace=namespace, context=context, start_parameter_services=False)
-        self.executor = make_executor(context) if events else SingleThreadedExecutor(context=context)
+        self.executor = make_executor(context)
         self.executor.add_node(self.node)
         self._entities: list = []
         self._clients: dict = {}  # service name -> client

@@ -219,7 +219,7 @@ class RosWorker:
         """``cop_margin``: watch support_margin (EpisodeResult.cop_margin_m)."""
         self.ns = "/" + namespace.strip("/")
         self.call_timeout_s, self.learn_timeout_s = call_timeout_s, learn_timeout_s
-        self.ros = GraphClient("ga_episodes", namespace=self.ns, context=rclpy.get_default_context(), events=True)
+        self.ros = GraphClient("ga_episodes", namespace=self.ns, context=rclpy.get_default_context())
         self.driver = EpisodeDriver(self.ros, stall_s, cop_margin)
         self._matched = False
 
