@@ -46,7 +46,7 @@ setup(
     ],
     extras_require={
         "ros": ROS_WHEELS,
-        "test": ["pytest>=7,<10", "pytest-xdist>=3.5,<4", "ruff>=0.6,<1", "colcon-common-extensions>=0.3,<0.4"],
+        "test": ["pytest>=7,<10", "pytest-xdist>=3.8,<4", "ruff>=0.6,<1", "colcon-common-extensions>=0.3,<0.4"],
     },
     zip_safe=True,
     maintainer="nao_cpg developers",

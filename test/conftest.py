@@ -107,7 +107,8 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
 # The files that take longest go first: ``./run test`` hands whole files to its processes in
-# collection order, and a long file started last would leave one process working alone at the end.
+# collection order (--no-loadscope-reorder: by default xdist sends the files with most tests first),
+# and a long file started last would leave one process working alone at the end.
 # The graph pass's order is by the wall seconds each file took in it (2026-12-20: test_demo 80-160,
 # test_sim_node 135, test_cmd_vel ~120 with the course, test_ga_node 93, test_recorder_replay 84, ...).
 LONGEST_FIRST = ("test_demo.py", "test_sim_node.py", "test_cmd_vel.py", "test_ga_node.py", "test_recorder_replay.py",
