@@ -109,12 +109,15 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 # The files that take longest go first: ``./run test`` hands whole files to its processes in
 # collection order (--no-loadscope-reorder: by default xdist sends the files with most tests first),
 # and a long file started last would leave one process working alone at the end.
-# The graph pass's order is by the wall seconds each file took in it (2026-12-20: test_demo 80-160,
-# test_sim_node 135, test_cmd_vel ~120 with the course, test_ga_node 93, test_recorder_replay 84, ...).
-LONGEST_FIRST = ("test_demo.py", "test_sim_node.py", "test_cmd_vel.py", "test_ga_node.py", "test_recorder_replay.py",
-                 "test_walk_stage.py", "test_record.py", "test_network.py", "test_cli.py", "test_cpg_node.py",
-                 "test_recorder_faults.py", "test_falls.py", "test_walk_node.py", "test_colcon.py",
-                 "test_realtime.py", "test_walk.py", "test_push.py", "test_terrain.py")
+# Each pass's order is by the wall seconds each file took in it (measured 2026-12-20). The graph
+# pass: test_demo 131, test_recorder_replay 127, test_sim_node 103, test_cmd_vel 102, test_ga_node 68,
+# ... The first pass: test_realtime 82 (real time: it leaves the other processes the cores), test_walk 29,
+# test_bad_input 25, test_recorder_replay's real-time test 24, test_cpg_walk 22, test_sim 22, ...
+LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_recorder_replay.py", "test_sim_node.py", "test_cmd_vel.py",
+                 "test_ga_node.py", "test_walk_stage.py", "test_record.py", "test_network.py", "test_walk_node.py",
+                 "test_recorder_faults.py", "test_cli.py", "test_cpg_node.py", "test_falls.py", "test_colcon.py",
+                 "test_walk.py", "test_bad_input.py", "test_cpg_walk.py", "test_sim.py", "test_push.py",
+                 "test_terrain.py", "test_bag_recovery.py", "test_figures.py", "test_cpg.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

@@ -166,9 +166,10 @@ def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path):
     graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model), "autostart": True})
     odom = ros.listen(Odometry, "odom")
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
-    assert ros.spin_until(lambda: running.last is not None and running.last.data, 120.0), graph.log("cpg_node")
-    assert model.is_file() and cpg.load(model).joints == WALK_JOINTS
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
+    assert ros.spin_until(lambda: running.last is not None and running.last.data and fallen.last is not None,
+                          120.0), graph.log("cpg_node")
+    assert model.is_file() and cpg.load(model).joints == WALK_JOINTS
     # (the odom in hand when running turns true can be seconds old on a loaded machine: the walk is
     # judged by where it gets, from the start at the origin)
     assert ros.spin_until(lambda: odom.last is not None and (odom.last.pose.pose.position.x > 0.2
