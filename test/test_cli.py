@@ -20,9 +20,10 @@ def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path, s
     proc = subprocess.Popen([str(NAO_CPG), "demo", "--distance", "20", "--output", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        deadline = time.monotonic() + 120
+        deadline, said = time.monotonic() + 120, []
         while " x=" not in (line := proc.stdout.readline()) and time.monotonic() < deadline:
-            assert line or proc.poll() is None, "demo ended before the robot walked"
+            said.append(line)
+            assert line or proc.poll() is None, "demo ended before the robot walked:\n" + "".join(said)
         assert node_processes_under(out), "the demo's nodes are not running"
         proc.send_signal(sig)
         rest, _ = proc.communicate(timeout=120)  # the graph ends node by node, each SIGINT then SIGTERM then SIGKILL

@@ -326,7 +326,9 @@ class CpgNode(Node):
             return
         self.measured = dict(zip(names, position.tolist()))
         t = seconds(sec, nanosec)
-        if self.start_pending:
+        # begin once a sim takes the commands: until a lockstep sim has found this node it does not
+        # wait for it, and a walk begun then has its first ticks run past it
+        if self.start_pending and self.pub_cmd.get_subscription_count() > 0:
             self.start_pending = False
             self.report(*self.begin(t))
         names, times, q = (), (), ()
