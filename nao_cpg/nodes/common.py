@@ -209,6 +209,10 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], int | None] | N
             return 0
         node = None
         return 130
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # a signal shut rclpy down while the node was being made: a clean end
     finally:
         if node is not None:
             close = getattr(node, "close", None)
