@@ -25,10 +25,7 @@ def generate_launch_description():
         DeclareLaunchArgument("rviz", default_value="false", description="start RViz on config/nao.rviz"),
         DeclareLaunchArgument("tf_joints", default_value="true",
                               description="sim_node puts the joints on tf (false: robot_state_publisher does)"),
-        Node(package="nao_cpg", executable="sim_node", namespace=LaunchConfiguration("namespace"), output="screen",
-             parameters=[LaunchConfiguration("sim_params"), {"lockstep": LaunchConfiguration("lockstep"),
-                                                           "use_sim_time": LaunchConfiguration("use_sim_time"),
-                                                           "tf_joints": LaunchConfiguration("tf_joints")}]),
+        # the nodes of other packages first: a launch that cannot find one stops before it starts ours
         Node(package="robot_state_publisher", executable="robot_state_publisher",
              namespace=LaunchConfiguration("namespace"), condition=UnlessCondition(LaunchConfiguration("tf_joints")),
              parameters=[{"robot_description": ParameterValue(
@@ -37,4 +34,8 @@ def generate_launch_description():
         Node(package="rviz2", executable="rviz2", condition=IfCondition(LaunchConfiguration("rviz")),
              arguments=["-d", PathJoinSubstitution([share, "config", "nao.rviz"])],
              parameters=[{"use_sim_time": LaunchConfiguration("use_sim_time")}]),
+        Node(package="nao_cpg", executable="sim_node", namespace=LaunchConfiguration("namespace"), output="screen",
+             parameters=[LaunchConfiguration("sim_params"), {"lockstep": LaunchConfiguration("lockstep"),
+                                                           "use_sim_time": LaunchConfiguration("use_sim_time"),
+                                                           "tf_joints": LaunchConfiguration("tf_joints")}]),
     ])
