@@ -399,6 +399,16 @@ def test_ctrl_c_while_a_node_still_imports_ends_it_quietly(graph, executable):
         assert rc == 0 and "Traceback" not in graph.log(log), (library, rc, graph.log(log)[-3000:])
 
 
+def test_sigusr1_prints_where_each_thread_is_and_the_node_goes_on(graph, ros):
+    s = start_sim(graph, ros, "/usr1")
+    s.wait_first()
+    s.proc.send_signal(signal.SIGUSR1)
+    assert ros.spin_until(lambda: "(most recent call first)" in s.log() and "in spin" in s.log(), 10.0), s.log()[-3000:]
+    n = s.js.count
+    assert ros.spin_until(lambda: s.js.count > n + 10, 30.0), "no joint_states after SIGUSR1"
+    s.alive()
+
+
 class SineController:
     """Answers every joint_states with a setAngles command for LShoulderPitch computed from the state's
     stamp (the tick since the first state it answers), copying the stamp into the command's header."""

@@ -2,10 +2,14 @@
 ``main``. A node takes about a second to import (rclpy, numpy, pybullet, numba); Ctrl-C or SIGTERM in
 that second ends the process quietly, as it does once the node runs, instead of with a
 KeyboardInterrupt traceback (or rclpy's "The C extension ... failed to import" when it lands inside
-rclpy's own import). Only ``signal`` and ``importlib`` are imported here.
+rclpy's own import). SIGUSR1 prints every thread's stack to the process's stderr and the node goes
+on: ``nao_cpg.graph.NodeGraph.end`` sends it to a process that ignored SIGINT and SIGTERM before it
+kills it, so a hung node's log says where it hung. Only ``faulthandler``, ``signal`` and
+``importlib`` are imported here.
 """
 from __future__ import annotations
 
+import faulthandler
 import importlib
 import signal
 
@@ -19,6 +23,7 @@ class _Interrupted(BaseException):
 def _run(module: str, interrupted_code: int = 0) -> int:
     """``nao_cpg.nodes.<module>.main()``; ``interrupted_code``: the exit code of a process ended by a
     signal before its main ran (what the node's main returns on one)."""
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     came: list[int] = []
 
     def interrupted(signum, frame):
