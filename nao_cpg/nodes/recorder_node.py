@@ -236,9 +236,7 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: no KeyboardInterrupt in the
-    # middle of a bag write
-    return run_node(RecorderNode, spin_until_shutdown, args, signals="shutdown")
+    return run_node(RecorderNode, spin_until_shutdown, args)
 
 
 if __name__ == "__main__":
