@@ -55,12 +55,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "sim_node = nao_cpg.nodes.entry:sim_node",
-            "walk_node = nao_cpg.nodes.entry:walk_node",
-            "recorder_node = nao_cpg.nodes.entry:recorder_node",
-            "replay_node = nao_cpg.nodes.entry:replay_node",
-            "cpg_node = nao_cpg.nodes.entry:cpg_node",
-            "ga_node = nao_cpg.nodes.entry:ga_node",
+            "sim_node = nao_cpg.nodes.sim_node:main",
+            "walk_node = nao_cpg.nodes.walk_node:main",
+            "recorder_node = nao_cpg.nodes.recorder_node:main",
+            "replay_node = nao_cpg.nodes.replay_node:main",
+            "cpg_node = nao_cpg.nodes.cpg_node:main",
+            "ga_node = nao_cpg.nodes.ga_node:main",
             "nao-cpg = nao_cpg.cli:main",
         ],
     },

@@ -199,10 +199,8 @@ class NodeGraph:
 
     @staticmethod
     def end(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-        """SIGINT, then SIGTERM, then SIGUSR1 (a node prints its threads' stacks: where it hangs) and
-        SIGKILL: the process's exit code."""
-        steps = ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGUSR1, 1.0), (signal.SIGKILL, 5.0))
-        for sig, wait in steps:
+        """SIGINT, then SIGTERM, then SIGKILL: the process's exit code."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
             if proc.poll() is not None:
                 break
             try:

@@ -370,45 +370,6 @@ def test_sigint_and_sigterm_end_the_node_cleanly(graph, ros):
         assert "Traceback" not in s.log(), f"traceback after {sig.name}:\n{s.log()[-3000:]}"
 
 
-def _loaded(pid: int, library: str) -> bool:
-    try:
-        with open(f"/proc/{pid}/maps") as maps:
-            return library in maps.read()
-    except OSError:
-        return False
-
-
-# the shared libraries a node process loads, in the order it imports them: a Ctrl-C once one is
-# mapped lands in the middle of the node's imports (rclpy's C extension, numpy's)
-IMPORTING = ("_rclpy_pybind11", "_multiarray_umath")
-
-
-@pytest.mark.parametrize("executable", ["sim_node", "cpg_node"])
-def test_ctrl_c_while_a_node_still_imports_ends_it_quietly(graph, executable):
-    for k, library in enumerate(IMPORTING):
-        log = f"early_{executable}_{k}"
-        proc = graph.start(executable, namespace=f"/early_{k}", log=log)
-        deadline = time.monotonic() + START_TIMEOUT
-        while not _loaded(proc.pid, library) and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.002)
-        proc.send_signal(signal.SIGINT)
-        try:
-            rc = proc.wait(20.0)
-        except Exception:
-            pytest.fail(f"{executable} did not end within 20 s of a Ctrl-C once {library} was loaded")
-        assert rc == 0 and "Traceback" not in graph.log(log), (library, rc, graph.log(log)[-3000:])
-
-
-def test_sigusr1_prints_where_each_thread_is_and_the_node_goes_on(graph, ros):
-    s = start_sim(graph, ros, "/usr1")
-    s.wait_first()
-    s.proc.send_signal(signal.SIGUSR1)
-    assert ros.spin_until(lambda: "(most recent call first)" in s.log() and "in spin" in s.log(), 10.0), s.log()[-3000:]
-    n = s.js.count
-    assert ros.spin_until(lambda: s.js.count > n + 10, 30.0), "no joint_states after SIGUSR1"
-    s.alive()
-
-
 class SineController:
     """Answers every joint_states with a setAngles command for LShoulderPitch computed from the state's
     stamp (the tick since the first state it answers), copying the stamp into the command's header."""

@@ -170,7 +170,7 @@ class LogThrottle:
 
 
 def run_node(factory: Callable[[], Node], spin: Callable[[Node], int | None] | None = None,
-             args: list[str] | None = None, signals: str = "shutdown") -> int:
+             args: list[str] | None = None, signals: str = "rclpy") -> int:
     """Create the node, run it (``spin(node)``, whose int answer is the exit code, or ``rclpy.spin``)
     and end cleanly on Ctrl-C/SIGTERM; the node's ``close()`` (if it has one) runs before it is destroyed.
 
@@ -178,16 +178,15 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], int | None] | N
     FileNotFoundError, KeyError) while constructing, stops the process with exit code 2 and a line
     that names the problem. What Ctrl-C (SIGINT) and SIGTERM do, by ``signals``:
 
-    * ``"shutdown"``: rclpy's handlers shut rclpy down; the spin ends, exit 0. Ctrl-C raises no
-      KeyboardInterrupt: raised out of the EventsExecutor while it holds callbacks, one aborts the
-      process ("Destroying callback manager with callbacks remaining", exit -6: a sim_node on a slow
-      machine), and in recorder_node it would land in the middle of a bag write.
+    * ``"rclpy"``: rclpy's handlers shut rclpy down; the spin ends, exit 0.
+    * ``"shutdown"``: the same, but Ctrl-C raises no KeyboardInterrupt (which the EventsExecutor
+      would raise inside a callback, in the middle of a bag write, say).
     * ``"interrupt"``: no rclpy handlers (they would shut the context down under the feet of
       threads waiting for answers, which then never come); both signals raise KeyboardInterrupt in
       the main thread and end the process with 130, the node left to the process exit (threads may
       still be spinning parts of it)."""
-    if signals not in ("shutdown", "interrupt"):
-        raise ValueError(f"signals must be 'shutdown' or 'interrupt', got {signals!r}")
+    if signals not in ("rclpy", "shutdown", "interrupt"):
+        raise ValueError(f"signals must be 'rclpy', 'shutdown' or 'interrupt', got {signals!r}")
     if signals == "shutdown":  # installed before rclpy.init, whose handler then runs first and calls this one
         signal.signal(signal.SIGINT, lambda *_: rclpy.try_shutdown())
     try:
@@ -210,10 +209,6 @@ def run_node(factory: Callable[[], Node], spin: Callable[[Node], int | None] | N
             return 0
         node = None
         return 130
-    except Exception:
-        if rclpy.ok():
-            raise
-        return 0  # a signal shut rclpy down while the node was being made: a clean end
     finally:
         if node is not None:
             close = getattr(node, "close", None)

@@ -236,7 +236,9 @@ class RecorderNode(Node):
 
 
 def main(args=None) -> int:
-    return run_node(RecorderNode, spin_until_shutdown, args)
+    # Ctrl-C ends the process like SIGTERM does, by shutting rclpy down: no KeyboardInterrupt in the
+    # middle of a bag write
+    return run_node(RecorderNode, spin_until_shutdown, args, signals="shutdown")
 
 
 if __name__ == "__main__":
