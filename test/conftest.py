@@ -113,10 +113,13 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 # pass: test_demo 131, test_recorder_replay 127, test_sim_node 103, test_cmd_vel 102, test_ga_node 68,
 # ... The first pass: test_realtime 82 (real time: it leaves the other processes the cores), test_walk 29,
 # test_bad_input 25, test_recorder_replay's real-time test 24, test_cpg_walk 22, test_sim 22, ...
-LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_recorder_replay.py", "test_sim_node.py", "test_cmd_vel.py",
-                 "test_ga_node.py", "test_walk_stage.py", "test_record.py", "test_network.py", "test_walk_node.py",
-                 "test_recorder_faults.py", "test_cli.py", "test_cpg_node.py", "test_falls.py", "test_colcon.py",
-                 "test_walk.py", "test_bad_input.py", "test_cpg_walk.py", "test_sim.py", "test_push.py",
+# The first pass has two real-time files, test_realtime and test_recorder_replay (one test), which
+# must not run at once. xdist hands each of its 2 processes one file, then one more each: files 1
+# and 3 go to the first process, one after the other, so test_walk stands between them.
+LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_walk.py", "test_recorder_replay.py", "test_sim_node.py",
+                 "test_cmd_vel.py", "test_ga_node.py", "test_walk_stage.py", "test_record.py", "test_network.py",
+                 "test_walk_node.py", "test_recorder_faults.py", "test_cli.py", "test_cpg_node.py", "test_falls.py",
+                 "test_colcon.py", "test_bad_input.py", "test_cpg_walk.py", "test_sim.py", "test_push.py",
                  "test_terrain.py", "test_bag_recovery.py", "test_figures.py", "test_cpg.py")
 
 
