@@ -27,8 +27,7 @@ NEWEST = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 #: fastest a sim runs (10x real time in lockstep with a trivial controller): 5000 ticks is 50 s of sim
 #: time, 5 s of wall time at that pace (docs/environment.md: what the depth costs).
 #: With 1000, a recorder on a loaded CI machine lost the first 18 joint_states of a walk for good.
-STREAM_DEPTH = 5000
-STREAM = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+STREAM = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 
 #: a parameter check: the value -> None if acceptable, else what it must be ("must be > 0")
 Check = Callable[[Any], "str | None"]

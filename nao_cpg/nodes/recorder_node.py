@@ -62,7 +62,6 @@ class RecorderNode(Node):
                                  f"got {self.compression!r}")
         if not topics or topics == [""]:
             raise ParameterError("topics: give at least one topic to record")
-        qos = STREAM  # as deep as the writers keep
         self.writer: bag.BagWriter | None = None
         self.failure: str | None = None  # why the last recording ended by itself (a failed write)
         self.topics = []
@@ -76,7 +75,7 @@ class RecorderNode(Node):
                 raise ParameterError(f"topics: {exc}") from None
             name = self.resolve_topic_name(spec.split("=")[0])  # the resolved name goes in the bag
             events = SubscriptionEventCallbacks(matched=partial(self._on_matched, name))
-            sub = self.create_subscription(cls, name, partial(self._on_message, name, msgtype), qos, raw=True,
+            sub = self.create_subscription(cls, name, partial(self._on_message, name, msgtype), STREAM, raw=True,
                                            event_callbacks=events)
             self.topics.append(name)
             self.readers.append((name, msgtype, sub))
