@@ -137,6 +137,34 @@ def test_after_a_push_the_body_rhythm_restores_the_coordination_between_the_join
         assert np.abs(after.phase_lags()).max() < 0.01
 
 
+def _cycle_by_body_phase(walker, ticks: int, grid) -> list:
+    """The walker's output as a function of the body phase Θ (mod 2π, on ``grid``) over the cycle that
+    follows each tick in ``ticks``."""
+    q, theta, cycles = [], [], []
+    for k in range(max(ticks) + 200):
+        q.append(walker.step())
+        theta.append(np.nan if walker.cpg.body_phase is None else walker.cpg.body_phase)
+    q, theta = np.array(q), np.array(theta)
+    for k in ticks:
+        phase = np.mod(theta[k:k + 100], 2 * math.pi)  # a little more than a cycle: each phase once
+        order = np.argsort(phase)
+        cycles.append(np.array([np.interp(grid, phase[order], q[k:k + 100, j][order]) for j in range(q.shape[1])]))
+    return cycles
+
+
+@pytest.mark.parametrize("body_tau, drift", [(0.0, (0.02, 1.0)), (4.0, (0.0, 1e-3))])
+def test_the_body_rhythm_walks_one_gait_cycle_after_cycle_with_no_drift_of_its_shape(net, body_tau, drift):
+    from nao_cpg.cpg.walker import Walker
+    # learned, each harmonic is a little off its whole multiple of the fundamental: alone, the
+    # joints' waveforms slide out of shape; on the body rhythm they are whole multiples of it
+    walker = Walker(net, net.offset, DT, Feedback(body_tau=body_tau))
+    grid = np.linspace(0.3, 5.9, 60)
+    early, late = _cycle_by_body_phase(walker, [1000, 6000], grid)
+    change = np.abs(late - early).max()
+    print(f"body_tau {body_tau}: the gait cycle 50 s on differs from the one at 10 s by {change:.4f} rad at most")
+    assert drift[0] <= change < drift[1]
+
+
 def _walk(net, drive: Drive, seconds: float = 12.0):
     return drive_walk(net, drive, seconds, Feedback(body_tau=4.0))
 

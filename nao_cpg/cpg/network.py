@@ -278,6 +278,18 @@ class HopfCpg:
         theta = float(self.theta0[0])
         self._body = theta, float(self.omega[:, 0].mean()), self.theta0 - theta
 
+    def whole_harmonics(self) -> None:
+        """Every oscillator at a whole multiple of one frequency Ω, the mean learned ω₀: ωᵢ ←
+        round(ωᵢ/ω₀)·Ω. Learning leaves each ωᵢ a little off its multiple (|ωᵢ/ω₀ − i| up to 0.002 for the
+        shipped walk), so the reproduced waveform is not quite periodic: each harmonic slides against
+        the fundamental at (ωᵢ/ω₀ − i)·ω₀, and over a minute the gait's shape drifts by a few
+        hundredths of a radian (docs/cpg.md, "One rhythm for the body"). Locked to the body rhythm
+        (``body_tau``), the walker takes them whole, so its gait repeats exactly."""
+        omega = self.omega
+        self.omega = np.round(omega / omega[:, :1]) * float(omega[:, 0].mean())
+        if self._body is not None:
+            self._body = (self._body[0], float(self.omega[0, 0]), self._body[2])
+
     @property
     def body_phase(self) -> float | None:
         """Θ, the body rhythm's phase (rad, unwrapped), None before reproduction formed it."""

@@ -29,7 +29,8 @@ from .player import CpgPlayer
 class Feedback:
     """Which feedback acts, with its gains (0 = off).
 
-    body_tau: the body rhythm's pull on each joint's phase (1/s, ``HopfCpg.form_body``).
+    body_tau: the body rhythm's pull on each joint's phase (1/s, ``HopfCpg.form_body``); on (> 0), every
+        oscillator runs at a whole multiple of the body's frequency (``HopfCpg.whole_harmonics``).
     heading_kp, heading_ki: the heading hold's gains (turn input per rad, per rad·s).
     phase_reset: the fraction of the body phase's error at a foot contact that is corrected at once.
     balance_pitch, balance_roll: ankle pitch / roll offset per rad/s of torso pitch / roll rate beyond
@@ -112,6 +113,8 @@ class Walker:
         self._turn = 0.0  # the turn input the hips move with (the filtered target + the heading hold)
         walker = net.copy()
         walker.body_tau = feedback.body_tau
+        if feedback.body_tau > 0:
+            walker.whole_harmonics()
         self.player = CpgPlayer(walker, start_posture, dt, move_s=move_s, ramp_cycles=ramp_cycles)
         self.drive = DriveFilter(1.0 / net.fundamental_hz, settle_cycles, start=start)
         self.feedback = feedback
