@@ -199,6 +199,19 @@ class GraphClient:
         {"sub": self.node.destroy_subscription, "pub": self.node.destroy_publisher,
          "client": self.node.destroy_client}[kind](entity)
 
+    @contextmanager
+    def scoped(self):
+        """A block whose subscriptions, publishers and clients are destroyed at its end. What a client
+        no longer reads must go: the EventsExecutor takes every message in arrival order, so a client
+        that falls behind a fast lockstep sim on topics it no longer needs delays what it does need
+        without end (a new subscription heard nothing for 60 s on a loaded machine)."""
+        first = len(self._entities)
+        try:
+            yield self
+        finally:
+            for item in reversed(self._entities[first:]):
+                self.destroy(item[1])
+
     def release(self) -> None:
         """Destroy every subscription, publisher and client made here, and drop what they had queued."""
         for item in reversed(self._entities):

@@ -56,8 +56,8 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     # what this node hears, as the bytes it was sent: converting each to a message object as it
     # comes lets a loaded machine's node fall more than the sim's 10 s of history behind
     js, odom, cmds = _RawListener(JointState), _RawListener(Odometry), _RawListener(JointTrajectory)
-    for listener, topic in ((js, "joint_states"), (odom, "odom"), (cmds, "joint_trajectory")):
-        ros.subscribe(listener.msg_type, topic, listener.data.append, depth=5000, raw=True)
+    subscriptions = [ros.subscribe(listener.msg_type, topic, listener.data.append, depth=5000, raw=True)
+                     for listener, topic in ((js, "joint_states"), (odom, "odom"), (cmds, "joint_trajectory"))]
     assert ros.spin_until(lambda: js.data and odom.data and cmds.data, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
     assert not walked.fallen
@@ -102,7 +102,9 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
         assert abs(counts[topic] - len(states.t)) <= 1, (topic, counts[topic], len(states.t))
 
     # the same command again records the same walk, bit for bit (only the standing after it, timed
-    # by this node's wall clock, may be longer or shorter)
+    # by this node's wall clock, may be longer or shorter); what this node no longer reads, it drops
+    for sub in subscriptions:
+        ros.destroy(sub)
     walked2 = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
     again = bag.joint_states(walked2.bag)
     n = min(len(again.t), len(states.t))

@@ -172,6 +172,9 @@ def test_recording_holds_what_a_subscriber_received(sim, ros, call, module_graph
     pub = ros.publisher(JointTrajectory, name("joint_trajectory"))
     assert ros.wait_for_subscriber(pub)
     ros.spin_for(0.2)  # our joint_trajectory publisher discovered by the recorder too
+    # the latched robot_description, which tf needs, comes on its own time (late on a loaded machine)
+    assert ros.spin_until(lambda: "robot_description: " in module_graph.log("recorder_node"), 60.0), \
+        module_graph.log("recorder_node")
     resp = trigger(call, "recorder_node/start")
     start = {k: v.count for k, v in listeners.items()}
     sent = []

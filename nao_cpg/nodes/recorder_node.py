@@ -122,6 +122,8 @@ class RecorderNode(Node):
         except Exception as exc:  # a URDF this tree cannot take: the bags go without TF, the node lives on
             self.get_logger().error(f"robot_description: {exc}; recording without tf")
             return
+        if self.tree is None:
+            self.get_logger().info(f"robot_description: {len(tree.joints)} joints; tf recorded with joint_states and odom")
         self.tree, self.description, self.description_written = tree, data, False
         self._write_description()
 
@@ -173,7 +175,8 @@ class RecorderNode(Node):
         self.writer, self.failure = writer, None
         self.description_written = False
         self._write_description()
-        self.get_logger().info(f"recording to {writer.path}")
+        late = "; no robot_description yet: tf from when it comes" if self.tf_sources and self.tree is None else ""
+        self.get_logger().info(f"recording to {writer.path}{late}")
         return True, f"recording to {writer.path}"
 
     def _drain(self, write: bool) -> None:

@@ -175,15 +175,17 @@ def walk_and_record(graph: NodeGraph, ros, distance_m: float, settle_s: float = 
     service fails or something does not happen in time."""
     from nao_cpg.client import ClientError
 
-    rec = _Recording(graph, ros, log)
-    try:
-        start, t_goal, message = rec.start(distance_m)
-        log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
-        rec.follow(start, t_goal, walk_timeout_s)
-        rec.finish(settle_s)
-    except ClientError as exc:
-        raise rec.driver.failed(str(exc)) from None
-    walked, walking_from = _walked(Path(message.removeprefix("recording to ")), rec.has_fallen())
+    with ros.scoped():  # its subscriptions end with it
+        rec = _Recording(graph, ros, log)
+        try:
+            start, t_goal, message = rec.start(distance_m)
+            log(f"[record] moveTo({distance_m}, 0, 0) from t={t_goal:.2f} s")
+            rec.follow(start, t_goal, walk_timeout_s)
+            rec.finish(settle_s)
+        except ClientError as exc:
+            raise rec.driver.failed(str(exc)) from None
+        fallen = rec.has_fallen()
+    walked, walking_from = _walked(Path(message.removeprefix("recording to ")), fallen)
     if walking_from is None or walking_from > walked.t_goal + 0.025:
         log(f"[record] warning: walk_node started walking at t={walking_from} s, not on the first tick "
             f"(t={walked.t_goal:.2f} s): the move_to arrived late, this bag is not reproducible bit for bit")
