@@ -123,7 +123,7 @@ class RecorderNode(Node):
             self.get_logger().error(f"robot_description: {exc}; recording without tf")
             return
         if self.tree is None:
-            self.get_logger().info(f"robot_description: {len(tree.joints)} joints; tf recorded with joint_states and odom")
+            self.get_logger().info(f"robot_description: {len(tree.joints)} joints; tf recorded with its sources")
         self.tree, self.description, self.description_written = tree, data, False
         self._write_description()
 
