@@ -181,13 +181,18 @@ class RecorderNode(Node):
 
     def _drain(self, write: bool) -> None:
         """Take the messages waiting in the subscriptions' queues: into the bag (``write``), as the
-        executor would have, or away."""
-        for topic, msgtype, sub in self.readers:
-            while True:
+        executor would have, or away. One from each topic in turn, until a round finds none: a sim
+        publishes every topic each tick, so all topics end on the same tick, give or take one, even
+        while it runs on (taken one topic after another, a loaded recorder ended them 4 ticks apart)."""
+        taken_any = True
+        while taken_any:
+            taken_any = False
+            for topic, msgtype, sub in self.readers:
                 with sub.handle:
                     taken = sub.handle.take_message(sub.msg_type, sub.raw)
                 if taken is None:
-                    break
+                    continue
+                taken_any = True
                 if write:
                     self._on_message(topic, msgtype, taken[0])
                     if self.writer is None:  # the write failed: the bag is closed
