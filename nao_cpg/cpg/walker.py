@@ -54,8 +54,8 @@ class Feedback:
 
 
 #: the steered walker's feedback (``nao-cpg walk --course``, the studies' ``walker`` gait): one body
-#: rhythm, the heading held from the IMU
-STEERED = Feedback(body_tau=4.0, heading_kp=1.0)
+#: rhythm, the heading held from the IMU, the ankles' pitch reflex (docs/cpg.md, "Feedback off and on")
+STEERED = Feedback(body_tau=4.0, heading_kp=1.0, balance_pitch=0.05)
 
 
 @dataclass(frozen=True)

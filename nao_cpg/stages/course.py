@@ -17,7 +17,8 @@ from nao_cpg.cpg.walker import STEERED
 from nao_cpg.stages import InputError
 
 #: cpg_node's parameters for the steered walker's feedback (``nao_cpg.cpg.walker.STEERED``)
-STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp}
+STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp,
+                  "balance_pitch": STEERED.balance_pitch}
 
 
 @dataclass(frozen=True)
