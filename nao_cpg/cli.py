@@ -298,7 +298,7 @@ def _add_studies(sub) -> None:
     _add_study(te, 3, "trials per gait and terrain")
     te.add_argument("--gaits", nargs="+", default=["reference", "cpg"],
                     help="reference, cpg (open loop, the thesis) and/or walker (the CPG with feedback: "
-                         "body rhythm, heading hold)")
+                         "body rhythm, heading hold, ankle pitch reflex)")
     _add_terrains(te)
     te.set_defaults(func=_terrain)
     pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
@@ -307,7 +307,7 @@ def _add_studies(sub) -> None:
     pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
     pu.add_argument("--gait", default="cpg", choices=("cpg", "walker"),
                     help="cpg: the open-loop CPG (the thesis, default); walker: with feedback (body rhythm, "
-                         "heading hold)")
+                         "heading hold, ankle pitch reflex)")
     pu.set_defaults(func=_push)
 
 
