@@ -206,11 +206,17 @@ class GraphClient:
         that falls behind a fast lockstep sim on topics it no longer needs delays what it does need
         without end (a new subscription heard nothing for 60 s on a loaded machine)."""
         first = len(self._entities)
-        try:
-            yield self
-        finally:
+
+        def drop() -> None:
             for item in reversed(self._entities[first:]):
                 self.destroy(item[1])
+        try:
+            yield self
+        except Exception:
+            drop()
+            raise
+        # an interrupt (Ctrl-C, SIGTERM) leaves them to close(), which ends the client as before
+        drop()
 
     def release(self) -> None:
         """Destroy every subscription, publisher and client made here, and drop what they had queued."""

@@ -17,8 +17,9 @@ from nao_cpg.cpg.walker import STEERED
 from nao_cpg.stages import InputError
 
 #: cpg_node's parameters for the steered walker's feedback (``nao_cpg.cpg.walker.STEERED``)
-STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp,
-                  "balance_pitch": STEERED.balance_pitch}
+# (not STEERED's ankle reflex: over ROS, cpg_node's senses come a few ticks late against the gait's own
+# gyro at that phase, and a course walked so fell; docs/cpg.md)
+STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp}
 
 
 @dataclass(frozen=True)
