@@ -30,6 +30,8 @@ def test_demo_interrupted_stops_everything_and_leaves_a_readable_bag(tmp_path, s
     finally:
         if proc.poll() is None:
             proc.kill()
+            # a demo that had to be killed leaves its nodes: they must not load the tests after this one
+            subprocess.run(["pkill", "-9", "-f", str(out)], check=False)
     assert proc.returncode == 128 + sig, rest
     assert node_processes_under(out) == ""
     (partial,) = [p for p in (out / "graph" / "bags").iterdir()]
