@@ -283,7 +283,7 @@ class HopfCpg:
         round(ωᵢ/ω₀)·Ω. Learning leaves each ωᵢ a little off its multiple (|ωᵢ/ω₀ − i| up to 0.002 for the
         shipped walk), so the reproduced waveform is not quite periodic: each harmonic slides against
         the fundamental at (ωᵢ/ω₀ − i)·ω₀, and over a minute the gait's shape drifts by a few
-        hundredths of a radian (docs/cpg.md, "One rhythm for the body"). Locked to the body rhythm
+        hundredths of a radian (docs/cpg.md, "The walker's inputs", whole harmonics). Locked to the body rhythm
         (``body_tau``), the walker takes them whole, so its gait repeats exactly."""
         omega = self.omega
         self.omega = np.round(omega / omega[:, :1]) * float(omega[:, 0].mean())
