@@ -97,17 +97,16 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         rate = turn_rate(poses, t0, period)
         half = poses[poses[:, 0] >= t0 + sim_s / 2]
         speed = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
-        legs.append((speed, rate, poses[poses[:, 0] > poses[-1, 0] - period, 3].mean()))
+        late = turn_rate(half, t0 + sim_s / 2 - 2 * period, period)
+        legs.append((speed, rate, late))
         print(f"cmd_vel ({vx}, {w:+.3f}): {speed:.3f} m/s over the second half of {sim_s} s, turning "
-              f"{rate:+.3f} rad/s from 2 cycles on")
+              f"{rate:+.3f} rad/s from 2 cycles on, {late:+.3f} rad/s over the second half")
         assert running.last.data
-    (v_slow, _, yaw_slow), (_, left, _), (v_fast, straight, yaw_straight), (_, right, _), (v_stop, _, _) = legs
+    (v_slow, _, _), (_, left, _), (v_fast, _, straight), (_, right, _), (v_stop, _, _) = legs
     assert abs(v_slow - slow) < 0.25 * slow and abs(v_fast - fast) < 0.25 * fast
-    # straight after a turn: the heading hold takes back what the turn overshot or fell short of (its
-    # reference turns at the commanded wz), so the leg ends on the heading the commands asked for
-    heading_error = math.remainder(yaw_straight - yaw_slow - wz * sequence[1][2], math.tau)
-    print(f"heading at the end of the straight leg: {math.degrees(heading_error):+.1f} deg from the one asked for")
-    assert abs(heading_error) < math.radians(5)
+    # straight after a turn: the hold counts from the heading the body has when the command comes (as
+    # NAOqi's move does: what a turn fell short of is not made up), settles the turn's ramp-out, then holds
+    assert abs(straight) < 0.01, f"the straight leg turned {straight:+.3f} rad/s over its second half"
     assert abs(left - wz) < 0.2 * wz and abs(right + wz) < 0.2 * wz
     assert v_stop < 0.01, "0, 0 stops the walk"
 
