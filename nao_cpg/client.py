@@ -151,6 +151,12 @@ class GraphClient:
     def wait_for_subscriber(self, pub, timeout: float = 10.0) -> bool:
         return self.spin_until(lambda: pub.get_subscription_count() > 0, timeout)
 
+    def delivered(self, pub, timeout: float = 10.0) -> bool:
+        """Whether every reliable subscriber of ``pub`` acknowledged all it published within ``timeout``
+        wall seconds: then each holds them in its queue, ahead of anything it gets later."""
+        from rclpy.duration import Duration
+        return pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
+
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0, retries: int = 0):
         """Call service ``name`` and return its response; ClientError if it is not there, does not
         answer within ``timeout`` wall seconds (shared by ``retries + 1`` tries: only for requests

@@ -68,7 +68,7 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         the sim time it began at."""
         t0, _ = paused_after(ros.call(Trigger, "pause_physics", timeout=30.0).message)
         command()
-        ros.spin_for(0.3)
+        assert ros.delivered(pub, 30.0)  # (a ~/start call has been answered already)
         set_parameter("sim_node", "pause_at_s", ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                                 double_value=t0 + sim_s))
         assert ros.call(Trigger, "unpause_physics", timeout=30.0).success

@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
@@ -176,7 +175,7 @@ def test_full_disk_closes_the_bag_and_the_node_lives_on(graph, ros, tmp_path, re
 
     # the node lives on: it records again into another folder. What was sent before is all in the
     # recorder's queues first (a loaded recorder took 12 late ones into the new bag): ~/start drops it
-    assert pub.wait_for_all_acked(Duration(seconds=START_TIMEOUT))
+    assert ros.delivered(pub, START_TIMEOUT)
     _set_output_dir(ros, n, str(tmp_path / "roomy"))
     assert ros.call(Trigger, f"{NS}/{n}/start", timeout=START_TIMEOUT).success
     first = sent

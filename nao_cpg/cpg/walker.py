@@ -179,7 +179,9 @@ class Walker:
             self.reset.update(self.cpg, senses.fsr, self.player.ramped_in)
         if self.nominal is not None and self._knee is not None and self.player.ramped_in:
             knee, phase = self._knee
-            deviation = self.nominal.deviation(float(self.cpg.theta0[knee]) - phase, senses.gyro)
+            # the gyro at the gait's phase when it was measured (senses ``age_s`` old: a controller ahead of the sim)
+            lag = float(self.cpg.omega[knee, 0]) * self.cpg.cadence * senses.age_s
+            deviation = self.nominal.deviation(float(self.cpg.theta0[knee]) - phase - lag, senses.gyro)
             if deviation is None:
                 return
             # the torso pitching forward (gyro y > 0) is caught by the ankles pitching the feet down

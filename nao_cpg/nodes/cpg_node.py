@@ -126,6 +126,7 @@ class CpgNode(Node):
         self.target: Drive | None = None  # the inputs cmd_vel asked for (None: neutral)
         self.wz = 0.0  # the commanded turn rate (rad/s), what the heading hold tracks
         self.imu: tuple[float, np.ndarray] | None = None  # yaw, gyro
+        self.imu_t = 0.0  # the IMU reading's stamp (sim s)
         self.fsr: np.ndarray | None = None
         self.create_service(Trigger, "~/learn", self._service(self.learn))
         self.create_service(Trigger, "~/start", self._service(self.start))
@@ -272,12 +273,13 @@ class CpgNode(Node):
             self.walker.target, self.walker.wz = target, wz
 
     def senses(self) -> Senses | None:
-        """The newest IMU and FSR readings, once both have come, with their age at the tick the walker
-        plans (it runs ``lookahead_s`` ahead of the state it answers)."""
+        """The newest IMU and FSR readings, once both have come, with the IMU's age at the tick the
+        walker plans (by its stamp: the walker runs ``lookahead_s`` ahead of the state it answers, and
+        an IMU reading can come after the joint_states of its tick)."""
         if self.imu is None or self.fsr is None:
             return None
         ahead = self.ahead
-        return Senses(*self.imu, self.fsr, age_s=max(0.0, ahead.time - ahead.controller_time(ahead.last)))
+        return Senses(*self.imu, self.fsr, age_s=max(0.0, ahead.time - ahead.controller_time(self.imu_t)))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         """vx = linear.x, wz = angular.z through the model's calibration onto the walker's inputs; a
@@ -310,6 +312,7 @@ class CpgNode(Node):
     def _on_imu(self, msg: Imu) -> None:
         q, w = msg.orientation, msg.angular_velocity
         self.imu = yaw_of_quaternion(q.x, q.y, q.z, q.w), np.array([w.x, w.y, w.z])
+        self.imu_t = seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
 
     def _on_fsr(self, msg: Float32MultiArray) -> None:
         if len(msg.data) == 8:

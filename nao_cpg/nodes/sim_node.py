@@ -4,6 +4,7 @@ from __future__ import annotations
 import time
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.node import Node
 from geometry_msgs.msg import PointStamped
 from nav_msgs.msg import Odometry
@@ -22,6 +23,7 @@ from nao_cpg.sim import CommandError, NaoSim, Terrain
 from nao_cpg.stamps import stamp_seconds
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
+DELIVERY_WAIT_S = 2.0  # a pause waits at most this long for its subscribers to have the states before it
 
 
 class SimNode(Node):
@@ -150,8 +152,20 @@ class SimNode(Node):
 
     def _on_pause(self, response, paused: bool):
         self.paused = paused
+        if paused:
+            self._wait_delivered()
         response.success, response.message = True, m.pause_message(paused, self.state_stamp, self.fallen.value)
         return response
+
+    def _wait_delivered(self) -> bool:
+        """Until every reliable subscriber holds all the sim has published (at most ``DELIVERY_WAIT_S``):
+        a pause's answer then means the states before it are with them (a recorder started after it
+        records none of them, one stopped after it has them all), however loaded the machine."""
+        end = time.monotonic() + DELIVERY_WAIT_S
+        streams = (self.pub_clock, self.pub_joints, self.pub_odom, self.pub_imu, self.pub_fsr, self.pub_cop,
+                   self.pub_com, self.pub_margin, self.pub_tf)
+        return all(pub.wait_for_all_acked(Duration(nanoseconds=max(0, int((end - time.monotonic()) * 1e9))))
+                   for pub in streams if pub is not None)
 
     def _publish_robot(self) -> None:
         """robot_description (latched: the URDF this sim runs) and, where tf2_msgs can be imported (a
@@ -186,14 +200,13 @@ class SimNode(Node):
     def publish_state(self) -> None:
         """Everything the sim senses, stamped with sim time (as CDR bytes: see nao_cpg/cdr.py), on every
         topic that has a subscriber (computing and sending the rest costs a GA worker a fifth of its
-        time; a subscriber gets the next tick's state)."""
+        time; a subscriber gets the next tick's state). joint_states last: a controller answers it,
+        with the tick's IMU and foot forces already sent."""
         t, sim = self.now_s(), self.sim
         self.state_stamp = t
         wanted = lambda pub: pub.get_subscription_count() > 0  # noqa: E731
         if wanted(self.pub_clock):
             self.pub_clock.publish(cdr.clock(t))
-        if wanted(self.pub_joints):
-            self.pub_joints.publish(cdr.joint_state(t, sim.joint_names, *sim.joint_state()))
         if wanted(self.pub_odom):
             torso = sim.torso()
             rot = torso.rotation()
@@ -213,6 +226,8 @@ class SimNode(Node):
             self.pub_com.publish(cdr.point_stamped(t, sim.com(), "odom"))
         if wanted(self.pub_margin):
             self.pub_margin.publish(cdr.float32(sim.support_margin()))
+        if wanted(self.pub_joints):
+            self.pub_joints.publish(cdr.joint_state(t, sim.joint_names, *sim.joint_state()))
         self.fell_now = self.fallen.set(sim.fallen) and sim.fallen
 
     def close(self) -> None:

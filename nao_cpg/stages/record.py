@@ -121,19 +121,19 @@ class _Recording:
     def start(self, distance_m: float) -> tuple[tuple, float, str]:
         """With the physics paused: reset, start the recorder, hand walk_node the goal; unpause.
         (the reset pose, its sim time, the recorder's answer)."""
-        ros, odom, wait, trigger = self.ros, self.odom, self.wait, self.trigger
+        odom, wait, trigger = self.odom, self.wait, self.trigger
         wait(lambda: odom.last is not None and self.walking.last is not None, START_TIMEOUT,
              "no odometry from sim_node or no answer from walk_node")
         self.driver.wait_recorder_matched()  # the recorder must hear every publisher before the recording starts
         wait(lambda: self.move_to.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
         # Paused, the sim is reset, the recorder started and the goal handed to walk_node; the walk
         # then starts on the first tick after the reset, so the same command records the same bag.
-        trigger("pause_physics", START_TIMEOUT)
-        ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
+        trigger("pause_physics", START_TIMEOUT)  # answered once the recorder has what came before it
         trigger("reset_simulation", START_TIMEOUT)
         message = trigger("recorder_node/start", START_TIMEOUT)
         self.move_to.publish(self.Pose2D(x=float(distance_m), y=0.0, theta=0.0))
-        ros.spin_for(0.5)  # delivery on this machine takes well under a millisecond
+        if not self.ros.delivered(self.move_to, CALL_TIMEOUT):
+            raise self.driver.failed(f"walk_node did not take the move_to goal within {CALL_TIMEOUT} s")
         n_odom = odom.count
         trigger("unpause_physics", START_TIMEOUT)
         wait(lambda: odom.count > n_odom, 30.0, "no odometry after unpause_physics")
@@ -162,7 +162,7 @@ class _Recording:
                       f"no {settle_s} s of sim time after the walk")
         # paused first, so the bag ends on a whole tick: every topic's last message is the same tick's
         self.trigger("pause_physics", CALL_TIMEOUT)
-        self.ros.spin_for(0.3)
+        self.ros.spin_for(0.3)  # walk_node's answer to the last state reaches the recorder too
         self.trigger("recorder_node/stop", 30.0)
         self.trigger("unpause_physics", CALL_TIMEOUT)  # as it was before the call
 

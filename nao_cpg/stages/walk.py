@@ -133,8 +133,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         drive.wait(lambda: running.last is not None, START_TIMEOUT, "no cpg_node")
         drive.wait_recorder_matched()
         episode.wait_ready(START_TIMEOUT, joint_states_readers=2)  # cpg_node and recorder_node
-        drive.trigger("pause_physics")
-        ros.spin_for(0.3)  # what the sim published before the pause reaches the recorder before it starts
+        drive.trigger("pause_physics")  # answered once the recorder has what came before it
         drive.trigger("cpg_node/stop")
         drive.trigger("reset_simulation")
         learned = drive.trigger("cpg_node/learn", LEARN_TIMEOUT) if learn else None
@@ -165,7 +164,7 @@ def walk_and_record_cpg(graph: NodeGraph, ros: GraphClient, seconds: float, lear
         drive.set_parameter("sim_node", "pause_at_s", 0.0)
         drive.set_parameter("sim_node", "pause_on_fall", False)
         drive.trigger("cpg_node/stop")
-        ros.spin_for(0.3)  # the last ticks reach the recorder
+        ros.spin_for(0.3)  # cpg_node's answer to the last state reaches the recorder too
         drive.trigger("recorder_node/stop")
     except ClientError as exc:
         raise drive.failed(str(exc)) from None
@@ -189,7 +188,8 @@ class _Legs:
         from geometry_msgs.msg import Twist, Vector3
         leg = self.course[k]
         self.pub.publish(Twist(linear=Vector3(x=leg.vx), angular=Vector3(z=leg.wz)))
-        self.ros.spin_for(0.3)  # delivery on this machine takes well under a millisecond
+        if not self.ros.delivered(self.pub, CALL_TIMEOUT):
+            raise self.drive.failed(f"cpg_node did not take leg {k + 1}'s cmd_vel within {CALL_TIMEOUT} s")
         self.log(f"[{self.tag}] leg {k + 1}/{len(self.course)}: cmd_vel vx {leg.vx:g} m/s, wz {leg.wz:+g} rad/s "
                  f"for {leg.seconds:g} s")
 
