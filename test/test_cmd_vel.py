@@ -20,7 +20,7 @@ from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
-from nao_cpg.stages.course import parse_course
+from nao_cpg.stages.course import STEERED_PARAMS, parse_course
 from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
 from nao_cpg.nodes.messages import paused_after
@@ -48,8 +48,7 @@ def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrate
 def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     path, calibration = calibrated
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
-    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), "body_tau": 4.0,
-                                    "heading_kp": 1.0})
+    graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), **STEERED_PARAMS})
     odom = ros.listen(Odometry, "odom", depth=5000)
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)

@@ -49,6 +49,8 @@ from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, Param
                                   number, run_node, spin_until_shutdown)
 
 #: the walker's feedback settings (``nao_cpg.cpg.walker.Feedback``) that are node parameters
+#: a balance reflex on senses this old (s) walks differently from the in-process walker (docs/cpg.md)
+LATE_REFLEX_S = 0.05
 FEEDBACK_FIELDS = ("body_tau", "heading_kp", "heading_ki", "phase_reset", "balance_pitch", "balance_roll")
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
@@ -73,7 +75,8 @@ class CpgNode(Node):
         declare(self, "ramp_cycles", 2.0, "start: gait cycles over which the swing fades in", False)
         self.params = ParameterTable(self)
         self.params.declare("lookahead_s", 0.3, "start: each command plans this far ahead (s), so a late "
-                            "command does not stall the robot", False, number(0.0, 2.0))
+                            "command does not stall the robot; the walker's feedback acts on senses this old "
+                            "(0 in lockstep for the balance reflexes)", False, number(0.0, 2.0))
         self.params.declare("body_tau", 0.0, "start: the body rhythm's pull on every joint (1/s; 0 = each joint "
                             "on its own, as the thesis; 4 brings a pushed gait back together)", False,
                             number(0.0, 50.0))
@@ -257,6 +260,11 @@ class CpgNode(Node):
             return False, f"start failed: {exc}"
         self.ahead.reset(t)
         self.set_running(walker)
+        lookahead = self.ahead.lookahead_s
+        if (feedback.balance_pitch or feedback.balance_roll) and lookahead >= LATE_REFLEX_S:
+            self.get_logger().warning(f"the balance reflexes act on senses lookahead_s = {lookahead:g} s old (the "
+                                      "walker plans that far ahead of the state it answers); with lockstep set "
+                                      "lookahead_s 0")
         return True, f"walking with the CPG of {len(net.joints)} joints"
 
     def drive_parameters(self) -> Drive:

@@ -16,10 +16,11 @@ import numpy as np
 from nao_cpg.cpg.walker import STEERED
 from nao_cpg.stages import InputError
 
-#: cpg_node's parameters for the steered walker's feedback (``nao_cpg.cpg.walker.STEERED``)
-# (not STEERED's ankle reflex: over ROS, cpg_node's senses come a few ticks late against the gait's own
-# gyro at that phase, and a course walked so fell; docs/cpg.md)
-STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp}
+#: cpg_node's parameters for the steered walker (``nao_cpg.cpg.walker.STEERED``) beside a lockstep sim:
+#: no look-ahead, so its feedback acts on the state it answers as in-process (with cpg_node's default
+#: 0.3 s the ankle reflex acts on senses that old, and a course walked so fell: docs/cpg.md)
+STEERED_PARAMS = {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp,
+                  "balance_pitch": STEERED.balance_pitch, "lookahead_s": 0.0}
 
 
 @dataclass(frozen=True)
