@@ -209,6 +209,17 @@ def read_joint_state(data: bytes) -> tuple[tuple[int, int], list[str], np.ndarra
     return stamp, r.strings(), r.f64_seq()
 
 
+def read_joint_trajectory(data: bytes) -> tuple[tuple[int, int], list[str], list[tuple]]:
+    """trajectory_msgs/JointTrajectory bytes: ((sec, nanosec), joint names, points), each point
+    (positions (n,), velocities (n,), accelerations (n,), effort (n,), (sec, nanosec) from start)."""
+    r = CdrReader(data)
+    stamp = r.stamp()
+    r.string()
+    names = r.strings()
+    points = [(r.f64_seq(), r.f64_seq(), r.f64_seq(), r.f64_seq(), r.stamp()) for _ in range(r.u32())]
+    return stamp, names, points
+
+
 def read_trajectory_head(data: bytes) -> tuple[float, int]:
     """trajectory_msgs/JointTrajectory bytes: (stamp in s, how many joints it names); the points unread."""
     r = CdrReader(data)

@@ -75,6 +75,26 @@ def test_the_head_of_a_trajectory_is_read_without_its_points():
     assert cdr.read_trajectory_head(cdr.joint_trajectory(12, 345678901, [])) == pytest.approx((T, 0))
 
 
+def test_a_trajectory_reads_back_with_every_field_of_its_points():
+    ts = typestore()
+    Time, Duration = ts.types["builtin_interfaces/msg/Time"], ts.types["builtin_interfaces/msg/Duration"]
+    Header, Point = ts.types["std_msgs/msg/Header"], ts.types["trajectory_msgs/msg/JointTrajectoryPoint"]
+    f64 = lambda *v: np.array(v, float)  # noqa: E731
+    points = [Point(f64(0.1, 0.2), f64(1.0, 2.0), f64(), f64(), Duration(0, 10_000_000)),
+              Point(f64(0.3, 0.4), f64(), f64(3.0, 4.0), f64(5.0, 6.0), Duration(1, 5))]
+    msg = ts.types["trajectory_msgs/msg/JointTrajectory"](Header(Time(12, 345678901), "base_link"),
+                                                          ["HeadYaw", "HeadPitch"], points)
+    stamp, names, got = cdr.read_joint_trajectory(bytes(ts.serialize_cdr(msg, msg.__msgtype__)))
+    assert stamp == (12, 345678901) and names == ["HeadYaw", "HeadPitch"] and len(got) == 2
+    for point, (q, dq, ddq, tau, from_start) in zip(points, got):
+        fields = (point.positions, point.velocities, point.accelerations, point.effort)
+        assert all(np.array_equal(want, have) for want, have in zip(fields, (q, dq, ddq, tau)))
+        assert from_start == (point.time_from_start.sec, point.time_from_start.nanosec)
+    ours = cdr.joint_trajectory(12, 345678901, ["HeadYaw"], [0.01, 0.02], [[0.1], [0.2]])
+    assert [p[0].tolist() for p in cdr.read_joint_trajectory(ours)[2]] == [[0.1], [0.2]]
+    assert cdr.read_joint_trajectory(cdr.joint_trajectory(12, 345678901, [])) == ((12, 345678901), [], [])
+
+
 def test_imu():
     data = cdr.imu(T, (0.0, 0.0, 0.0, 1.0), (0.1, 0.2, 0.3), (0.0, 0.0, 9.81), "ImuTorsoAccelerometer_frame")
     msg = _decode(data, "sensor_msgs/msg/Imu")

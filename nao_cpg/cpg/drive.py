@@ -140,6 +140,8 @@ class DriveFilter:
         self.target = start or Drive()
         self.value = np.array(astuple(self.target), float)
         self.rate = np.zeros_like(self.value)
+        self._goal: tuple[Drive, np.ndarray] | None = None  # the target as an array
+        self._last: tuple | None = None  # (value, joints, the Drive, amplitude, posture offset)
 
     @property
     def current(self) -> Drive:
@@ -150,12 +152,20 @@ class DriveFilter:
     def step(self, net: HopfCpg, dt: float, turn_offset: float = 0.0) -> Drive:
         """``turn_offset``: feedback added to the turn input as it is now (``nao_cpg.cpg.feedback``).
         The inputs the network runs with from now on (the turn input acts through ``hip_yaw_pitch``)."""
-        goal = np.array(astuple(self.target), float)
-        self.value, self.rate = critically_damped(self.value, self.rate, goal, self.omega, dt)
-        d = self.current
+        if self._goal is None or self._goal[0] is not self.target:
+            self._goal = self.target, np.array(astuple(self.target), float)
+        self.value, self.rate = critically_damped(self.value, self.rate, self._goal[1], self.omega, dt)
+        last = self._last
+        if last is not None and last[1] is net.joints and np.array_equal(last[0], self.value):
+            current, amplitude, offset = last[2:]  # settled: what the last tick gave (~10 % of cpg_node's time)
+        else:
+            current = self.current
+            amplitude, offset = joint_inputs(current, net.joints)  # (the turn input acts through the hips)
+            self._last = (self.value.copy(), net.joints, current, amplitude, offset)
+        d = current
         if turn_offset:
             low, high = RANGES["turn"]
             d = replace(d, turn=min(max(d.turn + turn_offset, low), high))
         net.cadence = d.cadence
-        net.amplitude, net.posture_offset = joint_inputs(d, net.joints)
+        net.amplitude, net.posture_offset = amplitude.copy(), offset.copy()  # the walker's reflexes add to it
         return d

@@ -8,7 +8,7 @@ from builtin_interfaces.msg import Duration, Time
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from nao_cpg.stamps import stamp_seconds, to_sec_nanosec
+from nao_cpg.stamps import seconds, to_sec_nanosec
 
 
 def stamp(t: float) -> Time:
@@ -35,24 +35,23 @@ def brief(text: str, limit: int = 300) -> str:
     return text if len(text) <= limit else text[:limit - 20] + f"... ({len(text)} chars)"
 
 
-def parse_trajectory(msg: JointTrajectory):
-    """(names, times_from_start (P,), positions (P, J)) of a JointTrajectory; TrajectoryError says why
-    the message is unusable. Velocities, accelerations and efforts are not used, but where a point
-    gives them they must be one per joint name, as positions."""
-    names = list(msg.joint_names)
+def parse_trajectory(names: list[str], points: list[tuple]):
+    """(names, times_from_start (P,), positions (P, J)) of a JointTrajectory's ``names`` and ``points``
+    as ``cdr.read_joint_trajectory`` reads them; TrajectoryError says why the message is unusable.
+    Velocities, accelerations and efforts are not used, but where a point gives them they must be one
+    per joint name, as positions."""
     if not names:
         raise TrajectoryError("no joint_names")
-    if not msg.points:
+    if not points:
         raise TrajectoryError("no points")
-    for k, pt in enumerate(msg.points):
-        if len(pt.positions) != len(names):
-            raise TrajectoryError(f"point {k} has {len(pt.positions)} positions for {len(names)} joint_names")
-        for field in ("velocities", "accelerations", "effort"):
-            given = len(getattr(pt, field))
-            if given and given != len(names):
-                raise TrajectoryError(f"point {k} has {given} {field} for {len(names)} joint_names")
-    times = np.array([stamp_seconds(pt.time_from_start) for pt in msg.points])
-    positions = np.array([list(pt.positions) for pt in msg.points], float)
+    for k, point in enumerate(points):
+        if len(point[0]) != len(names):
+            raise TrajectoryError(f"point {k} has {len(point[0])} positions for {len(names)} joint_names")
+        for field, values in zip(("velocities", "accelerations", "effort"), point[1:4]):
+            if len(values) and len(values) != len(names):
+                raise TrajectoryError(f"point {k} has {len(values)} {field} for {len(names)} joint_names")
+    times = np.array([seconds(*point[4]) for point in points])
+    positions = np.array([point[0] for point in points], float)
     bad = np.argwhere(~np.isfinite(positions))
     if bad.size:
         k, j = bad[0]

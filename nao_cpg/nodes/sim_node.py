@@ -1,6 +1,7 @@
 """sim_node: the pybullet NAO as a ROS 2 node (topics, services and parameters: see docs/contract.md)."""
 from __future__ import annotations
 
+import struct
 import time
 
 import rclpy
@@ -20,7 +21,7 @@ from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import (LATCHED, STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher,
                                   make_executor, number, run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
-from nao_cpg.stamps import stamp_seconds
+from nao_cpg.stamps import seconds
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
 DELIVERY_WAIT_S = 2.0  # a pause waits at most this long for its subscribers to have the states before it
@@ -44,7 +45,7 @@ class SimNode(Node):
         self.fell_now = False  # fallen turned true in the last state published
         self.pub_clock = self.create_publisher(Clock, "clock", STREAM)
         self._publish_robot()
-        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10)
+        self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10, raw=True)
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
         self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
@@ -108,8 +109,15 @@ class SimNode(Node):
             elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s", "pause_on_fall"):
                 setattr(self, prm.name, prm.value)
 
-    def _on_trajectory(self, msg: JointTrajectory) -> None:
-        stamp = stamp_seconds(msg.header.stamp)
+    def _on_trajectory(self, data: bytes) -> None:
+        """One joint_trajectory (raw CDR: taking a 31-point plan as a message object cost a sim an eighth
+        of its time)."""
+        try:
+            (sec, nanosec), names, points = cdr.read_joint_trajectory(data)
+        except (ValueError, struct.error, UnicodeDecodeError) as exc:
+            self._reject(f"not a readable JointTrajectory ({exc})")
+            return
+        stamp = seconds(sec, nanosec)
         if self.lockstep and 0.0 < stamp < self.reset_stamp - 1e-9:
             # A lockstep answer to a state from before the last reset_simulation that was still in
             # flight when the reset came (topics and services are not ordered with each other):
@@ -117,20 +125,23 @@ class SimNode(Node):
             self.get_logger().info(f"joint_trajectory for t={stamp:.3f} s, from before reset_simulation at "
                                    f"t={self.reset_stamp:.3f} s: dropped", throttle_duration_sec=5.0)
             return
-        if msg.joint_names or msg.points:  # an empty one is an idle controller's lockstep answer
+        if names or points:  # an empty one is an idle controller's lockstep answer
             try:
-                names, times, positions = m.parse_trajectory(msg)
+                names, times, positions = m.parse_trajectory(names, points)
                 if len(times) == 1 and times[0] == 0.0:
                     self.sim.set_angles(names, positions[0])
                 else:
                     self.sim.follow_trajectory(names, times, positions, self.lateness(stamp))
             except (m.TrajectoryError, CommandError) as exc:
-                reason = m.brief(str(exc))
-                if (skipped := self.rejections.allow(reason)) is not None:
-                    more = f" ({skipped} more rejected since the last warning)" if skipped else ""
-                    self.get_logger().warning(f"joint_trajectory rejected: {reason}{more}")
+                self._reject(str(exc))
         if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
             self.answered = True
+
+    def _reject(self, why: str) -> None:
+        reason = m.brief(why)
+        if (skipped := self.rejections.allow(reason)) is not None:
+            more = f" ({skipped} more rejected since the last warning)" if skipped else ""
+            self.get_logger().warning(f"joint_trajectory rejected: {reason}{more}")
 
     def lateness(self, stamp: float) -> float:
         """How late (s of sim time) a trajectory stamped ``stamp`` is. A controller stamps its answer
