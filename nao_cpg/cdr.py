@@ -148,12 +148,22 @@ def joint_trajectory(sec: int, nanosec: int, names, times_s=(), positions=()) ->
         w.u32(0)
         return w.bytes()
     w.u32(len(times_s))
-    for t, q in zip(times_s, positions):
-        w.f64_seq(q)
-        for _ in range(3):  # velocities, accelerations, effort
-            w.u32(0)
-        w.buf += struct.pack("<iI", *to_sec_nanosec(t))
+    if len(times_s):
+        times, q = np.asarray(times_s, float), np.asarray(positions, float).reshape(len(times_s), -1)
+        w.f64_seq(q[0])  # the first point: its positions may need padding to 8 bytes
+        w.buf += struct.pack("<3IiI", 0, 0, 0, *to_sec_nanosec(float(times[0])))  # (no velocities, ...)
+        w.buf += _points(times[1:], q[1:])  # after a point the offset is 4 mod 8: the rest need none
     return w.bytes()
+
+
+def _points(times: np.ndarray, q: np.ndarray) -> bytes:
+    """JointTrajectoryPoints with positions only, packed at an offset of 4 mod 8 (one numpy block: a
+    point at a time cost cpg_node a tenth of its time)."""
+    block = np.zeros(len(times), np.dtype([("n", "<u4"), ("q", "<f8", (q.shape[1],)), ("unused", "<u4", (3,)),
+                                           ("sec", "<i4"), ("nanosec", "<u4")]))
+    block["n"], block["q"] = q.shape[1], q
+    block["sec"], block["nanosec"] = np.divmod(np.rint(times * 1e9).astype(np.int64), 1_000_000_000)
+    return block.tobytes()
 
 
 class CdrReader:

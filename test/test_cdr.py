@@ -90,8 +90,14 @@ def test_a_trajectory_reads_back_with_every_field_of_its_points():
         fields = (point.positions, point.velocities, point.accelerations, point.effort)
         assert all(np.array_equal(want, have) for want, have in zip(fields, (q, dq, ddq, tau)))
         assert from_start == (point.time_from_start.sec, point.time_from_start.nanosec)
-    ours = cdr.joint_trajectory(12, 345678901, ["HeadYaw"], [0.01, 0.02], [[0.1], [0.2]])
-    assert [p[0].tolist() for p in cdr.read_joint_trajectory(ours)[2]] == [[0.1], [0.2]]
+    for joints in (1, 2):  # the first point's positions padded to 8 bytes, or not
+        times, q = [0.0, 0.01, 0.3, 1.0 + 1e-9], np.random.default_rng(joints).normal(size=(4, joints))
+        ours = cdr.joint_trajectory(12, 345678901, ["HeadYaw", "HeadPitch"][:joints], times, q)
+        msg = _decode(ours, "trajectory_msgs/msg/JointTrajectory")
+        assert np.array_equal([p.positions for p in msg.points], q) and not len(msg.points[1].velocities)
+        assert [(p.time_from_start.sec, p.time_from_start.nanosec) for p in msg.points] == \
+            [(0, 0), (0, 10_000_000), (0, 300_000_000), (1, 1)]
+        _same_bytes(ours, msg)
     assert cdr.read_joint_trajectory(cdr.joint_trajectory(12, 345678901, [])) == ((12, 345678901), [], [])
 
 
