@@ -1,7 +1,8 @@
 """The CPG walker (issue "CPG walker"): what each input does and how far it goes without a fall, the
 speed range of the calibration, the heading drift of a straight walk with the heading hold off and
-on, and the inter-joint phase spread after a push with the body rhythm off and on. In-process (no
-ROS), the walks in parallel processes; prints tables.
+on, the inter-joint phase spread after a push with the body rhythm off and on, and the fast gait a
+robust search found (docs/cpg.md, "Faster walks") with the ankle reflex's gain off, as found and
+as ``STEERED``'s. In-process (no ROS), the walks in parallel processes; prints tables.
 
     python bench/bench_walker.py              # ~1-2 min on 2 cores
 """
@@ -19,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from nao_cpg import cpg  # noqa: E402
 from nao_cpg.cpg.drive import Drive  # noqa: E402
-from nao_cpg.cpg.walker import Feedback  # noqa: E402
+from nao_cpg.cpg.walker import STEERED, Feedback  # noqa: E402
 from nao_cpg.cpg.teach import teaching_signal  # noqa: E402
 from nao_cpg.files import package_file  # noqa: E402
 from nao_cpg.stages.calibrate import drive_walk  # noqa: E402
@@ -30,6 +31,10 @@ SWEEP = {"cadence": (0.7, 0.85, 1.15, 1.3, 1.45), "sagittal": (0.3, 0.6, 1.3, 1.
          "lateral": (0.5, 0.75, 1.25, 1.5), "arms": (0.0, 0.5, 1.5, 2.0),
          "lean_rad": (-0.15, -0.1, -0.05, 0.05, 0.1), "width_rad": (-0.04, 0.04, 0.08, 0.12),
          "turn": (-0.4, -0.3, -0.15, 0.15, 0.3, 0.4)}
+#: the fastest walk of a robust CMA-ES search over the inputs and the ankle reflex's gain (docs/cpg.md)
+FAST = Drive(cadence=1.344, sagittal=1.166, lateral=1.137, lean_rad=-0.026, width_rad=0.055)
+FAST_BALANCE_PITCH = 0.016
+FAST_ASKED_AT = (2.0, 3.5, 4.5, 5.0, 6.5, 7.0, 8.0, 9.5)  # s: the inputs asked for this long after the start
 _NET = {}
 
 
@@ -61,13 +66,23 @@ def _heading_walk(spec):
     return body_tau, kp, w.fell, metres, cycles[-1] - cycles[0], np.ptp(cycles[len(cycles) // 4:])
 
 
+def _fast_walk(spec):
+    balance_pitch, asked_at, seconds = spec
+    feedback = Feedback(body_tau=STEERED.body_tau, heading_kp=STEERED.heading_kp, balance_pitch=balance_pitch)
+    w = drive_walk(_NET["net"], Drive(), seconds, feedback, schedule=[(asked_at, FAST)])
+    steady = w.path[int(10.0 * 100):]  # from 10 s on (the inputs ramped in)
+    speed = math.hypot(*(steady[-1, :2] - steady[0, :2])) / (len(steady) / 100) if len(steady) > 100 else math.nan
+    return balance_pitch, asked_at, w.fell, len(w.path) / 100, speed
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="sim s per sweep walk")
     ap.add_argument("--straight-s", type=float, default=60.0, help="sim s of the straight walks")
     ap.add_argument("--heading-kp", type=float, nargs="+", default=[0.0, 0.3],
                     help="heading hold gains of the straight walks (0: off; cpg_node's default 0.3)")
-    ap.add_argument("--only", choices=("rhythm", "inputs", "heading"), help="one table alone")
+    ap.add_argument("--fast-s", type=float, default=60.0, help="sim s of the fast walks")
+    ap.add_argument("--only", choices=("rhythm", "inputs", "heading", "fast"), help="one table alone")
     args = ap.parse_args()
     net = _learned()
     doc = cpg.to_dict(net)
@@ -98,6 +113,14 @@ def main() -> None:
             for tau, kp, fell, metres, turned, wander in pool.map(_heading_walk, specs):
                 print(f"| {tau:g} | {kp:g} | {'fell' if fell else 'no'} | {metres:.2f} | "
                       f"{turned:+.1f} | {turned / metres:+.2f} | {wander:.1f} |")
+        if args.only in (None, "fast"):
+            print(f"\n## The fast gait ({FAST}): {args.fast_s:g} s walks, its inputs asked at "
+                  f"{', '.join(f'{t:g}' for t in FAST_ASKED_AT)} s; speed from 10 s on")
+            print("| balance_pitch | asked at (s) | fell | walked (s) | speed (m/s) |\n|---:|---:|---|---:|---:|")
+            specs = [(bp, t, args.fast_s) for bp in (0.0, FAST_BALANCE_PITCH, STEERED.balance_pitch)
+                     for t in FAST_ASKED_AT]
+            for bp, t, fell, walked, speed in pool.map(_fast_walk, specs):
+                print(f"| {bp:g} | {t:g} | {'fell' if fell else 'no'} | {walked:.1f} | {speed:.3f} |")
 
 if __name__ == "__main__":
     main()
