@@ -76,7 +76,8 @@ class CpgNode(Node):
         self.params = ParameterTable(self)
         self.params.declare("lookahead_s", 0.3, "start: each command plans this far ahead (s), so a late "
                             "command does not stall the robot; the walker's feedback acts on senses this old "
-                            "(0 in lockstep for the balance reflexes)", False, number(0.0, 2.0))
+                            "(for the balance reflexes: 0 in lockstep, a few ticks in real time)", False,
+                            number(0.0, 2.0))
         self.params.declare("body_tau", 0.0, "start: the body rhythm's pull on every joint (1/s; 0 = each joint "
                             "on its own, as the thesis; 4 brings a pushed gait back together)", False,
                             number(0.0, 50.0))
@@ -263,8 +264,8 @@ class CpgNode(Node):
         lookahead = self.ahead.lookahead_s
         if (feedback.balance_pitch or feedback.balance_roll) and lookahead >= LATE_REFLEX_S:
             self.get_logger().warning(f"the balance reflexes act on senses lookahead_s = {lookahead:g} s old (the "
-                                      "walker plans that far ahead of the state it answers); with lockstep set "
-                                      "lookahead_s 0")
+                                      "walker plans that far ahead of the state it answers): set lookahead_s 0 "
+                                      "(lockstep) or a few ticks (real time)")
         return True, f"walking with the CPG of {len(net.joints)} joints"
 
     def drive_parameters(self) -> Drive:
