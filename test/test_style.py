@@ -43,10 +43,18 @@ def test_benchmarks_name_only_what_the_package_has(script):
     import importlib
     path = ROOT / "bench" / script
     missing = []
+    def resolve(dotted: str):
+        """The module ``dotted``, or the object its last part names in the module before it."""
+        try:
+            return importlib.import_module(dotted)
+        except ImportError:
+            parent, _, name = dotted.rpartition(".")
+            return getattr(importlib.import_module(parent), name)
+
     for line, module, attr in _nao_cpg_names(ast.parse(path.read_text())):
         try:
-            found = importlib.import_module(module)
-        except ImportError as e:
+            found = resolve(module)
+        except (ImportError, AttributeError) as e:
             missing.append(f"{script}:{line}: {module} ({e})")
             continue
         if not hasattr(found, attr):
