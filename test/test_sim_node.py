@@ -28,7 +28,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from nao_cpg import model
-from nao_cpg.nodes.messages import reset_at
+from nao_cpg.nodes.messages import paused_after, reset_at
 from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
@@ -152,6 +152,14 @@ class Sim:
         self.run_for(sim_s)
         self.js.clear()
         self.ros.spin_until(lambda: self.js.last is not None, 10.0)
+
+    def pause(self, timeout: float = 10.0) -> float:
+        """pause_physics, then spin until the state it names has come (the pause answers once its
+        subscribers hold every state before it): that state's sim time."""
+        t, _ = paused_after(self.trigger("pause_physics").message)
+        assert self.ros.spin_until(lambda: self.js.last is not None and self.now >= t - 1e-9, timeout), \
+            f"the state of t={t} s named by pause_physics did not come within {timeout} s"
+        return t
 
     def drain(self, quiet: float = 0.3, timeout: float = 10.0) -> None:
         """Spin until no joint_states has come for ``quiet`` s (e.g. after pause_physics)."""
@@ -436,9 +444,8 @@ def _lockstep_run(sim: Sim, ctl, n_ticks: int, timeout: float = 60.0):
     """Paused: reset; then unpause and let ``ctl`` answer ``n_ticks`` states; pause again."""
     ros = sim.ros
     ctl.active = False
-    sim.trigger("pause_physics")
+    sim.pause()
     sim.trigger("reset_simulation")
-    ros.spin_for(0.3)  # drain what was published before the pause
     ctl.after = sim.now if sim.js.last is not None else -math.inf
     ctl.t0, ctl.stamps, ctl.positions, ctl.answers, ctl.n = None, [], [], 0, n_ticks
     ctl.active = True
@@ -446,9 +453,8 @@ def _lockstep_run(sim: Sim, ctl, n_ticks: int, timeout: float = 60.0):
     sim.trigger("unpause_physics")
     assert ros.spin_until(lambda: ctl.done, timeout), f"lockstep run stalled after {len(ctl.stamps)} ticks"
     wall = time.monotonic() - wall0
-    sim.trigger("pause_physics")  # the controller keeps answering until the pause is in
+    sim.pause()  # the controller keeps answering until the pause is in
     ctl.active = False
-    ros.spin_for(0.3)
     # each state after the first is published only once the previous one is answered
     published = sum(1 for mm in sim.js.msgs if t_of(mm) > ctl.after)
     assert ctl.answers <= published <= ctl.answers + 1, \
@@ -680,8 +686,7 @@ def test_timed_trajectory_reaches_each_point_at_its_time(sim, ros):
     points = [(0.4, [1.0, -1.0]), (0.8, [0.6, -0.6]), (1.4, [1.2, -1.2])]  # 1 rad/s
     # Sent while paused, the trajectory starts at a known sim time: the sim pauses after stepping
     # past its last published state, so "now" for the trajectory is that stamp + one tick.
-    sim.trigger("pause_physics")
-    sim.drain()
+    sim.pause()
     t_cmd = sim.now
     pub.publish(trajectory(names, points))
     ros.spin_for(0.3)
@@ -793,8 +798,7 @@ def test_reset_simulation_mid_motion_back_to_standinit_at_origin(sim, ros):
 
 
 def test_pause_at_pauses_right_after_the_state_of_that_time(sim, ros, params):
-    sim.trigger("pause_physics")  # set while paused: the sim cannot run past it first
-    sim.drain()
+    sim.pause()  # set while paused: the sim cannot run past it first
     at = round(sim.now + 0.5, 6)
     assert params.set("pause_at_s", at).successful
     sim.trigger("unpause_physics")
@@ -813,8 +817,7 @@ def test_pause_at_pauses_right_after_the_state_of_that_time(sim, ros, params):
 def test_pause_and_unpause_physics(sim, ros):
     clock = sim.listen(Clock, "clock")
     sim.run_for(0.2)
-    sim.trigger("pause_physics")
-    sim.drain()  # what was on its way
+    sim.pause()  # and what was on its way has come
     ros.spin_for(0.1)
     n_js, n_clock, t_paused = sim.js.count, clock.count, sim.now
     ros.spin_for(0.7)
