@@ -10,6 +10,7 @@
     lockstep: false           # wait (bounded) for the controller's command each tick: deterministic
     lockstep_timeout_s: 1.0   # longest wait for a command (wall seconds, up to 60)
     pause_at_s: 0.0           # pause once the state of this sim time (s) is published (0 = never)
+    start_paused: false       # start with the physics paused: nothing is published until unpause_physics
     pause_on_fall: false      # pause once the state in which fallen turns true is published
     fraction_max_speed: 0.3   # setAngles speed fraction of one-point trajectories (thesis: 0.3)
     initial_posture: StandInit  # StandInit, StandZero or Crouch

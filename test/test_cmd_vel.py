@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 
 from nao_cpg import cpg
 from nao_cpg.cpg.calibration import Calibration
+from nao_cpg.stages import LOCKSTEP_SIM
 from nao_cpg.stages.course import STEERED_PARAMS, parse_course
 from nao_cpg.stages.report import write_report
 from nao_cpg.stages.walk import walk_cpg
@@ -47,13 +48,13 @@ def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrate
 
 def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     path, calibration = calibrated
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
+    graph.start("sim_node", params={**LOCKSTEP_SIM, "lockstep_timeout_s": 10.0})  # paused: the legs start it
     graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(path), **STEERED_PARAMS})
     odom = ros.listen(Odometry, "odom", depth=5000)
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
     running = ros.listen(Bool, "cpg_node/running", maxlen=10, latched=True)
     pub = ros.publisher(Twist, "cmd_vel")
-    assert ros.spin_until(lambda: odom.last is not None and running.last is not None
+    assert ros.spin_until(lambda: ros.node.count_publishers("odom") > 0 and running.last is not None
                           and pub.get_subscription_count() > 0, 60.0), graph.log("cpg_node")
 
     def set_parameter(node: str, name: str, value: ParameterValue) -> None:
@@ -71,7 +72,8 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
         set_parameter("sim_node", "pause_at_s", ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
                                                                 double_value=t0 + sim_s))
         assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
-        assert ros.spin_until(lambda: stamp_seconds(odom.last.header.stamp) >= t0 + sim_s - 1e-6
+        assert ros.spin_until(lambda: odom.last is not None
+                              and stamp_seconds(odom.last.header.stamp) >= t0 + sim_s - 1e-6
                               or fallen.last.data, WALL_TIMEOUT), graph.log("cpg_node")
         return t0
 

@@ -16,6 +16,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import bag
 from nao_cpg.figures.gait import reference_gait_figures
+from nao_cpg.stages import LOCKSTEP_SIM
 from nao_cpg.stages.record import start_nodes, walk_and_record
 from nao_cpg.nodes.messages import reset_at
 from nao_cpg.stamps import stamp_seconds
@@ -58,6 +59,8 @@ def test_moveto_recording_holds_exactly_what_was_published(graph, ros, tmp_path)
     js, odom, cmds = _RawListener(JointState), _RawListener(Odometry), _RawListener(JointTrajectory)
     subscriptions = [ros.subscribe(listener.msg_type, topic, listener.data.append, depth=5000, raw=True)
                      for listener, topic in ((js, "joint_states"), (odom, "odom"), (cmds, "joint_trajectory"))]
+    assert ros.spin_until(lambda: all(sub.get_publisher_count() for sub in subscriptions), 60.0)
+    assert ros.call(Trigger, "unpause_physics", timeout=60.0).success  # the stage's sim starts paused
     assert ros.spin_until(lambda: js.data and odom.data and cmds.data, 60.0)  # this node hears them all
     walked = walk_and_record(graph, ros.session, 0.6, settle_s=0.5, log=lambda *_: None)
     assert not walked.fallen
@@ -131,12 +134,12 @@ def test_shipped_reference_bag_is_a_steady_walk(tmp_path):
 def test_replay_of_the_shipped_walk_walks_as_far_in_a_fresh_sim(graph, ros, source):
     o = bag.odometry(SHIPPED)
     recorded = float(np.hypot(*(o.xyz[-1, :2] - o.xyz[0, :2])))
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
+    graph.start("sim_node", params=LOCKSTEP_SIM)  # paused: the replay starts it
     graph.start("replay_node", params={"use_sim_time": True, "bag": str(SHIPPED), "source": source})
     odom = ros.listen(Odometry, "odom")
     playing = ros.listen(Bool, "replay_node/playing", maxlen=10, latched=True)
     fallen = ros.listen(Bool, "fallen", maxlen=10, latched=True)
-    assert ros.spin_until(lambda: odom.last is not None and playing.last is not None, 60.0), (
+    assert ros.spin_until(lambda: ros.node.count_publishers("odom") > 0 and playing.last is not None, 60.0), (
         graph.log("sim_node") + graph.log("replay_node"))
     answers = {}
     for service in ("pause_physics", "reset_simulation", "replay_node/start"):  # from the reset on: repeatable

@@ -313,6 +313,22 @@ def test_terrain_robot_stands(graph, ros, terrain):
     assert 0.30 < z < 0.34, f"torso height {z:.3f} m on terrain {terrain}"
 
 
+def test_start_paused_publishes_no_state_until_unpause_physics(graph, ros):
+    sim = start_sim(graph, ros, "/paused", start_paused=True, real_time_factor=1.0)
+    fallen = sim.listen(Bool, "fallen")
+    assert sim.wait_log("paused until unpause_physics", START_TIMEOUT), sim.log()[-2000:]
+    assert ros.spin_until(lambda: fallen.last is not None
+                          and ros.node.count_publishers("/paused/joint_states") > 0, 10.0), "sim_node not discovered"
+    wall0 = time.monotonic()
+    ros.spin_for(0.5)  # the sim sees our subscription a moment after we see its publisher
+    assert sim.js.count == 0, f"a sim started paused published {sim.js.count} joint_states"
+    sim.trigger("unpause_physics")
+    sim.wait_first()
+    # in real time since its start it would be seconds in; paused, it starts from its first tick
+    first = t_of(sim.js.msgs[0])
+    assert first < 0.1 < time.monotonic() - wall0, f"first state at t={first:.3f} s"
+
+
 def test_namespace_puts_every_name_under_it_and_use_sim_time_is_accepted(graph, ros):
     ns = "/worker_3"
     sim = start_sim(graph, ros, ns, use_sim_time=True)
@@ -415,7 +431,8 @@ class SineController:
 
 @pytest.fixture(scope="module")
 def lockstep_sim_proc(module_graph):
-    return module_graph.start("sim_node", params={"real_time_factor": 0.0, "lockstep": True, "lockstep_timeout_s": 2.0},
+    return module_graph.start("sim_node", params={"real_time_factor": 0.0, "lockstep": True, "lockstep_timeout_s": 2.0,
+                                                  "start_paused": True},
                               namespace="/lockstep", log="lockstep")
 
 

@@ -50,7 +50,7 @@ class SimNode(Node):
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
         self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
         self.state_stamp = 0.0
-        self.paused = False
+        self.paused = self.start_paused
         self.time_offset = 0.0  # ROS time keeps running across resets (no clock jump backwards)
         self.reset_stamp = 0.0  # ROS time of the last reset_simulation
         self.answered = False
@@ -58,7 +58,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"NAO in pybullet: {self.sim.physics_hz} Hz physics, {self.sim.control_hz} Hz control, terrain "
             f"{self.sim.terrain.kind}, lockstep {self.lockstep}, real_time_factor {self.real_time_factor}, "
-            f"robot {self.sim.urdf}")
+            f"robot {self.sim.urdf}{', paused until unpause_physics' if self.paused else ''}")
 
     def _make_sim(self) -> NaoSim:
         """The parameters (each with its check), and the NaoSim they describe."""
@@ -76,6 +76,8 @@ class SimNode(Node):
                                     number(0.0, 60.0, lo_open=True))
         self.pause_at_s = d("pause_at_s", 0.0, "pause after the state of this sim time (s; 0 = never)", False,
                             number(0.0))
+        self.start_paused = d("start_paused", False, "start with the physics paused, nothing published until "
+                              "unpause_physics (as a world started paused in Gazebo)")
         self.pause_on_fall = d("pause_on_fall", False, "pause after the state in which fallen turns true", False)
         fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False,
                      number(0.0, 1.0, lo_open=True))

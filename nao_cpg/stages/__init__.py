@@ -15,6 +15,12 @@ if TYPE_CHECKING:
     from nao_cpg.cpg import HopfCpg
 
 
+#: sim_node as the stages run it: lockstep, as fast as it goes, started paused (a lockstep sim without
+#: its controller runs flat out, a core's worth while the other nodes start); the stage's first
+#: pause and reset find it at t=0
+LOCKSTEP_SIM = {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0, "start_paused": True}
+
+
 class StageError(RuntimeError):
     """A stage could not do its job; the message says why (and where the node logs are).
     ``exit_code``: what ``nao-cpg`` exits with (see the README)."""

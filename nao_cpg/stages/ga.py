@@ -16,10 +16,7 @@ from pathlib import Path
 from nao_cpg import ga
 from nao_cpg.graph import NodeGraph
 from nao_cpg.progress import bar
-from nao_cpg.stages import InputError, ResumeError, StageError, output_folder
-
-#: What a worker's sim_node runs with: lockstep (repeatable episodes), as fast as it can.
-WORKER_SIM = {"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0}
+from nao_cpg.stages import LOCKSTEP_SIM, InputError, ResumeError, StageError, output_folder
 
 
 def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> list[str]:
@@ -27,7 +24,7 @@ def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> 
     names = []
     for k in range(n):
         ns = f"w{k}"
-        graph.start("sim_node", params=WORKER_SIM, namespace="/" + ns, log=f"{ns}_sim_node")
+        graph.start("sim_node", params=LOCKSTEP_SIM, namespace="/" + ns, log=f"{ns}_sim_node")
         # use_sim_time off: cpg_node stamps each command with the state it answers and never reads its
         # clock, and a namespaced sim publishes <ns>/clock, one more message per tick to deliver
         graph.start("cpg_node", params={"use_sim_time": False, "teach_bag": teach_bag,

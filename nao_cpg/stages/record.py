@@ -19,7 +19,7 @@ import yaml
 from nao_cpg import cdr
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
-from nao_cpg.stages import StageError, output_folder
+from nao_cpg.stages import LOCKSTEP_SIM, StageError, output_folder
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver, pose, stamp
 
 BAG_NAME = "reference_walk"
@@ -73,8 +73,8 @@ def _walked(path: Path, fallen: bool) -> tuple[Walked, float | None]:
 
 def start_nodes(graph: NodeGraph, bag_dir: Path, arm_swing: bool = True, storage: str = "mcap",
                 compression: str = "zstd") -> None:
-    """sim_node (lockstep, as fast as it goes), walk_node and recorder_node (both on sim time)."""
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
+    """sim_node (``LOCKSTEP_SIM``), walk_node and recorder_node (both on sim time)."""
+    graph.start("sim_node", params=LOCKSTEP_SIM)
     # open loop: odom and joint_states come on two topics, feedback would make the walk unrepeatable
     graph.start("walk_node", params={"use_sim_time": True, "arm_swing": arm_swing, "odometry_feedback": False})
     graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,
@@ -122,8 +122,8 @@ class _Recording:
         """With the physics paused: reset, start the recorder, hand walk_node the goal; unpause.
         (the reset pose, its sim time, the recorder's answer)."""
         odom, wait, trigger = self.odom, self.wait, self.trigger
-        wait(lambda: odom.last is not None and self.walking.last is not None, START_TIMEOUT,
-             "no odometry from sim_node or no answer from walk_node")
+        wait(lambda: self.ros.node.count_publishers("odom") > 0 and self.walking.last is not None, START_TIMEOUT,
+             "no sim_node publishing odometry or no answer from walk_node")
         self.driver.wait_recorder_matched()  # the recorder must hear every publisher before the recording starts
         wait(lambda: self.move_to.get_subscription_count() > 0, START_TIMEOUT, "walk_node not subscribed to move_to")
         # Paused, the sim is reset, the recorder started and the goal handed to walk_node; the walk

@@ -31,7 +31,7 @@ import yaml
 
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
-from nao_cpg.stages import StageError
+from nao_cpg.stages import LOCKSTEP_SIM, StageError
 from nao_cpg.stages.course import STEERED_PARAMS, boundaries, leg_results, path_figure
 from nao_cpg.stages.graph_driver import CALL_TIMEOUT, START_TIMEOUT, GraphDriver
 
@@ -92,9 +92,9 @@ def read_params_file(path: Path) -> dict:
 
 def start_walk_nodes(graph: NodeGraph, bag_dir: Path, cpg_params: dict, params_file: Path | None = None,
                      storage: str = "mcap", compression: str = "zstd") -> None:
-    """sim_node (lockstep, as fast as it goes), cpg_node (``cpg_params``; ``params_file`` first, so
+    """sim_node (``LOCKSTEP_SIM``), cpg_node (``cpg_params``; ``params_file`` first, so
     ``cpg_params`` win) and recorder_node (on sim time, bags under ``bag_dir``)."""
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
+    graph.start("sim_node", params=LOCKSTEP_SIM)
     # use_sim_time off, as on the GA's workers: cpg_node stamps each command like the state it answers
     graph.start("cpg_node", params={"use_sim_time": False, **cpg_params}, params_file=params_file)
     graph.start("recorder_node", params={"use_sim_time": True, "output_dir": str(bag_dir), "storage": storage,
