@@ -108,19 +108,16 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 
 # The files that take longest go first: ``./run test`` hands whole files to its processes in
 # collection order (--no-loadscope-reorder: by default xdist sends the files with most tests first),
-# and a long file started last would leave one process working alone at the end.
-# Each pass's order is by the wall seconds each file took in it (measured 2026-12-20). The graph
-# pass: test_demo 131, test_recorder_replay 127, test_sim_node 103, test_cmd_vel 102, test_ga_node 68,
-# ... The first pass: test_realtime 82 (real time: it leaves the other processes the cores), test_walk 29,
-# test_bad_input 25, test_recorder_replay's real-time test 24, test_cpg_walk 22, test_sim 22, ...
-# The first pass has two real-time files, test_realtime and test_recorder_replay (one test), which
-# must not run at once. xdist hands each of its 2 processes one file, then one more each: files 1
-# and 3 go to the first process, one after the other, so test_walk stands between them.
-LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_walk.py", "test_recorder_replay.py", "test_sim_node.py",
-                 "test_cmd_vel.py", "test_ga_node.py", "test_walk_stage.py", "test_record.py", "test_network.py",
-                 "test_walk_node.py", "test_recorder_faults.py", "test_cli.py", "test_cpg_node.py", "test_falls.py",
-                 "test_colcon.py", "test_bad_input.py", "test_cpg_walk.py", "test_sim.py", "test_push.py",
-                 "test_terrain.py", "test_bag_recovery.py", "test_figures.py", "test_cpg.py")
+# and a long file started last would leave one process working alone at the end. The order is by the
+# wall seconds each file took with four processes (measured 2026-12-25, docs/environment.md):
+# test_demo 161, test_cmd_vel 119, test_sim_commands 81, test_ga_node 79, test_record 71, ...
+# The real-time files (test_realtime, and one test of test_recorder_replay) run apart, in one process.
+LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_cmd_vel.py", "test_sim_commands.py", "test_ga_node.py",
+                 "test_record.py", "test_recorder_replay.py", "test_walk_stage.py", "test_sim_node.py",
+                 "test_recorder_faults.py", "test_walk_node.py", "test_network.py", "test_sim_lockstep.py",
+                 "test_cpg_node.py", "test_walk.py", "test_falls.py", "test_cli.py", "test_bad_input.py",
+                 "test_cpg_walk.py", "test_sim.py", "test_push.py", "test_terrain.py", "test_colcon.py",
+                 "test_bag_recovery.py", "test_figures.py", "test_cpg.py")
 
 
 def pytest_collection_modifyitems(session, config, items):
@@ -200,3 +197,12 @@ def ros(ros_node):
 def spin_until(ros):
     """``spin_until(condition, timeout) -> bool`` on the test node (never waits longer than timeout)."""
     return ros.spin_until
+
+
+@pytest.fixture
+def params(ros):
+    """Parameters a test sets on sim_nodes (``params.set(name, value, node)``), put back when it ends."""
+    from simnode import Params
+    p = Params(ros)
+    yield p
+    p.restore()

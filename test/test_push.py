@@ -185,11 +185,13 @@ def test_nao_cpg_push_ends_at_once_on_sigterm_and_leaves_no_worker(learned_dir):
     cmd = [str(Path(sys.executable).parent / "nao-cpg"), "push", "--output", str(learned_dir), "--trials", "20"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        while "walks of" not in proc.stdout.readline():  # the workers are starting
+        while "walks of" not in (line := proc.stdout.readline()):  # the workers are starting
             assert proc.poll() is None, "nao-cpg push ended before it started its walks"
-        time.sleep(3.0)
-        workers = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _parent(d) == proc.pid]
-        assert workers, "no worker processes"
+        n = int(line.rsplit(" on ", 1)[1].split()[0])
+        deadline = time.monotonic() + 60.0
+        while len(workers := _children(proc.pid)) < n or min(map(_cpu_s, workers)) < 1.5:  # into their walks
+            assert time.monotonic() < deadline, f"no worker busy within 60 s: {workers}"
+            time.sleep(0.1)
         proc.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
         rest, _ = proc.communicate(timeout=30)
@@ -199,8 +201,26 @@ def test_nao_cpg_push_ends_at_once_on_sigterm_and_leaves_no_worker(learned_dir):
             proc.kill()
     assert proc.returncode == 143, rest
     assert waited < 10.0, f"took {waited:.1f} s: it waited for the walks in flight"  # a walk is ~1 s of CPU
-    time.sleep(0.5)
-    assert not [w for w in workers if Path(f"/proc/{w}").exists()], "worker processes left running"
+    deadline = time.monotonic() + 5.0  # reaped by the pool's end, which the parent does not wait for
+    while (left := [w for w in workers if Path(f"/proc/{w}").exists()]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not left, "worker processes left running"
+
+
+def _children(pid: int) -> list[int]:
+    from pathlib import Path
+    return [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _parent(d) == pid]
+
+
+def _cpu_s(pid: int) -> float:
+    """The CPU seconds (user + system) process ``pid`` has used; 0 once it is gone."""
+    import os
+    from pathlib import Path
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def _parent(proc_dir) -> int:

@@ -259,12 +259,13 @@ def test_a_bag_holds_what_reached_the_recorder_between_start_and_stop_however_la
         assert ros.wait_for_subscriber(pub)
         for _ in range(50):
             pub.publish(JointState(name=["HeadYaw"], position=[-1.0]))
-        time.sleep(1.0)  # delivered into the recorder's queue by the DDS threads, not by its executor
+        # acknowledged = in the recorder's reader queue (delivered by the DDS threads, not by its executor)
+        assert ros.delivered(pub, 30.0)
         ok, message = recorder.start()
         assert ok, message
         for k in range(300):
             pub.publish(JointState(name=["HeadYaw"], position=[k * 1e-3]))
-        time.sleep(1.0)
+        assert ros.delivered(pub, 30.0)
         ok, message = recorder.stop()
         assert ok and "300 messages" in message, message
         got = bag.joint_states(message.split()[1].rstrip(":"))
