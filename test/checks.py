@@ -83,18 +83,51 @@ def check_walk_bag(walked, joints) -> None:
     assert {c.names for c in moving} == {walker_joints(joints)}  # (LHipYawPitch to turn with)
 
 
+#: A folder that the test runs of one ``./run test`` share (it sets it; unset, nothing is shared).
+SHARED_DIR_ENV = "NAO_CPG_TEST_SHARED_DIR"
+
+
 def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
     """The network learned from the shipped walk, calibrated by `nao-cpg calibrate`'s function at
-    ``sagittal``, saved as ``out``/cpg.yaml: (path, Calibration)."""
+    ``sagittal``, saved as ``out``/cpg.yaml: (path, Calibration). Made once per ``./run test``: its
+    runs (the real-time tests, then the graph tests) share it through SHARED_DIR_ENV's folder, the
+    same code on the same bag (9 walks of 12 s, ~20 CPU-s)."""
+    import fcntl
+    import os
+    import shutil
+
+    import yaml
+
     from nao_cpg import cpg
+    from nao_cpg.cpg.calibration import Calibration
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.files import package_file
     from nao_cpg.stages.calibrate import run_calibration
-    signal = teaching_signal(package_file("data/reference_walk"))
-    net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
-                       source=signal.bag)
-    cpg.save(net, out / "cpg.yaml")
-    return out / "cpg.yaml", run_calibration(out, sagittal=sagittal, seconds=seconds, workers=2, log=print)
+
+    def make():
+        signal = teaching_signal(package_file("data/reference_walk"))
+        net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                           source=signal.bag)
+        cpg.save(net, out / "cpg.yaml")
+        return run_calibration(out, sagittal=sagittal, seconds=seconds, workers=2, log=print)
+
+    shared = os.environ.get(SHARED_DIR_ENV)
+    if not shared:
+        return out / "cpg.yaml", make()
+    # the model file as run_calibration saved it, and apart from it the calibration it returned
+    kept = Path(shared) / f"calibrated_{'_'.join(f'{s:g}' for s in sagittal)}_{seconds:g}s"
+    with open(Path(shared) / "calibrated.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one run makes it, the others wait for it
+        if (kept / "returned.yaml").exists():
+            shutil.copyfile(kept / "cpg.yaml", out / "cpg.yaml")
+            return out / "cpg.yaml", Calibration.from_dict(yaml.safe_load((kept / "returned.yaml").read_text()))
+        calibration = make()
+        kept.mkdir()
+        shutil.copyfile(out / "cpg.yaml", kept / "cpg.yaml")
+        plain = {k: [float(x) for x in v] if isinstance(v, list) else float(v)
+                 for k, v in calibration.as_dict().items()}
+        (kept / "returned.yaml").write_text(yaml.safe_dump(plain))
+    return out / "cpg.yaml", calibration
 
 
 def turn_rate(poses, t0: float, period: float) -> float:

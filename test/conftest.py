@@ -109,15 +109,18 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 # The files that take longest go first: ``./run test`` hands whole files to its processes in
 # collection order (--no-loadscope-reorder: by default xdist sends the files with most tests first),
 # and a long file started last would leave one process working alone at the end. The order is by the
-# wall seconds each file took with four processes (measured 2026-12-25, docs/environment.md):
-# test_demo 161, test_cmd_vel 119, test_sim_commands 81, test_ga_node 79, test_record 71, ...
-# The real-time files (test_realtime, and one test of test_recorder_replay) run apart, in one process.
-LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_cmd_vel.py", "test_sim_commands.py", "test_ga_node.py",
-                 "test_record.py", "test_recorder_replay.py", "test_walk_stage.py", "test_sim_node.py",
+# wall seconds each file took in its pass (measured 2026-12-25, docs/environment.md). The graph pass,
+# in four processes: test_demo 161, test_cmd_vel 119, test_sim_commands 81, test_ga_node 79,
+# test_record 71, test_recorder_replay 64, ... The first pass: test_realtime 95 (real time: it leaves
+# the other process the cores), test_walk 29, then test_recorder_replay's real-time test 16. The two
+# real-time files must not run at once: xdist hands each of the pass's 2 processes one file, then one
+# more each, so files 1 and 3 of the pass go to the first process, one after the other.
+LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_walk.py", "test_recorder_replay.py", "test_cmd_vel.py",
+                 "test_sim_commands.py", "test_ga_node.py", "test_record.py", "test_walk_stage.py", "test_sim_node.py",
                  "test_recorder_faults.py", "test_walk_node.py", "test_network.py", "test_sim_lockstep.py",
-                 "test_cpg_node.py", "test_walk.py", "test_falls.py", "test_cli.py", "test_bad_input.py",
-                 "test_cpg_walk.py", "test_sim.py", "test_push.py", "test_terrain.py", "test_colcon.py",
-                 "test_bag_recovery.py", "test_figures.py", "test_cpg.py")
+                 "test_cpg_node.py", "test_falls.py", "test_cli.py", "test_bad_input.py", "test_cpg_walk.py",
+                 "test_sim.py", "test_push.py", "test_terrain.py", "test_colcon.py", "test_bag_recovery.py",
+                 "test_figures.py", "test_cpg.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

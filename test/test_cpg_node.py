@@ -15,6 +15,7 @@ from std_srvs.srv import Trigger
 from nao_cpg import cpg
 from nao_cpg.cpg.walker import walker_joints
 from nao_cpg.model import WALK_JOINTS
+from nao_cpg.stages import LOCKSTEP_SIM
 from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
@@ -24,8 +25,8 @@ WALK_TIMEOUT = 300.0  # wall s for 20 s of sim time
 @pytest.fixture(scope="module")
 def cpg_graph(module_graph, tmp_path_factory):
     model = tmp_path_factory.mktemp("cpg") / "cpg.yaml"
-    module_graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
-    module_graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model)})
+    module_graph.start("sim_node", params=LOCKSTEP_SIM)  # paused but while a test walks: an idle cpg_node
+    module_graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model)})  # answers every tick
     return module_graph, model
 
 
@@ -80,6 +81,7 @@ def _set_doubles(ros, **values):
 def test_a_diverging_network_or_a_nan_model_fails_with_the_reason_and_the_robot_holds(cpg_graph, ros, tmp_path):
     graph, _ = cpg_graph
     states = ros.listen(JointState, "joint_states", maxlen=400)
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
     assert ros.spin_until(lambda: states.count > 0, 30.0)
     before = dict(zip(states.last.name, states.last.position))
     _set_doubles(ros, epsilon=1000.0, eta=1000.0)
@@ -115,6 +117,7 @@ def test_a_diverging_network_or_a_nan_model_fails_with_the_reason_and_the_robot_
     moved = max(abs(after[j] - before[j]) for j in WALK_JOINTS)
     assert moved < 0.02, moved
     assert all(p.poll() is None for p in graph.procs), graph.log("cpg_node")
+    assert ros.call(Trigger, "pause_physics", timeout=30.0).success
 
 
 def _short_walk():
@@ -156,6 +159,7 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     assert output.last is not None and tuple(output.last.name) == walker_joints(WALK_JOINTS)
     assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
     assert ros.spin_until(lambda: not running.last.data, 10.0)
+    assert ros.call(Trigger, "pause_physics", timeout=30.0).success
 
 
 def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path):

@@ -7,6 +7,7 @@ from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import Odometry
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
+from nao_cpg.stages import LOCKSTEP_SIM
 from nao_cpg.stamps import stamp_seconds
 
 pytestmark = pytest.mark.graph
@@ -18,20 +19,24 @@ def _t(msg) -> float:
     return stamp_seconds(msg.header.stamp)
 
 
-def _graph_with(graph, ros, controller: str, params: dict):
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, **STEP})
+def _graph_with(graph, ros, controller: str, params: dict, state: str):
+    """The sim (paused until ``controller`` is up: its latched ``state`` topic has come) and the
+    controller; (odom, fallen, state) listeners."""
+    graph.start("sim_node", params={**LOCKSTEP_SIM, **STEP})
     graph.start(controller, params=params)
+    up = ros.listen(Bool, f"{controller}/{state}", maxlen=100, latched=True)
+    assert ros.spin_until(lambda: up.last is not None, 60.0), graph.log(controller)
     odom = ros.listen(Odometry, "odom", maxlen=10)
     fallen = ros.listen(Bool, "fallen", maxlen=100, latched=True)
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
     assert ros.spin_until(lambda: odom.last is not None and fallen.last is not None, 60.0), graph.log("sim_node")
-    return odom, fallen
+    return odom, fallen, up
 
 
 def test_walk_node_stops_at_a_fall_and_walks_again_only_after_a_reset(graph, ros):
-    odom, fallen = _graph_with(graph, ros, "walk_node", {})
-    walking = ros.listen(Bool, "walk_node/walking", maxlen=100, latched=True)
+    odom, fallen, walking = _graph_with(graph, ros, "walk_node", {}, "walking")
     pub = ros.publisher(Pose2D, "move_to")
-    assert ros.spin_until(lambda: walking.last is not None and pub.get_subscription_count() > 0, 60.0)
+    assert ros.wait_for_subscriber(pub, 60.0)
     pub.publish(Pose2D(x=1.0))
     assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
     assert ros.spin_until(lambda: fallen.last.data, WALL_TIMEOUT), "the robot did not fall at the step"
@@ -52,9 +57,7 @@ def test_walk_node_stops_at_a_fall_and_walks_again_only_after_a_reset(graph, ros
 
 
 def test_cpg_node_stops_at_a_fall_and_starts_again_only_after_a_reset(graph, ros, tmp_path):
-    odom, fallen = _graph_with(graph, ros, "cpg_node", {"model_file": str(tmp_path / "cpg.yaml")})
-    running = ros.listen(Bool, "cpg_node/running", maxlen=100, latched=True)
-    assert ros.spin_until(lambda: running.last is not None, 60.0)
+    _, fallen, running = _graph_with(graph, ros, "cpg_node", {"model_file": str(tmp_path / "cpg.yaml")}, "running")
     assert ros.call(Trigger, "cpg_node/learn", timeout=120.0).success
     assert ros.call(Trigger, "cpg_node/start", timeout=30.0).success
     assert ros.spin_until(lambda: running.last.data, 30.0)

@@ -9,20 +9,34 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from checks import paused_odom
+from nao_cpg.stages import LOCKSTEP_SIM
 
 pytestmark = pytest.mark.graph
 WALK_TIMEOUT = 240.0  # wall s: a 0.5 m walk is ~8 s of sim time, ~2-4 s wall at 2-5x real time
 
 
+@pytest.fixture(scope="module")
+def walk_nodes(module_graph):
+    """sim_node (lockstep, started paused) and walk_node, shared by the tests that walk from the origin."""
+    module_graph.start("sim_node", params=LOCKSTEP_SIM)
+    module_graph.start("walk_node")
+    return module_graph
+
+
 @pytest.fixture
-def walk_graph(graph, ros):
-    graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
-    graph.start("walk_node")
-    odom = ros.listen(Odometry, "odom")
+def walk_graph(walk_nodes, ros):
+    """The shared graph with the robot reset to StandInit at the origin and the physics running; paused
+    again at the end (an idle walk_node answers every tick: the lockstep sim would run on flat out)."""
     walking = ros.listen(Bool, "walk_node/walking", latched=True)
-    assert ros.spin_until(lambda: walking.last is not None and odom.last is not None, 60.0), (
-        graph.log("sim_node") + graph.log("walk_node"))
-    return odom, walking
+    assert ros.spin_until(lambda: walking.last is not None, 60.0), walk_nodes.log("walk_node")
+    assert not walking.last.data
+    for service in ("pause_physics", "reset_simulation"):
+        assert ros.call(Trigger, service, timeout=30.0).success
+    odom = ros.listen(Odometry, "odom")
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success
+    assert ros.spin_until(lambda: odom.last is not None, 60.0), walk_nodes.log("sim_node") + walk_nodes.log("walk_node")
+    yield odom, walking
+    assert ros.call(Trigger, "pause_physics", timeout=30.0).success
 
 
 def _xy_yaw(msg):
@@ -31,20 +45,20 @@ def _xy_yaw(msg):
             math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
 
 
-def test_move_to_walks_there_and_walking_goes_false(walk_graph, ros, graph):
+def test_move_to_walks_there_and_walking_goes_false(walk_graph, ros, walk_nodes):
     odom, walking = walk_graph
     x0, y0, _ = _xy_yaw(odom.last)
     pub = ros.publisher(Pose2D, "move_to")
     assert ros.wait_for_subscriber(pub)
     pub.publish(Pose2D(x=0.5, y=0.0, theta=0.0))
-    assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
-    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
+    assert ros.spin_until(lambda: walking.last.data, 30.0), walk_nodes.log("walk_node")
+    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), walk_nodes.log("walk_node")
     x, y, yaw = _xy_yaw(paused_odom(ros, odom))
     assert abs((x - x0) - 0.5) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
     assert odom.msgs[-1].pose.pose.position.z > 0.25  # standing, not fallen
 
 
-def test_stop_service_ends_the_walk_early(walk_graph, ros, graph):
+def test_stop_service_ends_the_walk_early(walk_graph, ros):
     odom, walking = walk_graph
     x0 = odom.last.pose.pose.position.x
     pub = ros.publisher(Pose2D, "move_to")
@@ -59,7 +73,7 @@ def test_stop_service_ends_the_walk_early(walk_graph, ros, graph):
     assert 0.1 < walked < 0.6 and odom.last.pose.pose.position.z > 0.25, walked
 
 
-def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(walk_graph, ros, graph):
+def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(walk_graph, ros, walk_nodes):
     """move_base_simple/goal as naoqi_driver takes it (RViz's goal tool publishes it): a PoseStamped in
     odom is walked to as moveTo; a frame the node cannot place is refused with the reason, and the
     robot stays."""
@@ -71,12 +85,13 @@ def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(wal
     assert ros.wait_for_subscriber(pub)
     x0, y0, _ = _xy_yaw(odom.last)
     pub.publish(PoseStamped(header=Header(frame_id="map"), pose=Pose(position=Point(x=x0 + 0.3))))
-    assert ros.spin_until(lambda: "frame_id 'map' is not odom" in graph.log("walk_node"), 30.0), graph.log("walk_node")
+    log = lambda: walk_nodes.log("walk_node")  # noqa: E731
+    assert ros.spin_until(lambda: "frame_id 'map' is not odom" in log(), 30.0), log()
     assert not walking.last.data
     pub.publish(PoseStamped(header=Header(frame_id="odom"),
                             pose=Pose(position=Point(x=x0 + 0.3, y=y0), orientation=Quaternion(w=1.0))))
-    assert ros.spin_until(lambda: walking.last.data, 30.0), graph.log("walk_node")
-    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), graph.log("walk_node")
+    assert ros.spin_until(lambda: walking.last.data, 30.0), walk_nodes.log("walk_node")
+    assert ros.spin_until(lambda: not walking.last.data, WALK_TIMEOUT), walk_nodes.log("walk_node")
     x, y, yaw = _xy_yaw(paused_odom(ros, odom))
     assert abs(x - (x0 + 0.3)) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
 

@@ -60,6 +60,27 @@ CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling
 class CpgNode(Node):
     def __init__(self):
         super().__init__("cpg_node")
+        rate, autostart = self._declare_parameters()
+        self.dt = 1.0 / rate
+        warm_up()  # before the first joint_states: a lockstep sim would step on while the kernel loads
+        self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
+        self._signal = None  # (key, TeachingSignal) of the last learn
+        self.walker: Walker | None = None
+        self.measured: dict[str, float] = {}
+        self.fallen = False
+        self.target: Drive | None = None  # the inputs cmd_vel asked for (None: neutral)
+        self.wz = 0.0  # the commanded turn rate (rad/s), what the heading hold tracks
+        self.imu: tuple[float, np.ndarray] | None = None  # yaw, gyro
+        self.imu_t = 0.0  # the IMU reading's stamp (sim s)
+        self.fsr: np.ndarray | None = None
+        self.start_pending = False
+        self._connect()
+        self.set_running(None)
+        if autostart:
+            self._autostart()
+
+    def _declare_parameters(self) -> tuple[int, bool]:
+        """Every parameter, checked (ParameterError names a bad one): (rate_hz, autostart)."""
         defaults = cpg.CpgParameters()
         declare(self, "model_file", "", "learned CPG state (YAML): written by ~/learn, read by ~/start", False)
         declare(self, "teach_bag", "", "rosbag2 bag of the reference walk to learn from "
@@ -105,7 +126,6 @@ class CpgNode(Node):
                             "(and saved to model_file) when model_file does not exist")
         if rate <= 0:
             raise ParameterError(f"rate_hz must be > 0, got {rate}")
-        self.dt = 1.0 / rate
         try:
             self.cpg_parameters()
         except ValueError as exc:
@@ -113,43 +133,34 @@ class CpgNode(Node):
         if self.get_parameter("teach_source").value not in SOURCES:
             raise ParameterError(f"teach_source must be one of {', '.join(SOURCES)}, "
                                  f"got {self.get_parameter('teach_source').value!r}")
-        warm_up()  # before the first joint_states: a lockstep sim would step on while the kernel loads
-        self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
-        self._signal = None  # (key, TeachingSignal) of the last learn
-        self.walker: Walker | None = None
-        self.measured: dict[str, float] = {}
+        return rate, autostart
+
+    def _connect(self) -> None:
         self.pub_cmd = self.create_publisher(JointTrajectory, "joint_trajectory", STREAM)
         self.pub_output = self.create_publisher(JointState, "~/output", STREAM)
         self.running = StatePublisher(self, "~/running")
-        self.fallen = False
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
         self.create_subscription(Imu, "imu", self._on_imu, NEWEST)
         self.create_subscription(Float32MultiArray, "fsr", self._on_fsr, NEWEST)
-        self.target: Drive | None = None  # the inputs cmd_vel asked for (None: neutral)
-        self.wz = 0.0  # the commanded turn rate (rad/s), what the heading hold tracks
-        self.imu: tuple[float, np.ndarray] | None = None  # yaw, gyro
-        self.imu_t = 0.0  # the IMU reading's stamp (sim s)
-        self.fsr: np.ndarray | None = None
-        self.create_service(Trigger, "~/learn", self._service(self.learn))
-        self.create_service(Trigger, "~/start", self._service(self.start))
-        self.create_service(Trigger, "~/stop", self._service(self.stop))
-        self.create_service(Trigger, "~/reset", self._service(self.reset))
-        self.start_pending = False
-        self.set_running(None)
-        if autostart:
-            model_file = self.get_parameter("model_file").value
-            if not model_file or not Path(model_file).exists():
-                learned, message = self.learn()
-                if not learned:
-                    raise ParameterError(f"autostart: {message}")
-                self.get_logger().info(message)
-            try:
-                self.load()
-            except ValueError as exc:
-                raise ParameterError(f"autostart: {exc}") from None
-            self.start_pending = True
+        for name, call in (("learn", self.learn), ("start", self.start), ("stop", self.stop), ("reset", self.reset)):
+            self.create_service(Trigger, f"~/{name}", self._service(call))
+
+    def _autostart(self) -> None:
+        """autostart: load model_file (learned first from teach_bag when there is none) and walk at
+        the first joint_states."""
+        model_file = self.get_parameter("model_file").value
+        if not model_file or not Path(model_file).exists():
+            learned, message = self.learn()
+            if not learned:
+                raise ParameterError(f"autostart: {message}")
+            self.get_logger().info(message)
+        try:
+            self.load()
+        except ValueError as exc:
+            raise ParameterError(f"autostart: {exc}") from None
+        self.start_pending = True
 
     # ------------------------------------------------------------------ parameters and services
     def cpg_parameters(self) -> cpg.CpgParameters:
