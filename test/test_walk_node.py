@@ -96,7 +96,7 @@ def test_a_goal_pose_in_odom_walks_there_and_one_in_another_frame_is_refused(wal
     assert abs(x - (x0 + 0.3)) < 0.10 and abs(y - y0) < 0.10 and abs(math.degrees(yaw)) < 10, (x, y, yaw)
 
 
-def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(ros, graph):
+def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(ros, graph, module_graph):
     """`ros2 param set /walk_node step_period_s 0.6`: refused whole if WalkParameters refuses it, else
     the next goal walks with it (a slower step period walks the same distance in more time)."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -134,6 +134,8 @@ def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(ros, graph
 
     # open loop: with odometry feedback a walk re-plans from odom, which comes on a topic of its own,
     # at a tick that varies from run to run (durations varied by 1.3 s)
+    for proc in list(module_graph.procs):  # the shared walk graph (walk_nodes) goes: the names are the same
+        module_graph.end(proc)
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     graph.start("walk_node", params={"odometry_feedback": False})
     pub = ros.publisher(Pose2D, "move_to")
