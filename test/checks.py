@@ -83,6 +83,20 @@ def check_walk_bag(walked, joints) -> None:
     assert {c.names for c in moving} == {walker_joints(joints)}  # (LHipYawPitch to turn with)
 
 
+def learned_folder(out: Path) -> Path:
+    """``out`` holding cpg.yaml as `nao-cpg learn` saves it: the 18 walking joints learned from the
+    shipped bag with the default parameters (~2 s; the stage's figures and measurements left out)."""
+    from nao_cpg import cpg, model
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.files import package_file
+    signal = teaching_signal(package_file("data/reference_walk"), model.WALK_JOINTS)
+    net, _ = cpg.learn(signal.t, signal.q, cpg.CpgParameters(), fundamental_hz=signal.fundamental_hz,
+                       joints=signal.joints, source=signal.bag)
+    out.mkdir(parents=True, exist_ok=True)
+    cpg.save(net, out / "cpg.yaml")
+    return out
+
+
 #: A folder that the test runs of one ``./run test`` share (it sets it; unset, nothing is shared).
 SHARED_DIR_ENV = "NAO_CPG_TEST_SHARED_DIR"
 

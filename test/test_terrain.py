@@ -7,11 +7,10 @@ import os
 import pytest
 import yaml
 
-from nao_cpg import cpg, model
-from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.files import package_file
+from nao_cpg import model
 from nao_cpg.stages import StageError
 from nao_cpg.stages import default_cpg_file
+from checks import learned_folder
 from nao_cpg.stages.terrain import FEATURE_START_M, SUCCESS_M, TERRAIN_NAMES, TERRAINS, run_terrain_study, trial_setup
 
 CHEAP = dict(trials=1, terrains=("flat", "incline_up_4"), workers=2, log=lambda *a: None)
@@ -19,14 +18,8 @@ CHEAP = dict(trials=1, terrains=("flat", "incline_up_4"), workers=2, log=lambda 
 
 @pytest.fixture(scope="module")
 def learned(tmp_path_factory):
-    """An output folder with cpg.yaml: the 18 walking joints learned from the shipped bag with the
-    default parameters (what `nao-cpg learn` saves; ~2 s without its figures)."""
-    out = tmp_path_factory.mktemp("terrain") / "out"
-    signal = teaching_signal(package_file("data/reference_walk"), model.WALK_JOINTS)
-    net, _ = cpg.learn(signal.t, signal.q, cpg.CpgParameters(), fundamental_hz=signal.fundamental_hz,
-                       joints=signal.joints, source=signal.bag)
-    cpg.save(net, out / "cpg.yaml")
-    return out
+    """An output folder with cpg.yaml as `nao-cpg learn` saves it (checks.learned_folder)."""
+    return learned_folder(tmp_path_factory.mktemp("terrain") / "out")
 
 
 @pytest.fixture(scope="module")

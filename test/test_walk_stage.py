@@ -13,10 +13,9 @@ from nao_cpg import bag, cpg
 from nao_cpg.model import LEG_JOINTS
 from nao_cpg.stages import StageError
 from nao_cpg.stages.course import parse_course
-from nao_cpg.stages.learn import learn_cpg
 from nao_cpg.stages.walk import walk_cpg
 
-from checks import check_walk_bag, node_processes_under
+from checks import check_walk_bag, learned_folder, node_processes_under
 
 pytestmark = pytest.mark.graph
 SECONDS = 6.0
@@ -32,9 +31,7 @@ def _quiet(*_):
 @pytest.fixture(scope="module")
 def learned(tmp_path_factory):
     """An output folder holding cpg.yaml as `nao-cpg learn --no-rates` writes it (from the shipped bag)."""
-    out = tmp_path_factory.mktemp("walk_stage") / "out"
-    learn_cpg(out, compare_rates=False, log=_quiet)
-    return out
+    return learned_folder(tmp_path_factory.mktemp("walk_stage") / "out")
 
 
 def test_without_a_model_the_stage_says_to_run_learn(tmp_path):
