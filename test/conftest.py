@@ -114,12 +114,15 @@ if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
 # test_record 71, test_recorder_replay 64, ... The first pass: test_realtime 95 (real time: it leaves
 # the other process the cores), test_walk 29, then test_recorder_replay's real-time test 16. The two
 # real-time files must not run at once: xdist hands each of the pass's 2 processes one file, then one
-# more each, so files 1 and 3 of the pass go to the first process, one after the other.
+# more each, so files 1 and 3 of the pass go to the first process, one after the other. In the graph
+# pass files 1 and 5 go to the first of its four processes: test_demo (~180 s there) is followed by a
+# short one, test_colcon, not by test_ga_node (the pass took 279 s with test_demo + test_ga_node
+# = 264 s in one process).
 LONGEST_FIRST = ("test_realtime.py", "test_demo.py", "test_walk.py", "test_recorder_replay.py", "test_cmd_vel.py",
-                 "test_sim_commands.py", "test_ga_node.py", "test_record.py", "test_walk_stage.py", "test_sim_node.py",
-                 "test_recorder_faults.py", "test_walk_node.py", "test_network.py", "test_sim_lockstep.py",
-                 "test_cpg_node.py", "test_falls.py", "test_cli.py", "test_bad_input.py", "test_cpg_walk.py",
-                 "test_sim.py", "test_push.py", "test_terrain.py", "test_colcon.py", "test_bag_recovery.py",
+                 "test_sim_commands.py", "test_colcon.py", "test_ga_node.py", "test_record.py", "test_walk_stage.py",
+                 "test_sim_node.py", "test_recorder_faults.py", "test_walk_node.py", "test_network.py",
+                 "test_sim_lockstep.py", "test_cpg_node.py", "test_falls.py", "test_cli.py", "test_bad_input.py",
+                 "test_cpg_walk.py", "test_sim.py", "test_push.py", "test_terrain.py", "test_bag_recovery.py",
                  "test_figures.py", "test_cpg.py")
 
 
