@@ -63,6 +63,8 @@ def killed_worker_run(module_graph, tmp_path_factory, ros_node):
             p.send_signal(signal.SIGKILL)
     if not ros_node.spin_until(lambda: ga.poll() is not None, RUN_TIMEOUT):
         pytest.fail(f"ga_node did not finish within {RUN_TIMEOUT} s")
+    # acknowledged before ga_node ended, but maybe not yet taken: the last generation's and the run's "done"
+    ros_node.spin_until(lambda: sum(m.message.startswith("done") for m in progress.msgs) >= 2, 10.0)
     return graph, out, ga.returncode, list(progress.msgs)
 
 

@@ -15,6 +15,7 @@ import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -74,6 +75,8 @@ class GaNode(Node):
         self.report(ga.Progress(self.settings.generations, self.settings.generations, result.best_cost,
                                 last.mean_cost if last else result.best_cost, result.evaluations, 0.0,
                                 dict(result.best_genes)))
+        # its readers (``ros2 topic echo``) hold the last word before the node ends
+        self.pub_progress.wait_for_all_acked(Duration(seconds=2.0))
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
         log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")
