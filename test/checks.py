@@ -112,18 +112,11 @@ def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
 
     import yaml
 
-    from nao_cpg import cpg
     from nao_cpg.cpg.calibration import Calibration
-    from nao_cpg.cpg.teach import teaching_signal
-    from nao_cpg.files import package_file
     from nao_cpg.stages.calibrate import run_calibration
 
     def make():
-        signal = teaching_signal(package_file("data/reference_walk"))
-        net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
-                           source=signal.bag)
-        cpg.save(net, out / "cpg.yaml")
-        return run_calibration(out, sagittal=sagittal, seconds=seconds, workers=2, log=print)
+        return run_calibration(learned_folder(out), sagittal=sagittal, seconds=seconds, workers=2, log=print)
 
     shared = os.environ.get(SHARED_DIR_ENV)
     if not shared:

@@ -165,8 +165,7 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
 def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path, module_graph):
     """What cpg_walk.launch.py starts: autostart with a model_file that does not exist yet learns it
     from the shipped walk, saves it and walks at once."""
-    for proc in list(module_graph.procs):  # the shared graph (cpg_graph) goes: the names are the same
-        module_graph.end(proc)
+    module_graph.stop()  # the shared graph (cpg_graph) goes: the names are the same
     model = tmp_path / "cpg.yaml"
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 10.0})
     graph.start("cpg_node", params={"use_sim_time": True, "model_file": str(model), "autostart": True})

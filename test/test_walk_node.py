@@ -134,8 +134,7 @@ def test_gait_parameters_set_at_run_time_take_effect_at_the_next_goal(ros, graph
 
     # open loop: with odometry feedback a walk re-plans from odom, which comes on a topic of its own,
     # at a tick that varies from run to run (durations varied by 1.3 s)
-    for proc in list(module_graph.procs):  # the shared walk graph (walk_nodes) goes: the names are the same
-        module_graph.end(proc)
+    module_graph.stop()  # the shared walk graph (walk_nodes) goes: the names are the same
     graph.start("sim_node", params={"lockstep": True, "real_time_factor": 0.0, "lockstep_timeout_s": 5.0})
     graph.start("walk_node", params={"odometry_feedback": False})
     pub = ros.publisher(Pose2D, "move_to")
