@@ -92,6 +92,15 @@ def module_graph(tmp_path_factory):
     yield from _open_graph(tmp_path_factory.mktemp("module_graph"))
 
 
+@pytest.fixture
+def sim():
+    """An in-process NaoSim (pybullet DIRECT, StandInit at the origin), closed at teardown."""
+    from nao_cpg.sim import NaoSim
+
+    with NaoSim() as s:
+        yield s
+
+
 def _sigterm_as_ctrl_c(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 

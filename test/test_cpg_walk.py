@@ -10,7 +10,6 @@ import pytest
 from nao_cpg import cpg, model
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.sim import NaoSim
 from nao_cpg.episode import StepController, run, torso_pose
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
@@ -37,17 +36,13 @@ def test_reproduction_matches_the_teaching_signal_at_the_gait_frequency(learned)
     assert np.all(np.abs(fundamental / signal.fundamental_hz - 1) <= 0.02), fundamental
 
 
-def test_the_cpg_alone_walks_a_metre_in_20_s_from_standinit(learned):
+def test_the_cpg_alone_walks_a_metre_in_20_s_from_standinit(learned, sim):
     signal, net, _ = learned
     stand = model.posture("StandInit")
-    sim = NaoSim()
-    try:
-        start = torso_pose(sim)
-        player = CpgPlayer(net.copy(), [stand[j] for j in signal.joints], 1.0 / sim.control_hz)
-        walked = run(sim, StepController(signal.joints, player.dt, player.step), int(20.0 * sim.control_hz))
-        end, z, fallen = walked.torso[-1], walked.torso_z[-1], walked.fell
-    finally:
-        sim.close()
+    start = torso_pose(sim)
+    player = CpgPlayer(net.copy(), [stand[j] for j in signal.joints], 1.0 / sim.control_hz)
+    walked = run(sim, StepController(signal.joints, player.dt, player.step), int(20.0 * sim.control_hz))
+    end, z, fallen = walked.torso[-1], walked.torso_z[-1], walked.fell
     walked = math.hypot(end[0] - start[0], end[1] - start[1])
     print(f"CPG walk: {walked:.3f} m in 20 s, heading {math.degrees(end[2] - start[2]):+.1f} deg, fallen {fallen}")
     assert not fallen and z > 0.29

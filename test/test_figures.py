@@ -4,6 +4,7 @@ ramp up, walk with a known period and harmonics, ramp down, stand; and the CPG f
 rclpy, no processes."""
 from __future__ import annotations
 
+import ast
 import math
 import subprocess
 import sys
@@ -131,12 +132,16 @@ def test_standing_only_raises(tmp_path):
         reference_gait_figures(path, tmp_path / "out")
 
 
-def test_module_imports_neither_rclpy_nor_pyplot():
-    code = ("import sys, nao_cpg.figures.gait; "
-            "print(any(m in sys.modules for m in ('rclpy', 'matplotlib.pyplot')))")
+def loaded_by_import(module: str, watched: tuple[str, ...]) -> list[str]:
+    """Which of the ``watched`` modules a fresh Python has loaded once it imported ``module``."""
+    code = f"import sys, {module}; print([m for m in {watched!r} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    return ast.literal_eval(out.stdout.strip())
+
+
+def test_module_imports_neither_rclpy_nor_pyplot():
+    assert loaded_by_import("nao_cpg.figures.gait", ("rclpy", "matplotlib.pyplot")) == []
 
 
 # ------------------------------------------------------------------------------ nao_cpg.figures.cpg
@@ -285,8 +290,4 @@ def test_perturbation_figures_write_both(pushed, tmp_path):
 
 
 def test_cpg_figures_import_neither_rclpy_nor_pyplot():
-    code = ("import sys, nao_cpg.figures.cpg; "
-            "print(any(m in sys.modules for m in ('rclpy', 'matplotlib.pyplot', 'matplotlib.figure')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    assert loaded_by_import("nao_cpg.figures.cpg", ("rclpy", "matplotlib.pyplot", "matplotlib.figure")) == []

@@ -342,20 +342,15 @@ def test_a_diverged_episode_is_the_worst_and_survives_a_resume(tmp_path):
     assert rows(tmp_path / "resumed") == rows(tmp_path / "straight") and resumed.best_genes == res.best_genes
 
 
-def test_the_in_process_episode_walks_and_reports_a_divergence():
+def test_the_in_process_episode_walks_and_reports_a_divergence(sim):
     from nao_cpg import model
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.ga.episode import run_episode
     from nao_cpg.files import package_file
-    from nao_cpg.sim import NaoSim
 
     signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
-    sim = NaoSim()
-    try:
-        r = run_episode(sim, signal, {"epsilon": 0.9, "eta": 0.5}, episode_s=4.0, max_learning_s=40.0)
-        bad = run_episode(sim, signal, {"epsilon": 1000.0, "eta": 1000.0}, episode_s=4.0, max_learning_s=40.0)
-    finally:
-        sim.close()
+    r = run_episode(sim, signal, {"epsilon": 0.9, "eta": 0.5}, episode_s=4.0, max_learning_s=40.0)
+    bad = run_episode(sim, signal, {"epsilon": 1000.0, "eta": 1000.0}, episode_s=4.0, max_learning_s=40.0)
     assert not r.fell and r.duration_s == pytest.approx(4.0) and 0.1 < r.distance_m < 0.5 and r.forward_m > 0.1
     assert r.cop_margin_m is not None and -0.01 < r.cop_margin_m < 0.1
     assert math.isnan(bad.distance_m) and "diverged" in bad.extra["failed"]

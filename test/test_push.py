@@ -10,20 +10,10 @@ import yaml
 
 from nao_cpg import cpg
 from nao_cpg.cpg.teach import teaching_signal
-from nao_cpg.sim import NaoSim
 from nao_cpg.stages import StageError, default_cpg_file, trial_seed
 from nao_cpg.stages.push import run_push_study
 
 SHIPPED = Path(__file__).resolve().parents[1] / "data" / "reference_walk"
-
-
-@pytest.fixture
-def sim():
-    s = NaoSim()
-    try:
-        yield s
-    finally:
-        s.close()
 
 
 def _com_velocity(sim) -> np.ndarray:

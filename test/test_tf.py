@@ -10,7 +10,6 @@ import pytest
 from nao_cpg import model
 from nao_cpg.files import package_file
 from nao_cpg.model.tf import BASE, FOOTPRINT, ODOM, TfTree, quaternion_multiply
-from nao_cpg.sim import NaoSim
 
 
 @pytest.fixture(scope="module")
@@ -46,37 +45,29 @@ def test_the_footprint_is_on_the_ground_below_the_torso_and_turns_with_it(tree):
     assert np.allclose(quaternion_multiply(heading, tilt), q)
 
 
-def test_the_chained_transforms_put_every_link_where_pybullet_has_it(tree):
-    sim = NaoSim()
-    try:
-        sim.set_angles(["HeadYaw", "LShoulderPitch", "RElbowRoll", "LKneePitch"], [0.4, 0.6, 1.0, 0.7])
-        sim.run(1.0)
-        q, _, _ = sim.joint_state()
-        torso = sim.torso()
-        poses = tree.link_poses(torso.position, torso.orientation, dict(zip(model.joint_names(), q)))
-        checked = 0
-        for name, index in sim.link_index.items():
-            if index < 0:
-                continue
-            s = p.getLinkState(sim.robot, index, computeForwardKinematics=True, physicsClientId=sim.client)
-            position, orientation = poses[name]
-            assert np.allclose(position, s[4], atol=2e-4), name
-            assert abs(abs(float(np.dot(orientation, s[5]))) - 1.0) < 1e-5, name
-            checked += 1
-        assert checked >= 20
-    finally:
-        sim.close()
+def test_the_chained_transforms_put_every_link_where_pybullet_has_it(tree, sim):
+    sim.set_angles(["HeadYaw", "LShoulderPitch", "RElbowRoll", "LKneePitch"], [0.4, 0.6, 1.0, 0.7])
+    sim.run(1.0)
+    q, _, _ = sim.joint_state()
+    torso = sim.torso()
+    poses = tree.link_poses(torso.position, torso.orientation, dict(zip(model.joint_names(), q)))
+    checked = 0
+    for name, index in sim.link_index.items():
+        if index < 0:
+            continue
+        s = p.getLinkState(sim.robot, index, computeForwardKinematics=True, physicsClientId=sim.client)
+        position, orientation = poses[name]
+        assert np.allclose(position, s[4], atol=2e-4), name
+        assert abs(abs(float(np.dot(orientation, s[5]))) - 1.0) < 1e-5, name
+        checked += 1
+    assert checked >= 20
 
 
-def test_a_standing_robot_has_its_soles_on_the_ground(tree):
-    sim = NaoSim()
-    try:
-        sim.run(1.0)
-        q, _, _ = sim.joint_state()
-        torso = sim.torso()
-        poses = tree.link_poses(torso.position, torso.orientation, dict(zip(model.joint_names(), q)))
-    finally:
-        sim.close()
+def test_a_standing_robot_has_its_soles_on_the_ground(tree, sim):
+    sim.run(1.0)
+    q, _, _ = sim.joint_state()
+    torso = sim.torso()
+    poses = tree.link_poses(torso.position, torso.orientation, dict(zip(model.joint_names(), q)))
     for sole in ("l_sole", "r_sole"):
         assert abs(poses[sole][0][2]) < 0.005, (sole, poses[sole][0])
     assert poses[FOOTPRINT][0][2] == 0.0 and poses["torso"][0][2] > 0.3

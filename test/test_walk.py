@@ -446,16 +446,12 @@ def test_move_to_1m_forward_is_at_least_as_fast_as_required(forward_1m):
     assert speed >= 0.08  # NAOqi on the real robot: 0.095 m/s
 
 
-def test_recorded_commands_walk_open_loop_in_a_fresh_sim(forward_1m):
+def test_recorded_commands_walk_open_loop_in_a_fresh_sim(forward_1m, sim):
     r = forward_1m
-    sim = NaoSim()
-    try:
-        start = torso_pose(sim)
-        commands = episode.RecordedCommands(r["run"].names, r["run"].commands, r["run"].dt)
-        run = episode.run(sim, commands, commands.ticks)
-        x, y, _ = relative(start, torso_pose(sim))
-    finally:
-        sim.close()
+    start = torso_pose(sim)
+    commands = episode.RecordedCommands(r["run"].names, r["run"].commands, r["run"].dt)
+    run = episode.run(sim, commands, commands.ticks)
+    x, y, _ = relative(start, torso_pose(sim))
     ratio = x / r["rel"][0]
     print(f"replay: {x:.3f} m of {r['rel'][0]:.3f} m ({ratio:.1%})")
     assert not run.fell
@@ -486,21 +482,17 @@ def stopped_feet_together(feet) -> tuple[float, float, float]:
     return rel[0], rel[1], math.degrees(rel[2])
 
 
-def test_stop_mid_walk_ends_standing_with_the_feet_together():
-    sim = NaoSim()
-    try:
-        engine = WalkEngine()
-        engine.move(0.08, 0.0, 0.0)
-        run = drive(sim, engine, 3.5)
-        assert engine.walking and engine.footstep_log  # mid-walk
-        t_stop = sim.time
-        engine.stop()
-        run = drive(sim, engine, 5.0, run=run, until_stopped=True)
-        feet = foot_poses(sim)
-        after = [st for st in engine.footstep_log if st.t_lift > t_stop]
-        z = sim.torso().position[2]
-    finally:
-        sim.close()
+def test_stop_mid_walk_ends_standing_with_the_feet_together(sim):
+    engine = WalkEngine()
+    engine.move(0.08, 0.0, 0.0)
+    run = drive(sim, engine, 3.5)
+    assert engine.walking and engine.footstep_log  # mid-walk
+    t_stop = sim.time
+    engine.stop()
+    run = drive(sim, engine, 5.0, run=run, until_stopped=True)
+    feet = foot_poses(sim)
+    after = [st for st in engine.footstep_log if st.t_lift > t_stop]
+    z = sim.torso().position[2]
     dx, dy, dyaw = stopped_feet_together(feet)
     print(f"stop: {len(after)} step(s) after stop(), feet dx {dx * 1000:.1f} mm dy {dy * 1000:.1f} mm "
           f"dyaw {dyaw:.2f} deg, stood at {run.times[-1] - t_stop:.2f} s after stop()")
@@ -509,18 +501,14 @@ def test_stop_mid_walk_ends_standing_with_the_feet_together():
     assert abs(z - PARAMS.torso_height) < 0.01
 
 
-def test_a_new_goal_replaces_the_active_one():
-    sim = NaoSim()
-    try:
-        engine = WalkEngine()
-        engine.move_to(1.0, 0.0, 0.0)
-        run = drive(sim, engine, 4.0)
-        at_call = torso_pose(sim)
-        engine.move_to(0.0, 0.2, 0.0)
-        run = drive(sim, engine, 30.0, run=run, until_stopped=True)
-        x, y, yaw = relative(at_call, torso_pose(sim))
-    finally:
-        sim.close()
+def test_a_new_goal_replaces_the_active_one(sim):
+    engine = WalkEngine()
+    engine.move_to(1.0, 0.0, 0.0)
+    run = drive(sim, engine, 4.0)
+    at_call = torso_pose(sim)
+    engine.move_to(0.0, 0.2, 0.0)
+    run = drive(sim, engine, 30.0, run=run, until_stopped=True)
+    x, y, yaw = relative(at_call, torso_pose(sim))
     print(f"new goal (0, 0.2, 0) given at {at_call[0]:.3f} m: moved {x:.3f} {y:.3f} m {math.degrees(yaw):.1f} deg")
     assert not run.fell and not engine.walking
     assert math.hypot(x, y - 0.2) <= 0.10 and abs(math.degrees(yaw)) <= 10.0

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .drive import RANGES, Drive
-from .parameters import check, is_number
+from ..fields import check, is_number
 
 STOP = Drive(sagittal=0.0, lateral=0.0, arms=0.0)
 

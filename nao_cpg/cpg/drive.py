@@ -20,7 +20,7 @@ from dataclasses import astuple, dataclass, fields, replace
 import numpy as np
 
 from .network import HopfCpg
-from .parameters import check, is_number
+from ..fields import bounded, bounds_of, check, check_bounded, is_number
 
 SAGITTAL = ("HipPitch", "KneePitch", "AnklePitch")
 LATERAL = ("HipRoll", "AnkleRoll")
@@ -29,7 +29,7 @@ ARMS = ("ShoulderPitch", "ShoulderRoll", "ElbowYaw", "ElbowRoll")
 
 @dataclass(frozen=True)
 class Drive:
-    """The modulation inputs; each is validated against ``RANGES`` (ValueError naming it).
+    """The modulation inputs; each is checked against its bounds (``RANGES``; ValueError naming it).
 
     cadence: × every oscillator's ω (the steps per second), 1 = the learned pace.
     sagittal, lateral, arms: × the swing (Q − c) of the sagittal leg joints (hip, knee and ankle
@@ -42,31 +42,26 @@ class Drive:
         left, < 0 right.
     """
 
-    cadence: float = 1.0
-    sagittal: float = 1.0
-    lateral: float = 1.0
-    arms: float = 1.0
-    lean_rad: float = 0.0
-    width_rad: float = 0.0
-    turn: float = 0.0
+    # what each input accepts (the filter and the network stay well defined over these; how far the
+    # robot walks without a fall is narrower: docs/cpg.md)
+    cadence: float = bounded(1.0, 0.5, 1.6)
+    sagittal: float = bounded(1.0, 0.0, 2.0)
+    lateral: float = bounded(1.0, 0.0, 2.0)
+    arms: float = bounded(1.0, 0.0, 2.0)
+    lean_rad: float = bounded(0.0, -0.3, 0.3)
+    width_rad: float = bounded(0.0, -0.1, 0.2)
+    turn: float = bounded(0.0, -0.4, 0.4)
 
     def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            low, high = RANGES[f.name]
-            check(is_number(v) and math.isfinite(float(v)) and low <= float(v) <= high,
-                  f"{f.name} must be a number in [{low:g}, {high:g}], got {v!r}")
-            object.__setattr__(self, f.name, float(v))
+        check_bounded(self)
 
     @property
     def neutral(self) -> bool:
         return self == Drive()
 
 
-#: what each input accepts (the filter and the network stay well defined over these; how far the
-#: robot walks without a fall is narrower: docs/cpg.md)
-RANGES = {"cadence": (0.5, 1.6), "sagittal": (0.0, 2.0), "lateral": (0.0, 2.0), "arms": (0.0, 2.0),
-          "lean_rad": (-0.3, 0.3), "width_rad": (-0.1, 0.2), "turn": (-0.4, 0.4)}
+#: (low, high) of each input
+RANGES = {name: (b.low, b.high) for name, b in bounds_of(Drive).items()}
 SMOOTH_ABS_RAD = 0.01  # |turn| smoothed below this, so the hips' mean moves without a kink through 0
 
 

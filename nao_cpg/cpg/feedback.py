@@ -16,7 +16,7 @@ from collections import deque
 
 from nao_cpg.geometry import wrap_angle
 
-from .parameters import check, is_number
+from ..fields import Bounds, check, is_number
 
 
 #: the oldest senses the heading hold accounts for (ticks; cpg_node's look-ahead is at most 5 s)
@@ -32,11 +32,9 @@ class HeadingHold:
     comes, as NAOqi's move does, so what lagged behind a turn is not made up after it."""
 
     def __init__(self, kp: float = 1.0, ki: float = 0.2, limit: float = 0.1, window: int = 1):
-        for name, v in (("kp", kp), ("ki", ki), ("limit", limit)):
-            check(is_number(v) and math.isfinite(v) and v >= 0, f"heading {name} must be a number >= 0, got {v!r}")
-        check(isinstance(window, int) and window >= 1, f"heading window must be a whole number >= 1, got {window!r}")
-        self.kp, self.ki, self.limit = float(kp), float(ki), float(limit)
-        self.window = window
+        self.kp, self.ki, self.limit = (Bounds(0.0).checked(f"heading {name}", v)
+                                        for name, v in (("kp", kp), ("ki", ki), ("limit", limit)))
+        self.window = Bounds(1, integer=True).checked("heading window", window)
         self.reference: float | None = None
         self.integral = 0.0
         self.errors: deque[float] = deque(maxlen=window)

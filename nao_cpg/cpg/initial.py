@@ -10,7 +10,8 @@ import numpy as np
 from nao_cpg.bag import analysis
 
 from .network import HopfCpg
-from .parameters import TWO_PI, CpgParameters, check, is_number
+from ..fields import check, is_number
+from .parameters import TWO_PI, CpgParameters
 
 
 def as_signal(t, teach) -> tuple[np.ndarray, np.ndarray, float]:

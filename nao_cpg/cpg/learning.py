@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .initial import as_signal, initial_network
 from .network import HopfCpg
-from .parameters import CpgParameters, check, is_number, substeps
+from ..fields import bounded, check_bounded
+from .parameters import CpgParameters, substeps
 
 
 @dataclass(frozen=True)
@@ -31,19 +32,14 @@ class StopRule:
     the recorded walk and on the test signal: docs/cpg.md.
     """
 
-    window_s: float = 10.0
-    error_tol: float = 1e-3
-    omega_tol: float = 0.02
-    min_time_s: float = 20.0
-    max_time_s: float = 300.0
+    window_s: float = bounded(10.0, 0.0)
+    error_tol: float = bounded(1e-3, 0.0)
+    omega_tol: float = bounded(0.02, 0.0)
+    min_time_s: float = bounded(20.0, 0.0)
+    max_time_s: float = bounded(300.0, 0.0, open_low=True)
 
     def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            check(is_number(v) and math.isfinite(v) and v >= 0,
-                  f"StopRule.{f.name} must be a finite number >= 0, got {v!r}")
-            object.__setattr__(self, f.name, float(v))
-        check(self.max_time_s > 0, "StopRule.max_time_s must be > 0")
+        check_bounded(self, "StopRule.")
 
     def loops(self, loop_s: float) -> tuple[int, int]:
         """(most loops of ``loop_s`` to learn, loops back the window reaches), both at least 1."""

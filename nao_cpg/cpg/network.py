@@ -49,7 +49,8 @@ import math
 import numpy as np
 
 from . import kernel
-from .parameters import DIVERGED_OMEGA_DT, MAX_OMEGA_DT, TWO_PI, CpgParameters, check, is_number, substeps
+from ..fields import check, is_number
+from .parameters import DIVERGED_OMEGA_DT, MAX_OMEGA_DT, TWO_PI, CpgParameters, substeps
 
 
 class CpgDiverged(RuntimeError):
@@ -60,6 +61,23 @@ class CpgDiverged(RuntimeError):
         super().__init__(message)
         self.joint = joint
         self.time_s = time_s
+
+
+class _StateArray:
+    """A state array of ``HopfCpg``, held in place: reading gives the array (``row`` of the attribute
+    ``attr``, or all of it), assigning copies the values into it."""
+
+    def __init__(self, attr: str, row: int | None = None):
+        self.attr, self.row = attr, row
+
+    def __get__(self, cpg, owner=None) -> np.ndarray:
+        if cpg is None:
+            return self
+        a = getattr(cpg, self.attr)
+        return a if self.row is None else a[self.row]
+
+    def __set__(self, cpg, value) -> None:
+        self.__get__(cpg)[...] = value
 
 
 class HopfCpg:
@@ -139,56 +157,14 @@ class HopfCpg:
               f"rad/s: |omega|*dt = {top:.3g} must stay <= {MAX_OMEGA_DT} "
               f"(use integration_hz >= {math.ceil(np.abs(omega).max() / MAX_OMEGA_DT)})")
 
-    # ------------------------------------------------------------------ state access
     # the arrays are fixed (the integration updates them in place): modify them in place or assign
-    # to the properties, which copy the values in. omega, alpha, phi are views into one array.
-    @property
-    def omega(self) -> np.ndarray:
-        return self._S[0]
-
-    @omega.setter
-    def omega(self, value) -> None:
-        self._S[0] = value
-
-    @property
-    def alpha(self) -> np.ndarray:
-        return self._S[1]
-
-    @alpha.setter
-    def alpha(self, value) -> None:
-        self._S[1] = value
-
-    @property
-    def phi(self) -> np.ndarray:
-        return self._S[2]
-
-    @phi.setter
-    def phi(self, value) -> None:
-        self._S[2] = value
-
-    @property
-    def offset(self) -> np.ndarray:
-        return self._c
-
-    @offset.setter
-    def offset(self, value) -> None:
-        self._c[:] = value
-
-    @property
-    def theta0(self) -> np.ndarray:
-        return self._th0
-
-    @theta0.setter
-    def theta0(self, value) -> None:
-        self._th0[:] = value
-
-    @property
-    def psi(self) -> np.ndarray:
-        return self._psi
-
-    @psi.setter
-    def psi(self, value) -> None:
-        self._psi[:] = value
+    # to the attributes, which copy the values in. omega, alpha, phi are views into one array.
+    omega = _StateArray("_S", 0)
+    alpha = _StateArray("_S", 1)
+    phi = _StateArray("_S", 2)
+    offset = _StateArray("_c")
+    theta0 = _StateArray("_th0")
+    psi = _StateArray("_psi")
 
     @property
     def n_joints(self) -> int:

@@ -9,6 +9,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..fields import bounded, check, check_bounded, is_number
+
 TWO_PI = 2.0 * math.pi
 #: Largest |ωᵢ|·h accepted when a network is built (the forcing terms are Euler steps sampled every
 #: h: keep ω·h ≪ 1). 0.3 is 9 harmonics of 5.3 Hz at 1 kHz.
@@ -19,17 +21,6 @@ COUPLINGS = ("phase", "printed")
 INITS = ("harmonics", "uniform")
 PHASE_REFERENCES = ("integral", "product")
 REPRODUCTIONS = ("locked", "thesis")
-
-
-def check(cond: bool, message: str) -> None:
-    """ValueError(``message``) unless ``cond``."""
-    if not cond:
-        raise ValueError(message)
-
-
-def is_number(v) -> bool:
-    """True for an int or float (numpy's too), not for a bool."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
 @dataclass(frozen=True)
@@ -97,34 +88,22 @@ class CpgParameters:
     ``CpgParameters(epsilon=0.08, eta=0.02, **THESIS_FORM)``.
     """
 
-    n_oscillators: int = 9
-    epsilon: float = 0.9
-    eta: float = 0.5
-    gamma: float = 8.0
-    mu: float = 1.0
-    tau: float = 3.0
+    n_oscillators: int = bounded(9, 1, 64, integer=True)
+    epsilon: float = bounded(0.9, 0.0, open_low=True)
+    eta: float = bounded(0.5, 0.0, open_low=True)
+    gamma: float = bounded(8.0, 0.0, open_low=True)
+    mu: float = bounded(1.0, 0.0, open_low=True)
+    tau: float = bounded(3.0, 0.0)
     coupling: str = "phase"
     phase_reference: str = "integral"
     init: str = "harmonics"
     init_phase: bool = True
     reproduction: str = "locked"
-    offset_rate: float = 0.5
-    integration_hz: float = 1000.0
+    offset_rate: float = bounded(0.5, 0.0)
+    integration_hz: float = bounded(1000.0, 10.0, unit="Hz")
 
     def __post_init__(self):
-        n = self.n_oscillators
-        check(isinstance(n, (int, np.integer)) and not isinstance(n, (bool, np.bool_)) and 1 <= n <= 64,
-              f"n_oscillators must be an integer in 1..64, got {n!r}")
-        object.__setattr__(self, "n_oscillators", int(n))
-        for name in ("epsilon", "eta", "gamma", "mu", "tau", "offset_rate", "integration_hz"):
-            v = getattr(self, name)
-            check(is_number(v) and math.isfinite(float(v)), f"{name} must be a finite number, got {v!r}")
-            object.__setattr__(self, name, float(v))
-        for name in ("epsilon", "eta", "gamma", "mu"):
-            check(getattr(self, name) > 0, f"{name} must be > 0, got {getattr(self, name)}")
-        check(self.tau >= 0, f"tau must be >= 0, got {self.tau}")
-        check(self.offset_rate >= 0, f"offset_rate must be >= 0, got {self.offset_rate}")
-        check(self.integration_hz >= 10, f"integration_hz must be >= 10 Hz, got {self.integration_hz}")
+        check_bounded(self)
         check(self.coupling in COUPLINGS, f"coupling must be one of {COUPLINGS}, got {self.coupling!r}")
         check(self.phase_reference in PHASE_REFERENCES,
               f"phase_reference must be one of {PHASE_REFERENCES}, got {self.phase_reference!r}")

@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..fields import bounded, check, check_bounded
 from .drive import Drive, DriveFilter, critically_damped, hip_yaw_pitch
 from .feedback import HeadingHold, NominalGyro, PhaseReset
 from .network import HopfCpg
-from .parameters import check, is_number
 from .player import CpgPlayer
 
 
@@ -37,18 +37,15 @@ class Feedback:
         the gait's own at that phase of its cycle (``NominalGyro``).
     """
 
-    body_tau: float = 0.0
-    heading_kp: float = 0.0
-    heading_ki: float = 0.2
-    phase_reset: float = 0.0
-    balance_pitch: float = 0.0
-    balance_roll: float = 0.0
+    body_tau: float = bounded(0.0, 0.0)
+    heading_kp: float = bounded(0.0, 0.0)
+    heading_ki: float = bounded(0.2, 0.0)
+    phase_reset: float = bounded(0.0, 0.0, 1.0)
+    balance_pitch: float = bounded(0.0, 0.0)
+    balance_roll: float = bounded(0.0, 0.0)
 
     def __post_init__(self):
-        for name in ("body_tau", "heading_kp", "heading_ki", "phase_reset", "balance_pitch", "balance_roll"):
-            v = getattr(self, name)
-            check(is_number(v) and math.isfinite(v) and v >= 0, f"feedback {name} must be a number >= 0, got {v!r}")
-        check(self.phase_reset <= 1.0, f"feedback phase_reset must be <= 1, got {self.phase_reset}")
+        check_bounded(self, "feedback ")
         check(self.phase_reset == 0.0 or self.body_tau > 0,
               "feedback phase_reset acts on the body rhythm: it needs body_tau > 0")
 

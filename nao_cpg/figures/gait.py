@@ -81,6 +81,20 @@ def _save(fig, path: Path, dpi: int) -> Path:
     return path
 
 
+def _label(ax, joint: str, ylabel: str) -> None:
+    """One joint's axes: its name, the quantity, the legend beside it."""
+    ax.set_title(joint, fontsize="medium", loc="left")
+    ax.set_ylabel(ylabel)
+    _legend_outside(ax)
+
+
+def _save_column(fig, axes, xlabel: str, title: str, path: Path, dpi: int) -> Path:
+    """A figure of one joint per row: the time or frequency axis under the last, the title on top."""
+    axes[-1].set_xlabel(xlabel)
+    fig.suptitle(title)
+    return _save(fig, path, dpi)
+
+
 def reference_gait_figures(bag_path, out_dir, joints=FIGURE_JOINTS, steady=None, *, rate_hz: float | None = None,
                            drop_cycles: int = 1, min_cycles: int = 2, smooth_s: float = 1.0,
                            activity_fraction: float = 0.2, fft_max_hz: float = 5.0, n_dominant: int = 3,
@@ -193,12 +207,10 @@ def _trajectories_figure(walk: _SteadyWalk, path: Path, dpi: int) -> Path:
         _min_max_lines(ax, lo[j], hi[j])
         for s in cycles.start_s:
             ax.axvline(s, color="0.8", lw=0.6, zorder=0)
-        ax.set_title(joints[j], fontsize="medium", loc="left")
-        ax.set_ylabel("angle (rad)")
-        _legend_outside(ax)
-    axes[-1].set_xlabel("time (s, bag time)   [grey lines: cycle starts]")
-    fig.suptitle(f"Fig. 4.1.1 analogue — recorded joint trajectories (steady walk: {walk.title_tail})")
-    return _save(fig, path, dpi)
+        _label(ax, joints[j], "angle (rad)")
+    return _save_column(fig, axes, "time (s, bag time)   [grey lines: cycle starts]",
+                        f"Fig. 4.1.1 analogue — recorded joint trajectories (steady walk: {walk.title_tail})",
+                        path, dpi)
 
 
 def _cycles_figure(walk: _SteadyWalk, path: Path, dpi: int) -> Path:
@@ -219,10 +231,8 @@ def _cycles_figure(walk: _SteadyWalk, path: Path, dpi: int) -> Path:
         ax.plot(phase, np.append(mean, mean[0]), color="k", lw=1.8, label="mean cycle")
         _min_max_lines(ax, lo[j], hi[j])
         ax.set_xlim(0.0, period)
-        ax.set_title(joints[j], fontsize="medium", loc="left")
         ax.set_xlabel("time within the cycle (s)")
-        ax.set_ylabel("angle (rad)")
-        _legend_outside(ax)
+        _label(ax, joints[j], "angle (rad)")
     for ax in axes[J:]:
         ax.set_visible(False)
     fig.suptitle(f"Fig. 4.1.2 analogue — whole gait cycles overlaid, no interpolation ({walk.title_tail})")
@@ -244,13 +254,11 @@ def _interpolation_figure(walk: _SteadyWalk, ti: np.ndarray, qi: np.ndarray, int
         ax.plot(ti[seli], qi[seli, j], ".-", color="tab:orange", ms=2.0, lw=0.6,
                 label=f"interpolated, {intermediate} intermediate points ({rate_hz * (intermediate + 1):.0f} Hz)")
         _min_max_lines(ax, lo_i[j], hi_i[j], " (interp.)")
-        ax.set_title(joints[j], fontsize="medium", loc="left")
-        ax.set_ylabel("angle (rad)")
-        _legend_outside(ax)
-    axes[-1].set_xlabel("time (s, bag time)")
-    fig.suptitle(f"Fig. 4.1.3 analogue — lowpass interpolation, {intermediate} intermediate points "
-                 f"(first {min(shown_cycles, cycles.count):g} cycles; min/max over all {cycles.count})")
-    return _save(fig, path, dpi)
+        _label(ax, joints[j], "angle (rad)")
+    return _save_column(fig, axes, "time (s, bag time)",
+                        f"Fig. 4.1.3 analogue — lowpass interpolation, {intermediate} intermediate points "
+                        f"(first {min(shown_cycles, cycles.count):g} cycles; min/max over all {cycles.count})",
+                        path, dpi)
 
 
 def _spectrum_figure(walk: _SteadyWalk, freqs: np.ndarray, amp: np.ndarray, peaks: tuple[np.ndarray, np.ndarray],
@@ -272,9 +280,6 @@ def _spectrum_figure(walk: _SteadyWalk, freqs: np.ndarray, amp: np.ndarray, peak
         top = float(amp[band, j].max()) if band.any() else 1.0
         ax.set_ylim(0.0, 1.35 * top if top > 0 else 1.0)  # room for the labels above the highest peak
         ax.set_xlim(0.0, fft_max_hz)
-        ax.set_title(joints[j], fontsize="medium", loc="left")
-        ax.set_ylabel("amplitude (rad)")
-        _legend_outside(ax)
-    axes[-1].set_xlabel("frequency (Hz)")
-    fig.suptitle(f"Fig. 4.1.4 analogue — amplitude spectrum of the steady walk (Hann window; {walk.title_tail})")
-    return _save(fig, path, dpi)
+        _label(ax, joints[j], "amplitude (rad)")
+    return _save_column(fig, axes, "frequency (Hz)", "Fig. 4.1.4 analogue — amplitude spectrum of the steady walk "
+                        f"(Hann window; {walk.title_tail})", path, dpi)

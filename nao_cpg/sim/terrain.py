@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from ..fields import bounded, check, check_bounded
+
 KINDS = ("flat", "incline", "step", "rough")
 GROUND_RGB = (0.75, 0.72, 0.65)  # the ground's colour (the GIF's checkerboard is shades of it)
 
@@ -31,24 +33,20 @@ class Terrain:
     """
 
     kind: str = "flat"
-    incline_deg: float = 4.0
-    step_height_m: float = -0.01
-    distance_m: float = 0.3
-    rough_amplitude_m: float = 0.01
-    seed: int = 0
-    cell_m: float = 0.01
-    size_m: float = 6.0
-    friction: float = 1.0
+    incline_deg: float = bounded(4.0, -30.0, 30.0, open_low=True, open_high=True)
+    step_height_m: float = bounded(-0.01)
+    distance_m: float = bounded(0.3)
+    rough_amplitude_m: float = bounded(0.01, 0.0)
+    seed: int = bounded(0, 0, integer=True)
+    cell_m: float = bounded(0.01, 0.0, open_low=True)
+    size_m: float = bounded(6.0, 0.0, open_low=True)
+    friction: float = bounded(1.0, 0.0, open_low=True)
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ValueError(f"unknown terrain kind {self.kind!r}; choose one of {', '.join(KINDS)}")
-        if not (-30.0 < self.incline_deg < 30.0):
-            raise ValueError(f"terrain incline_deg must be within (-30, 30), got {self.incline_deg}")
-        if self.cell_m <= 0 or self.size_m <= 2 * self.cell_m:
-            raise ValueError("terrain cell_m must be > 0 and size_m larger than two cells")
-        if self.rough_amplitude_m < 0 or self.friction <= 0:
-            raise ValueError("terrain rough_amplitude_m must be >= 0 and friction > 0")
+        check_bounded(self, "terrain ")
+        check(self.size_m > 2 * self.cell_m, f"terrain size_m must be larger than two cells (cell_m {self.cell_m:g})")
 
     def height(self, x, y=0.0):
         """Ground height (m) at world (x, y), exact for flat/incline/step, interpolated for rough."""

@@ -163,29 +163,29 @@ def _title_lines(out: Path, head: dict, missing: list[str], gif_path: Path | Non
     return lines
 
 
-def _record_section(o: StageOutputs) -> list[str]:
-    record, out = o.record, o.out
-    if record is None:
-        return []
-    return _section(out, "The reference gait (thesis 4.1)",
-                    f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
-                    f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
-                    f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
-                    f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
-                    f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.",
-                    record.get("figures", []))
+def _record_text(record: dict, out: Path) -> str:
+    return (f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
+            f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
+            f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
+            f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
+            f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.")
 
 
-def _learn_section(o: StageOutputs) -> list[str]:
-    learned, out = o.learned, o.out
-    if learned is None:
-        return []
-    return _section(out, "The CPG learns the gait (thesis 5.1)",
-                    f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, "
-                    f"{learned['cycles']} cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of "
-                    f"learning ({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 "
-                    f"cycles <= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad "
-                    f"(arms); model `{_rel(out, learned['model'])}`.", learned.get("figures", []))
+def _learn_text(learned: dict, out: Path) -> str:
+    return (f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, "
+            f"{learned['cycles']} cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of "
+            f"learning ({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 "
+            f"cycles <= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad "
+            f"(arms); model `{_rel(out, learned['model'])}`.")
+
+
+def _stage_section(stage: str, title: str, text):
+    """The section of a stage whose summary is ``StageOutputs.<stage>``: ``text(summary, out)`` and the
+    summary's figures; nothing when the stage left no summary."""
+    def section(o: StageOutputs) -> list[str]:
+        summary = getattr(o, stage)
+        return [] if summary is None else _section(o.out, title, text(summary, o.out), summary.get("figures", []))
+    return section
 
 
 def _walk_sections(o: StageOutputs) -> list[str]:
@@ -262,8 +262,9 @@ def _course_section(o: StageOutputs) -> list[str]:
 
 #: The report's sections after its headline, in the pipeline's order: each returns its lines, none
 #: for a stage that left nothing.
-SECTIONS = (_record_section, _learn_section, _walk_sections, _course_section, _ga_section, _terrain_section,
-            _push_section)
+SECTIONS = (_stage_section("record", "The reference gait (thesis 4.1)", _record_text),
+            _stage_section("learned", "The CPG learns the gait (thesis 5.1)", _learn_text),
+            _walk_sections, _course_section, _ga_section, _terrain_section, _push_section)
 
 
 def write_report(output: str | Path, gif: bool = True, log=print) -> Report:

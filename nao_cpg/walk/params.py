@@ -2,9 +2,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 from nao_cpg import model
+from nao_cpg.fields import bounded, check, check_bounded, is_number
 
 
 def _almotion(name: str) -> float:
@@ -109,61 +110,40 @@ class WalkParameters:
             Default 1 (residual < 0.1 mm).
     """
 
-    max_step_x: float = _almotion("MaxStepX")
-    min_step_x: float = _almotion("MinStepX")
-    max_step_y: float = _almotion("MaxStepY")
-    max_step_theta: float = _almotion("MaxStepTheta")
-    foot_separation: float = _almotion("FootSeparation")
-    min_foot_separation: float = _almotion("MinFootSeparation")
-    step_period_s: float = _almotion("MinStepPeriod_s")
-    double_support_ratio: float = 1.0 / 3.0
-    step_height: float = _almotion("StepHeight")
-    start_lead_s: float = 0.4
-    start_double_support_s: float = 0.6
-    end_double_support_s: float = 0.6
-    torso_height: float = 0.315
+    max_step_x: float = bounded(_almotion("MaxStepX"), 0.0, open_low=True)
+    min_step_x: float = bounded(_almotion("MinStepX"), None, 0.0)
+    max_step_y: float = bounded(_almotion("MaxStepY"))
+    max_step_theta: float = bounded(_almotion("MaxStepTheta"), 0.0, math.pi / 2, open_low=True, open_high=True)
+    foot_separation: float = bounded(_almotion("FootSeparation"))
+    min_foot_separation: float = bounded(_almotion("MinFootSeparation"), 0.0, open_low=True)
+    step_period_s: float = bounded(_almotion("MinStepPeriod_s"), 0.0, open_low=True)
+    double_support_ratio: float = bounded(1.0 / 3.0, 0.0, 1.0, open_low=True, open_high=True)
+    step_height: float = bounded(_almotion("StepHeight"), 0.0, open_low=True)
+    start_lead_s: float = bounded(0.4, 0.0)
+    start_double_support_s: float = bounded(0.6, 0.0, open_low=True)
+    end_double_support_s: float = bounded(0.6, 0.0, open_low=True)
+    torso_height: float = bounded(0.315, 0.0, open_low=True)
     com_height: float | None = 0.25
-    zmp_offset_x: float = 0.015
-    zmp_offset_y: float = 0.012
-    sole_sink_m: float = 0.002
-    move_init_s: float = 1.0
+    zmp_offset_x: float = bounded(0.015)
+    zmp_offset_y: float = bounded(0.012)
+    sole_sink_m: float = bounded(0.002, 0.0)
+    move_init_s: float = bounded(1.0, 0.0, open_low=True)
     arm_swing: bool = False
-    arm_swing_rad_per_m: float = 3.0
-    arm_swing_filter_hz: float = 2.5
-    elbow_swing_ratio: float = 0.5
-    preview_s: float = 1.2
-    qe: float = 1.0
-    r: float = 1e-6
+    arm_swing_rad_per_m: float = bounded(3.0)
+    arm_swing_filter_hz: float = bounded(2.5, 0.0, 10.0, open_low=True)
+    elbow_swing_ratio: float = bounded(0.5, 0.0)
+    preview_s: float = bounded(1.2, 0.0, open_low=True)
+    qe: float = bounded(1.0, 0.0, open_low=True)
+    r: float = bounded(1e-6, 0.0, open_low=True)
     multibody_correction: bool = True
-    com_iterations: int = 1
+    com_iterations: int = bounded(1, 0, integer=True)
 
     def __post_init__(self):
-        bad = [f.name for f in fields(self) if isinstance(getattr(self, f.name), float)
-               and not math.isfinite(getattr(self, f.name))]
-        if bad:
-            raise ValueError(f"parameters must be finite: {bad}")
-        if not 0.0 < self.max_step_x or not self.min_step_x <= 0.0:
-            raise ValueError("need max_step_x > 0 >= min_step_x")
-        if not 0.0 < self.min_foot_separation <= self.foot_separation <= self.max_step_y:
-            raise ValueError("need 0 < min_foot_separation <= foot_separation <= max_step_y")
-        if not 0.0 < self.max_step_theta < math.pi / 2:
-            raise ValueError("max_step_theta must be in (0, pi/2)")
-        if not 0.0 < self.double_support_ratio < 1.0:
-            raise ValueError("double_support_ratio must be in (0, 1)")
-        if self.sole_sink_m < 0.0:
-            raise ValueError(f"sole_sink_m must be >= 0, got {self.sole_sink_m}")
-        if self.start_lead_s < 0.0:
-            raise ValueError(f"start_lead_s must be >= 0, got {self.start_lead_s}")
-        for name in ("step_period_s", "start_double_support_s", "end_double_support_s", "torso_height",
-                     "move_init_s", "preview_s", "step_height"):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-        if not 0.0 < self.arm_swing_filter_hz <= 10.0:
-            raise ValueError(f"arm_swing_filter_hz must be in (0, 10], got {self.arm_swing_filter_hz}")
-        if self.elbow_swing_ratio < 0.0:
-            raise ValueError(f"elbow_swing_ratio must be >= 0, got {self.elbow_swing_ratio}")
-        if self.com_iterations < 0:
-            raise ValueError("com_iterations must be >= 0")
+        check_bounded(self)
+        check(self.com_height is None or (is_number(self.com_height) and math.isfinite(self.com_height)),
+              f"com_height must be a finite number or None, got {self.com_height!r}")
+        check(self.min_foot_separation <= self.foot_separation <= self.max_step_y,
+              "need min_foot_separation <= foot_separation <= max_step_y")
 
     @property
     def single_support_s(self) -> float:
