@@ -9,8 +9,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Iterator
 
-import yaml
 
+from nao_cpg.files import read_yaml
 from .scanned import FileScan, ScannedTopic, zstd
 from .store import BagError
 
@@ -78,7 +78,7 @@ def _channel(body: memoryview, schemas: dict[int, str]) -> tuple[int, ScannedTop
     while pos < end:
         key, pos = _string(body, pos)
         meta[key], pos = _string(body, pos)
-    qos = yaml.safe_load(meta.get("offered_qos_profiles", "[]") or "[]") or []
+    qos = read_yaml(meta.get("offered_qos_profiles", "[]") or "[]") or []
     return cid, ScannedTopic(topic, schemas.get(sid, ""), encoding, qos if isinstance(qos, list) else [])
 
 

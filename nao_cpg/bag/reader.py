@@ -18,9 +18,9 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-import yaml
 from rosbags.rosbag2 import Reader
 
+from nao_cpg.files import read_yaml
 from .mcap_file import MCAP_MAGIC
 from .scan import Scan, storage_files
 from .sqlite_file import hot_journal
@@ -120,7 +120,7 @@ class _OpenBag:
         r = self.reader
         topics = {c.topic: TopicInfo(c.topic, c.msgtype, c.msgcount) for c in r.connections}
         try:
-            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            meta = read_yaml((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
             storage = str(meta["storage_identifier"])
         except Exception:
             storage = "unknown"

@@ -6,8 +6,8 @@ import sqlite3
 from pathlib import Path
 from typing import Iterator
 
-import yaml
 
+from nao_cpg.files import read_yaml
 from .scanned import FileScan, ScannedTopic
 from .store import BagError
 
@@ -57,7 +57,7 @@ class SqliteFile:
             rows = conn.execute(f"SELECT {', '.join(c if c in cols else repr('') for c in wanted)} "
                                 f"FROM topics ORDER BY id").fetchall()
             for tid, name, msgtype, fmt, qos, digest in rows:
-                parsed = yaml.safe_load(qos or "[]") or []
+                parsed = read_yaml(qos or "[]") or []
                 self.info.topics[tid] = ScannedTopic(name, msgtype, fmt or "cdr",
                                                      parsed if isinstance(parsed, list) else [], digest or "")
             lo, hi = 2**63 - 1, 0

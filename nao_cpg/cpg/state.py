@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from nao_cpg.files import write_atomic
+from nao_cpg.files import read_yaml, write_atomic
 
 from .network import HopfCpg
 from .parameters import CpgParameters
@@ -239,7 +239,7 @@ def load(path: str | Path) -> HopfCpg:
     except (OSError, UnicodeDecodeError) as exc:
         raise CpgFileError(f"{path}: cannot read it: {exc}") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = read_yaml(text)
     except yaml.YAMLError as exc:
         raise CpgFileError(f"{path}: not valid YAML: {exc}") from None
     return from_dict(doc, str(path))

@@ -10,7 +10,8 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import yaml
+
+from nao_cpg.files import read_yaml
 
 FACTS_FILE = Path(__file__).with_name("nao_h25_v4.yaml")
 
@@ -53,7 +54,7 @@ class Link:
 def facts() -> dict:
     """The facts table as loaded from YAML (read once)."""
     with open(FACTS_FILE, encoding="utf-8") as f:
-        return yaml.safe_load(f)
+        return read_yaml(f)
 
 
 @lru_cache(maxsize=1)

@@ -12,8 +12,8 @@ import datetime
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
+from nao_cpg.files import read_yaml
 from nao_cpg.ga import load_checkpoint, read_individuals
 from nao_cpg.stages import StageError, output_folder, per_cell
 from nao_cpg.stages.walk import read_params_file
@@ -37,7 +37,7 @@ class Report:
 
 
 def _load_yaml(path: Path) -> dict | None:
-    return yaml.safe_load(path.read_text()) if path.exists() else None
+    return read_yaml(path.read_text()) if path.exists() else None
 
 
 def _rel(out: Path, p) -> str:

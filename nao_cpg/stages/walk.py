@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import yaml
 
+from nao_cpg.files import read_yaml
 from nao_cpg.geometry import displacement
 from nao_cpg.graph import NodeGraph
 from nao_cpg.stages import LOCKSTEP_SIM, StageError
@@ -75,7 +76,7 @@ def read_params_file(path: Path) -> dict:
     """The parameters a ROS params file gives cpg_node (``/**`` and ``cpg_node`` sections merged);
     StageError if it is not one."""
     try:
-        doc = yaml.safe_load(Path(path).read_text())
+        doc = read_yaml(Path(path).read_text())
     except FileNotFoundError:
         raise StageError(f"no params file {path}") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
