@@ -103,8 +103,9 @@ def _terrain(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from nao_cpg.stages.calibrate import run_calibration
-    run_calibration(args.output, cpg_file=args.cpg_file, sagittal=args.sagittal, turn=args.turn,
+    from nao_cpg.stages.calibrate import line, run_calibration
+    keys = line(args.sagittal, args.towards_fast)
+    run_calibration(args.output, cpg_file=args.cpg_file, keys=keys, turn=args.turn,
                     seconds=args.seconds, workers=args.workers)  # it prints what it measured
     return 0
 
@@ -364,12 +365,15 @@ def _add_tools(sub) -> None:
 #: The subcommands' parsers, added in this order (the order ``nao-cpg --help`` lists them in).
 def _add_calibrate(sub) -> None:
     from nao_cpg.stages import calibrate
-    ca = sub.add_parser("calibrate", help="measure the CPG walker's speed and turn rate per swing amplitude: "
-                                          "the cmd_vel map, saved into the model file")
+    ca = sub.add_parser("calibrate", help="measure the CPG walker's speed and turn rate along a line of its "
+                                          "inputs: the cmd_vel map, saved into the model file")
     _add_output(ca, ": reads and updates cpg_tuned.yaml or cpg.yaml")
     ca.add_argument("--cpg-file", default=None, help="the model (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
-    ca.add_argument("--sagittal", type=float, nargs="+", default=list(calibrate.SAGITTAL),
-                    help="the swing amplitudes to walk")
+    ca.add_argument("--sagittal", type=float, nargs="*", default=list(calibrate.SAGITTAL),
+                    help="the line's slow keys: the learned gait at these sagittal swings")
+    ca.add_argument("--towards-fast", type=float, nargs="*", default=list(calibrate.TOWARDS_FAST),
+                    help="the line's fast keys: these fractions of the way from the learned gait to the fast "
+                         "gait (docs/cpg.md)")
     ca.add_argument("--turn", type=float, default=calibrate.TURN, help="the turn input of the turning walks")
     ca.add_argument("--seconds", type=float, default=calibrate.SECONDS, help="sim seconds per walk")
     ca.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")

@@ -101,11 +101,11 @@ def learned_folder(out: Path) -> Path:
 SHARED_DIR_ENV = "NAO_CPG_TEST_SHARED_DIR"
 
 
-def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
-    """The network learned from the shipped walk, calibrated by `nao-cpg calibrate`'s function at
-    ``sagittal``, saved as ``out``/cpg.yaml: (path, Calibration). Made once per ``./run test``: its
-    runs (the real-time tests, then the graph tests) share it through SHARED_DIR_ENV's folder, the
-    same code on the same bag (9 walks of 12 s, ~20 CPU-s)."""
+def calibrated_model(out, sagittal=(0.4, 0.8), towards_fast=(0.0, 0.5), seconds: float = 12.0):
+    """The network learned from the shipped walk, calibrated by `nao-cpg calibrate`'s function on the
+    line of ``sagittal`` and ``towards_fast`` keys, saved as ``out``/cpg.yaml: (path, Calibration).
+    Made once per ``./run test``: its runs (the real-time tests, then the graph tests) share it
+    through SHARED_DIR_ENV's folder, the same code on the same bag (12 walks of 12 s, ~25 CPU-s)."""
     import fcntl
     import os
     import shutil
@@ -113,16 +113,18 @@ def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
     import yaml
 
     from nao_cpg.cpg.calibration import Calibration
-    from nao_cpg.stages.calibrate import run_calibration
+    from nao_cpg.stages.calibrate import line, run_calibration
 
     def make():
-        return run_calibration(learned_folder(out), sagittal=sagittal, seconds=seconds, workers=2, log=print)
+        return run_calibration(learned_folder(out), keys=line(sagittal, towards_fast), seconds=seconds, workers=2,
+                               log=print)
 
     shared = os.environ.get(SHARED_DIR_ENV)
     if not shared:
         return out / "cpg.yaml", make()
     # the model file as run_calibration saved it, and apart from it the calibration it returned
-    kept = Path(shared) / f"calibrated_{'_'.join(f'{s:g}' for s in sagittal)}_{seconds:g}s"
+    name = "_".join(f"{v:g}" for v in (*sagittal, *towards_fast))
+    kept = Path(shared) / f"calibrated_{name}_{seconds:g}s"
     with open(Path(shared) / "calibrated.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one run makes it, the others wait for it
         if (kept / "returned.yaml").exists():
@@ -131,9 +133,7 @@ def calibrated_model(out, sagittal=(0.4, 0.8, 1.2), seconds: float = 12.0):
         calibration = make()
         kept.mkdir()
         shutil.copyfile(out / "cpg.yaml", kept / "cpg.yaml")
-        plain = {k: [float(x) for x in v] if isinstance(v, list) else float(v)
-                 for k, v in calibration.as_dict().items()}
-        (kept / "returned.yaml").write_text(yaml.safe_dump(plain))
+        (kept / "returned.yaml").write_text(yaml.safe_dump(calibration.as_dict()))
     return out / "cpg.yaml", calibration
 
 

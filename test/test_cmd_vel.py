@@ -43,7 +43,7 @@ def test_calibration_is_stored_with_the_model_and_grows_with_the_swing(calibrate
     assert Calibration.from_dict(cpg.load(path).calibration) == calibration
     low, high = calibration.vx_range
     assert low < 0.07 < 0.1 < high, calibration  # the teacher walks 0.094 m/s
-    assert calibration.turn_gain[-1] > 0.1  # rad/s per unit of turn, at the longest swing
+    assert calibration.turn_gain[-1] > 0.1  # rad/s per unit of turn, at the fastest key
 
 
 def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
@@ -82,7 +82,7 @@ def test_cpg_node_follows_a_cmd_vel_sequence(calibrated, graph, ros):
     t0 = leg(lambda: ros.call(Trigger, "cpg_node/start", timeout=30.0).success, 10.0)
     half = np.array([odom_pose(m) for m in odom.msgs if t0 + 5.0 <= stamp_seconds(m.header.stamp) <= t0 + 10.0])
     v_param = math.hypot(*(half[-1, 1:3] - half[0, 1:3])) / (half[-1, 0] - half[0, 0])
-    v_calibrated = float(np.interp(0.5, calibration.sagittal, calibration.vx))
+    v_calibrated = float(np.interp(0.5, [k.sagittal for k in calibration.keys], calibration.vx))
     print(f"parameter sagittal 0.5: {v_param:.3f} m/s (calibrated {v_calibrated:.3f})")
     assert not fallen.last.data and abs(v_param - v_calibrated) < 0.015
     slow, fast, wz = 0.05, 0.09, 0.3

@@ -275,3 +275,44 @@ def test_the_heading_hold_takes_old_senses_against_the_reference_of_their_time()
     unaware = HeadingHold(kp=1.0, ki=0.0, limit=0.1, window=84)
     corrections = [unaware.update(0.3 * max(k - lag, 0) * DT, 0.3, DT) for k in range(4 * 84)]
     assert corrections[-1] > 0.08  # it would take the lag for an error and turn faster
+
+
+# ------------------------------------------------------------------ the cmd_vel map (nao_cpg.cpg.calibration)
+def _line_calibration():
+    from nao_cpg.cpg.calibration import fit
+    from nao_cpg.stages.calibrate import line
+    keys = line(sagittal=(0.5,), towards_fast=(0.0, 1.0, 1.2))  # 4 keys: slow, learned, fast, beyond
+    return keys, fit(keys, [0.04, 0.09, 0.14, float("nan")], [0.3, 0.35, 0.2, 0.2], [-0.3, -0.3, -0.25, -0.2],
+                     [0.25, 0.25, 0.125, 0.25], 30.0)
+
+
+def test_the_map_walks_a_line_of_inputs_and_ends_it_at_the_first_fall():
+    from nao_cpg.cpg.calibration import STOP, Calibration
+    from nao_cpg.stages.calibrate import FAST
+    keys, cal = _line_calibration()
+    assert cal.keys == keys[:3] and cal.vx_range == (0.04, 0.14)  # the key that fell ends the line
+    assert cal.drive(0.09, 0.0) == Drive()  # the learned gait at its own speed
+    halfway = cal.drive(0.115, 0.0)  # every input halfway between the learned gait and the fast one
+    for name, value in FAST.items():
+        assert getattr(halfway, name) == pytest.approx(0.5 * (getattr(Drive(), name) + value)), name
+    assert cal.drive(0.3, 0.0) == cal.drive(0.14, 0.0) == Drive(**FAST)  # clipped to what was measured
+    assert cal.drive(0.04, 0.0) == Drive(sagittal=0.5) and cal.drive(0.0, 0.0) == STOP
+    # the turn input per rad/s at each key, clipped to what was walked there
+    assert cal.drive(0.09, 0.2).turn == pytest.approx(0.2 / (0.35 / 0.25))
+    assert cal.drive(0.09, -0.2).turn == pytest.approx(-0.2 / (0.3 / 0.25))
+    assert cal.drive(0.14, 1.0).turn == pytest.approx(0.125) and cal.wz_max(0.14) == pytest.approx(0.2)
+    assert Calibration.from_dict(cal.as_dict()) == cal
+
+
+def test_a_calibration_of_the_earlier_form_still_reads():
+    from nao_cpg.cpg.calibration import Calibration
+    old = {"sagittal": [0.4, 0.8], "vx": [0.05, 0.08], "turn_gain": [1.2, 1.3], "turn_gain_right": [1.1, 1.2],
+           "turn": 0.25, "seconds": 16.0, "cadence": 1.0}
+    cal = Calibration.from_dict(old)
+    assert cal.keys == (Drive(sagittal=0.4), Drive(sagittal=0.8)) and cal.turn == (0.25, 0.25)
+    assert cal.drive(0.065, 0.0).sagittal == pytest.approx(0.6) and cal.drive(0.065, 0.0).cadence == 1.0
+    with pytest.raises(ValueError, match="calibration vx must increase"):
+        Calibration.from_dict(dict(old, vx=[0.08, 0.05]))
+    new = Calibration.from_dict(old).as_dict()
+    with pytest.raises(ValueError, match="keys must be a list of mappings of cadence"):
+        Calibration.from_dict(dict(new, keys=[{"speed": 1.0}, {"speed": 2.0}]))

@@ -40,6 +40,9 @@ class Drive:
         parallel to the ground.
     turn: how far the hips open (rad of LHipYawPitch, ``hip_yaw_pitch``) in each gait cycle; > 0 turns
         left, < 0 right.
+    balance: × the gains of the walker's balance reflexes (``Feedback.balance_pitch``, ``balance_roll``),
+        1 = as set: a faster gait wants a softer reflex (docs/cpg.md, "The fast gait"); no effect on a
+        walker without them.
     """
 
     # what each input accepts (the filter and the network stay well defined over these; how far the
@@ -51,6 +54,7 @@ class Drive:
     lean_rad: float = bounded(0.0, -0.3, 0.3)
     width_rad: float = bounded(0.0, -0.1, 0.2)
     turn: float = bounded(0.0, -0.4, 0.4)
+    balance: float = bounded(1.0, 0.0, 2.0)
 
     def __post_init__(self):
         check_bounded(self)

@@ -108,6 +108,7 @@ class Walker:
         self._knee = (net.joints.index(KNEE), knee_swing_phase(net, dt)) if steers else None
         self._hips = float(hip_yaw_pitch)
         self._turn = 0.0  # the turn input the hips move with (the filtered target + the heading hold)
+        self._balance = 1.0  # the balance input the reflexes' gains are scaled by (filtered)
         walker = net.copy()
         walker.body_tau = feedback.body_tau
         if feedback.body_tau > 0:
@@ -154,7 +155,8 @@ class Walker:
                                                age=round(senses.age_s / p.dt))
                 else:  # asked to stand: no turning on the spot; the heading held from where it stops
                     self.heading.reset(senses.yaw)
-            self._turn = self.drive.step(p.cpg, p.dt, turn).turn
+            now = self.drive.step(p.cpg, p.dt, turn)
+            self._turn, self._balance = now.turn, now.balance
             if senses is not None:
                 self._reflexes(senses)
         q = p.step()
@@ -185,4 +187,4 @@ class Walker:
             # (AnklePitch +), rolling left (gyro x > 0) by the ankles rolling the soles right (−)
             for j, axis in self._ankles:
                 gain, rate = (f.balance_pitch, deviation[1]) if axis == "Pitch" else (f.balance_roll, -deviation[0])
-                self.cpg.posture_offset[j] += gain * rate
+                self.cpg.posture_offset[j] += self._balance * gain * rate
