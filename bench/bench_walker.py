@@ -104,7 +104,9 @@ def _command_walk(spec):
         return vx, wz, then, w.fell, len(p) / 100, within, speeds[:4]
     steady = p[1000:]  # from 10 s on
     t = len(steady) / 100
-    speed = math.hypot(*(steady[-1, :2] - steady[0, :2])) / t if len(steady) > 100 else math.nan
+    n = int(round(period * 100))  # the speed along the path: its chords over whole gait cycles (a turn circles)
+    chords = np.linalg.norm(steady[n::n, :2] - steady[:-n:n, :2], axis=1) if len(steady) > 2 * n else []
+    speed = float(np.sum(chords)) / (len(chords) * period) if len(chords) else math.nan
     rate = float(np.unwrap(steady[:, 2])[-1] - np.unwrap(steady[:, 2])[0]) / t if len(steady) > 100 else math.nan
     return vx, wz, then, w.fell, len(p) / 100, speed, rate
 
@@ -172,7 +174,7 @@ def main() -> None:
         cal = Calibration.from_dict(calibrated.calibration)
         print(f"\n## cmd_vel through the calibration (vx {cal.vx_range[0]:.3f}-{cal.vx_range[1]:.3f} m/s, "
               f"{len(cal.keys)} keys): {args.cmd_vel_s:g} s walks with STEERED's feedback, the command from 2 s, "
-              "speed and turn rate from 10 s on")
+              "speed along the path (whole gait cycles) and turn rate from 10 s on")
         print("| vx asked | wz asked | fell | walked (s) | vx (m/s) | vx error | wz (rad/s) | wz error |\n"
               "|---:|---:|---|---:|---:|---:|---:|---:|")
         with ProcessPoolExecutor(2, initializer=_init, initargs=(cpg.to_dict(calibrated),)) as pool:

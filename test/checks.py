@@ -101,11 +101,11 @@ def learned_folder(out: Path) -> Path:
 SHARED_DIR_ENV = "NAO_CPG_TEST_SHARED_DIR"
 
 
-def calibrated_model(out, sagittal=(0.4, 0.8), towards_fast=(0.0, 0.5), seconds: float = 12.0):
+def calibrated_model(out, sagittal=(0.4, 0.8), towards_fast=(0.0, 0.5), seconds: float = 20.0):
     """The network learned from the shipped walk, calibrated by `nao-cpg calibrate`'s function on the
     line of ``sagittal`` and ``towards_fast`` keys, saved as ``out``/cpg.yaml: (path, Calibration).
     Made once per ``./run test``: its runs (the real-time tests, then the graph tests) share it
-    through SHARED_DIR_ENV's folder, the same code on the same bag (12 walks of 12 s, ~25 CPU-s)."""
+    through SHARED_DIR_ENV's folder, the same code on the same bag (12 walks of 20 s, ~30 CPU-s)."""
     import fcntl
     import os
     import shutil

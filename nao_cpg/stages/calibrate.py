@@ -31,7 +31,7 @@ TOWARDS_FAST = (0.0, 0.25, 0.5, 0.75, 1.0)  # the fast part: fractions of the wa
 #: network learned from the shipped walk: ~0.15 m/s for a minute where the learned gait walks 0.09
 #: (docs/cpg.md, "The fast gait"); balance 0.32 is balance_pitch 0.016 of STEERED's 0.05
 FAST = {"cadence": 1.344, "sagittal": 1.166, "lateral": 1.137, "lean_rad": -0.026, "width_rad": 0.055, "balance": 0.32}
-TURN = 0.25  # rad of LHipYawPitch: ~0.35 rad/s, where the turn rate still grows with it (docs/cpg.md)
+TURN = 0.3  # rad of LHipYawPitch: ~0.3-0.45 rad/s, where the turn rate still grows with it (docs/cpg.md)
 SECONDS = 30.0
 STEADY_S = 8.0    # a walk's speeds are measured over its last STEADY_S (a calibration walk's: see steady_s)
 SETTLE_S = 10.0   # a calibration walk's speeds leave out its first SETTLE_S (a fast gait settles slowly)
@@ -138,7 +138,8 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, keys
                     turn: float = TURN, seconds: float = SECONDS, workers: int | None = None,
                     log: Callable[[str], Any] = print):
     """Walk every key of ``keys`` (default ``line()``) straight and turning either way (the turn input
-    ±``turn``; where a turning walk falls, both again at half of it), fit the calibration and save it
+    ±``turn``; where a turning walk falls, both again at half of it, then at a quarter), fit the
+    calibration and save it
     into the model file (``cpg_file``, default <output>/cpg_tuned.yaml, else cpg.yaml); returns it."""
     from nao_cpg import cpg
     from nao_cpg.cpg.calibration import fit
@@ -157,13 +158,15 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, keys
     with process_pool(workers, _init_worker, (cpg.to_dict(net),)) as pool:
         walks = list(tracked(pool.map(_walk_task, specs), len(specs), "calibration walks"))
         straight, left, right = walks[0::3], walks[1::3], walks[2::3]
-        again = [k for k in range(len(keys)) if not straight[k].fell and (left[k].fell or right[k].fell)]
-        if again:
-            log(f"[calibrate] {len(again)} key(s) fell turning: turning again at ±{turn / 2:g}")
-            specs = [(keys[k], t, float(seconds)) for k in again for t in (turn / 2, -turn / 2)]
+        for smaller in (turn / 2, turn / 4):
+            again = [k for k in range(len(keys)) if not straight[k].fell and (left[k].fell or right[k].fell)]
+            if not again:
+                break
+            log(f"[calibrate] {len(again)} key(s) fell turning: turning again at ±{smaller:g}")
+            specs = [(keys[k], t, float(seconds)) for k in again for t in (smaller, -smaller)]
             walks = list(tracked(pool.map(_walk_task, specs), len(specs), "calibration walks"))
             for k, a, b in zip(again, walks[0::2], walks[1::2]):
-                left[k], right[k], turns[k] = a, b, turn / 2
+                left[k], right[k], turns[k] = a, b, smaller
     for key, a, b, c, t in zip(keys, straight, left, right, turns):
         log(f"[calibrate] {_key(key)}: straight {_speed(a)}; turn {t:g}: {_speed(b)}; turn {-t:g}: {_speed(c)}")
     if any(w.fell for w in (straight[0], left[0], right[0])):
