@@ -316,3 +316,22 @@ def test_a_calibration_of_the_earlier_form_still_reads():
     new = Calibration.from_dict(old).as_dict()
     with pytest.raises(ValueError, match="keys must be a list of mappings of cadence"):
         Calibration.from_dict(dict(new, keys=[{"speed": 1.0}, {"speed": 2.0}]))
+
+
+def test_asked_for_0_15_m_s_through_the_calibration_it_walks_it_for_a_minute(net, tmp_path):
+    """cmd_vel's vx = 0.15 m/s (the teacher walks 0.094): the calibration's line to the fast gait, its
+    balance reflex softened on the way, walked by the steered walker as cpg_node walks it, holds the
+    speed within 15 % for a minute, without a fall."""
+    from nao_cpg.cpg.walker import STEERED
+    from nao_cpg.stages.calibrate import line, run_calibration
+
+    cpg.save(net, tmp_path / "cpg.yaml")
+    cal = run_calibration(tmp_path, keys=line(sagittal=(), towards_fast=(0.5, 1.0)), turn=0.075, seconds=30.0,
+                          workers=2, log=lambda line: None)
+    asked = cal.drive(0.15, 0.0)
+    assert asked.cadence > 1.3 and asked.balance < 0.5  # the fast end of the line, its reflex softer
+    walked = drive_walk(net, Drive(), 60.0, STEERED, schedule=[(2.0, asked)])
+    steady = walked.path[1000:]  # from 10 s on
+    speed = math.hypot(*(steady[-1, :2] - steady[0, :2])) / (len(steady) / 100)
+    print(f"asked 0.15 m/s: {speed:.3f} m/s from 10 s to 60 s (calibrated {cal.vx_range})")
+    assert not walked.fell and abs(speed - 0.15) <= 0.15 * 0.15
