@@ -164,19 +164,20 @@ def _title_lines(out: Path, head: dict, missing: list[str], gif_path: Path | Non
 
 
 def _record_text(record: dict, out: Path) -> str:
+    bag = _rel(out, record["bag"])
     return (f"moveTo({record['goal_x_m']:g}, 0, 0): {record['distance_m']:.3f} m forward, "
             f"{record['lateral_m']:+.3f} m sideways, heading {record['heading_deg']:+.1f} deg in "
             f"{record['walk_s']:.2f} s of sim time ({record['speed_m_s']:.3f} m/s; "
             f"{record['steady_speed_m_s']:.3f} m/s steady); gait period {record['period_s']:.3f} s, "
-            f"{record['steady_cycles']} steady cycles; bag `{_rel(out, record['bag'])}`.")
+            f"{record['steady_cycles']} steady cycles; bag `{bag}`.")
 
 
 def _learn_text(learned: dict, out: Path) -> str:
-    return (f"{len(learned['rms'])} joints from `{_rel(out, learned['bag'])}` ({learned['source']}, "
-            f"{learned['cycles']} cycles of {learned['period_s']:.3f} s): {learned['learning_s']:.0f} s of "
-            f"learning ({learned['stopped']}) in {learned['wall_s']:.1f} s wall; reproduction RMS over 10 "
-            f"cycles <= {learned['rms_legs_max']:.4f} rad (legs), <= {learned['rms_arms_max']:.4f} rad "
-            f"(arms); model `{_rel(out, learned['model'])}`.")
+    joints, bag, model = len(learned["rms"]), _rel(out, learned["bag"]), _rel(out, learned["model"])
+    source = f"`{bag}` ({learned['source']}, {learned['cycles']} cycles of {learned['period_s']:.3f} s)"
+    return (f"{joints} joints from {source}: {learned['learning_s']:.0f} s of learning ({learned['stopped']}) in "
+            f"{learned['wall_s']:.1f} s wall; reproduction RMS over 10 cycles <= {learned['rms_legs_max']:.4f} rad "
+            f"(legs), <= {learned['rms_arms_max']:.4f} rad (arms); model `{model}`.")
 
 
 def _stage_section(stage: str, title: str, text):
