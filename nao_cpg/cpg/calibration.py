@@ -139,6 +139,8 @@ def fit(keys, vx_straight, wz_left, wz_right, turn, seconds: float) -> Calibrati
         if not (np.isfinite(w[k]) and np.isfinite(wr[k]) and v[k] > v[keep[-1]]):
             break
         keep.append(k)
+    check(len(keep) >= 2, f"the walker fell or walked no faster at the line's second key "
+                          f"(straight: {', '.join(f'{x:.3f}' for x in v[:2])} m/s)")
     gain, right = (tuple(np.maximum(np.abs(g[keep]) / np.abs(turn[keep]), 1e-6)) for g in (w, wr))
     return Calibration(tuple(keys[k] for k in keep), tuple(v[keep]), gain, tuple(np.abs(turn[keep])), float(seconds),
                        right)

@@ -171,8 +171,11 @@ def run_calibration(output: str | Path, cpg_file: str | Path | None = None, keys
         log(f"[calibrate] {_key(key)}: straight {_speed(a)}; turn {t:g}: {_speed(b)}; turn {-t:g}: {_speed(c)}")
     if any(w.fell for w in (straight[0], left[0], right[0])):
         raise StageError(f"the walker fell at the line's first key ({_key(keys[0])}): nothing to calibrate")
-    calibration = fit(keys, [w.vx for w in straight], [a.wz - s.wz for a, s in zip(left, straight)],
-                      [b.wz - s.wz for b, s in zip(right, straight)], turns, seconds)
+    try:
+        calibration = fit(keys, [w.vx for w in straight], [a.wz - s.wz for a, s in zip(left, straight)],
+                          [b.wz - s.wz for b, s in zip(right, straight)], turns, seconds)
+    except ValueError as exc:  # fewer than two keys before a fall or a slower walk
+        raise StageError(f"no line to calibrate along: {exc}") from None
     if len(calibration.keys) < len(keys):
         log(f"[calibrate] the line ends at {_key(calibration.keys[-1])}: the next key fell or walked no faster")
     net.calibration = calibration.as_dict()
