@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields
+from functools import cache
 
 import numpy as np
 
@@ -53,15 +54,18 @@ class Bounds:
         return above and below
 
     def checked(self, name: str, v) -> float | int:
-        """``v`` as float (int with ``integer``), or the ValueError naming ``name``."""
+        """``v`` as float (int with ``integer``), or the ValueError naming ``name`` (the message is
+        built only then: a Drive is checked every tick an input ramps)."""
         if self.integer:
-            check(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)),
-                  f"{name} must be an integer {self.needs()}, got {v!r}")
+            if not (isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))):
+                raise ValueError(f"{name} must be an integer {self.needs()}, got {v!r}")
             v = int(v)
         else:
-            check(is_number(v) and math.isfinite(float(v)), f"{name} must be a finite number, got {v!r}")
+            if not (is_number(v) and math.isfinite(float(v))):
+                raise ValueError(f"{name} must be a finite number, got {v!r}")
             v = float(v)
-        check(self.admits(v), f"{name} must be {'an integer ' if self.integer else ''}{self.needs()}, got {v!r}")
+        if not self.admits(v):
+            raise ValueError(f"{name} must be {'an integer ' if self.integer else ''}{self.needs()}, got {v!r}")
         return v
 
 
@@ -71,6 +75,7 @@ def bounded(default: float, low: float | None = None, high: float | None = None,
     return field(default=default, metadata={"bounds": Bounds(low, high, open_low, open_high, integer, unit)})
 
 
+@cache  # a Drive is made every tick an input ramps: its fields are read once
 def bounds_of(cls) -> dict[str, Bounds]:
     """The ``Bounds`` of each bounded field of the dataclass ``cls``, by field name."""
     return {f.name: f.metadata["bounds"] for f in fields(cls) if "bounds" in f.metadata}
@@ -79,5 +84,5 @@ def bounds_of(cls) -> dict[str, Bounds]:
 def check_bounded(obj, prefix: str = "") -> None:
     """Check (and normalise to float or int) every bounded field of the frozen dataclass ``obj``; the
     ValueError names the field as ``prefix + name``."""
-    for name, b in bounds_of(obj).items():
+    for name, b in bounds_of(type(obj)).items():
         object.__setattr__(obj, name, b.checked(prefix + name, getattr(obj, name)))
