@@ -39,6 +39,7 @@ setup(
         "scipy>=1.10,<2",
         "pybullet>=3.2.5,<3.3",
         "pygad>=3.3,<4",
+        "cmaes>=0.10,<1",
         "rosbags>=0.10,<0.12",
         "matplotlib>=3.7,<4",
         "PyYAML>=6,<7",

@@ -270,6 +270,7 @@ def test_progress_line_per_generation_with_eta(tmp_path):
     ("elitism", 0.99), ("seed", -1), ("seed", 2**32), ("objective", "speed"), ("mutation_kind", "gauss"),
     ("gene_ranges", ((0.5, 0.1), (0.0, 1.0))), ("gene_ranges", ((0.0, 1.0),)), ("genes", ("a", "a")),
     ("gene_ranges", ((0.0, math.inf), (0.0, 1.0))), ("population", 2.5), ("parents", 1),
+    ("optimizer", "pso"), ("cmaes_sigma", 0.0), ("cmaes_sigma", 1.5),
 ])
 def test_bad_settings_name_the_field(field, value):
     with pytest.raises(ValueError, match=rf"GaSettings\.{field}"):
@@ -355,3 +356,51 @@ def test_the_in_process_episode_walks_and_reports_a_divergence(sim):
     assert r.cop_margin_m is not None and -0.01 < r.cop_margin_m < 0.1
     assert math.isnan(bad.distance_m) and "diverged" in bad.extra["failed"]
     assert cost_of("thesis", bad)[0] == math.inf
+
+
+# ------------------------------------------------------------------------------ CMA-ES beside it
+CMAES = dataclasses.replace(EXPERIMENTS[1], optimizer="cmaes", population=8, generations=12)
+
+
+def test_cmaes_finds_the_optimum_on_the_same_runner_log_and_outputs(tmp_path):
+    ev = Counting()
+    res = run_ga(CMAES, ev, tmp_path, log=quiet)
+    assert abs(res.best_genes["epsilon"] - 0.3) < 0.03 and abs(res.best_genes["eta"] - 0.6) < 0.03
+    assert [h.generation for h in res.history] == list(range(13))
+    r = ga.read_individuals(tmp_path)
+    assert len(r) == 8 * 13 == res.evaluations == len(set(ev.seen))  # one batch a generation, all new
+    assert all(lo <= float(x[g]) <= hi for x in r for g, (lo, hi) in zip(CMAES.genes, CMAES.gene_ranges))
+    assert res.history[-1].mean_cost < res.history[0].mean_cost  # the distribution closes in on the optimum
+    best = yaml.safe_load((tmp_path / "best.yaml").read_text())["/**"]["ros__parameters"]
+    assert best == res.best_genes and (tmp_path / "fitness.png").stat().st_size > 0
+
+
+def test_cmaes_same_seed_same_run_and_a_resume_equals_the_straight_run(tmp_path):
+    straight = run_ga(CMAES, synthetic, tmp_path / "straight", log=quiet)
+    again = run_ga(CMAES, synthetic, tmp_path / "again", log=quiet)
+    assert rows(tmp_path / "again") == rows(tmp_path / "straight") and again.best_genes == straight.best_genes
+    other = run_ga(dataclasses.replace(CMAES, seed=1), synthetic, tmp_path / "other", log=quiet)
+    assert rows(tmp_path / "other") != rows(tmp_path / "straight")
+    ev = Counting(6, KeyboardInterrupt)
+    with pytest.raises(KeyboardInterrupt):
+        run_ga(CMAES, ev, tmp_path / "resumed", log=quiet)
+    log, ev2 = [], Counting()
+    resumed = run_ga(CMAES, ev2, tmp_path / "resumed", log=log.append)
+    assert "resuming after generation 4/12" in log[0]
+    assert rows(tmp_path / "resumed") == rows(tmp_path / "straight") and resumed.best_genes == straight.best_genes
+    assert not set(ev2.seen) & set(ev.seen)  # the replay ran no episode again
+    # the optimiser is part of what the results were got with
+    with pytest.raises(ga.CheckpointError, match=r"optimizer: checkpoint 'cmaes' != asked 'ga'"):
+        run_ga(dataclasses.replace(CMAES, optimizer="ga"), synthetic, tmp_path / "resumed", log=quiet)
+
+
+def test_a_checkpoint_from_before_the_optimizer_setting_resumes_as_the_ga(straight, tmp_path):
+    _, out, _ = straight
+    for f in ("checkpoint.json", "individuals.csv", "best.yaml"):
+        (tmp_path / f).write_bytes((out / f).read_bytes())
+    ckpt = json.loads((tmp_path / "checkpoint.json").read_text())
+    for k in ("optimizer", "cmaes_sigma"):
+        del ckpt["settings"][k]
+    (tmp_path / "checkpoint.json").write_text(json.dumps(ckpt))
+    ev = Counting()
+    assert run_ga(EXPERIMENTS[1], ev, tmp_path, log=quiet).best_genes == straight[0].best_genes and ev.calls == 0

@@ -30,7 +30,8 @@ def fitness_figure(history: Sequence["GenerationStats"], settings: "GaSettings",
     ax.plot(g, [h.best_cost for h in history], "^-", label="best")
     ax.set_xlabel("generation")
     ax.set_ylabel(f"cost ({settings.objective})")
-    ax.set_title(f"GA: {', '.join(settings.genes)}; seed {settings.seed}")
+    name = {"ga": "GA", "cmaes": "CMA-ES"}[settings.optimizer]
+    ax.set_title(f"{name}: {', '.join(settings.genes)}; seed {settings.seed}")
     ax.legend()
     ax.grid(alpha=0.3)
     fig.tight_layout()

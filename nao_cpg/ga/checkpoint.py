@@ -11,6 +11,7 @@ Plain data only: nothing in the folder can run code when loaded. No ROS here.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 from pathlib import Path
@@ -92,6 +93,9 @@ def resumable(output_dir: str | os.PathLike, settings: GaSettings,
         return None
     path = out / CHECKPOINT
     saved = ckpt["settings"] if isinstance(ckpt["settings"], dict) else {}
+    # a field added since the checkpoint was written had its default then
+    saved = {**{f.name: f.default for f in dataclasses.fields(GaSettings) if f.default is not dataclasses.MISSING},
+             **saved}
     diff = (_settings_difference({**saved, "generations": settings.generations}, settings.to_dict())
             + _settings_difference(ckpt.get("conditions", {}), json.loads(json.dumps(conditions or {}))))
     if diff:

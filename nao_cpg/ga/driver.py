@@ -1,4 +1,5 @@
-"""A seeded, resumable pygad driver around an episode runner (no ROS here).
+"""A seeded, resumable pygad driver around an episode runner (no ROS here), and CMA-ES beside it
+(``GaSettings.optimizer``: the same evaluation, cache, log, checkpoint and outputs; ``_evolve_cmaes``).
 
 How evaluation works: pygad runs the generations; its ``fitness_func`` is called in batch form
 (``fitness_batch_size`` = population) with the individuals pygad has no stored fitness for. The
@@ -129,7 +130,10 @@ class _Run:
         self.cost[key] = cost_of(self.s.objective, result)[0]
 
     def fitness_batch(self, ga: Any, solutions: np.ndarray, indices: Any) -> list[float]:
-        keys = [tuple(float(x) for x in row) for row in np.atleast_2d(solutions)]
+        return [-c for c in self.costs([tuple(float(x) for x in row) for row in np.atleast_2d(solutions)])]
+
+    def costs(self, keys: list[tuple[float, ...]]) -> list[float]:
+        """The cost of each gene tuple in ``keys``, the new ones evaluated in one batch."""
         new = list(dict.fromkeys(k for k in keys if k not in self.cache))
         if new:
             t0 = time.monotonic()
@@ -143,14 +147,18 @@ class _Run:
                 self._add(k, r)
                 self.ran_now[k] = r.wall_s if r.wall_s is not None else wall / len(new)
             self.evaluations += len(new)
-        return [-self.cost[k] for k in keys]
+        return [self.cost[k] for k in keys]
 
     # -- output per generation (called with the population evaluated, before any draw)
     def record(self, ga: Any, *_: Any) -> None:
         g = int(ga.generations_completed)
         if g <= self.recorded:
             return
-        keys = [tuple(float(x) for x in row) for row in ga.population]
+        self.record_generation(g, [tuple(float(x) for x in row) for row in ga.population], rng_state_to_json(ga))
+
+    def record_generation(self, g: int, keys: list[tuple[float, ...]], rng: dict[str, Any] | None) -> None:
+        """Generation ``g``'s population ``keys`` (evaluated) into the log and the checkpoint; ``rng``:
+        the optimiser's generator states to resume from (None: CMA-ES, which replays instead)."""
         costs = [self.cost[k] for k in keys]
         buf = io.StringIO()
         w = csv.writer(buf)
@@ -169,7 +177,7 @@ class _Run:
         self.history.append(stats)
         self.ran_now.clear()
         self.recorded = g
-        self._write_checkpoint(ga, g, keys, costs)
+        self._write_checkpoint(g, keys, costs, rng)
         self.gens_timed += 1
         left = self.s.generations - g
         eta = (now - self.t_start) / self.gens_timed * left
@@ -182,7 +190,8 @@ class _Run:
                                    dict(zip(self.s.genes, (float(v) for v in best)))))
         self.t_gen = now
 
-    def _write_checkpoint(self, ga: Any, g: int, keys: list[tuple[float, ...]], costs: list[float]) -> None:
+    def _write_checkpoint(self, g: int, keys: list[tuple[float, ...]], costs: list[float],
+                          rng: dict[str, Any] | None) -> None:
         write_checkpoint(self.out, {
             "settings": self.s.to_dict(),
             "conditions": self.conditions,
@@ -190,7 +199,7 @@ class _Run:
             "done": g >= self.s.generations,
             "population": [list(k) for k in keys],
             "cost": costs,
-            "rng": rng_state_to_json(ga),
+            "rng": rng,
             "evaluations": self.evaluations,
             "evaluated": [{"genes": list(k), "result": r.to_dict()} for k, r in self.cache.items()],
             "history": [dataclasses.asdict(h) for h in self.history],
@@ -282,9 +291,10 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
     out.mkdir(parents=True, exist_ok=True)
     run = _Run(settings, evaluate, out, log, fixed or {}, conditions or {}, progress)
     ckpt = resumable(out, settings, run.conditions)
+    cmaes = settings.optimizer == "cmaes"
     if ckpt is None:
         (out / INDIVIDUALS).unlink(missing_ok=True)  # a kill during generation 0 left nothing to resume
-        ga = _make_ga(settings, run, settings.generations, None)
+        ga = None if cmaes else _make_ga(settings, run, settings.generations, None)
     else:
         try:
             run.restore(ckpt)
@@ -300,8 +310,37 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
             log(f"{out}: extending the finished run from generation {g} to {settings.generations}")
         else:
             log(f"{out}: resuming after generation {g}/{settings.generations} ({run.evaluations} episodes so far)")
-        ga = _make_ga(settings, run, settings.generations - g, ckpt["population"])
-        ga.generations_completed = g
-        rng_state_from_json(ga, ckpt["rng"])
-    ga.run()
+        if not cmaes:
+            ga = _make_ga(settings, run, settings.generations - g, ckpt["population"])
+            ga.generations_completed = g
+            rng_state_from_json(ga, ckpt["rng"])
+    if cmaes:
+        _evolve_cmaes(settings, run, run.recorded)
+    else:
+        ga.run()
     return run.result()
+
+
+def _evolve_cmaes(s: GaSettings, run: _Run, done: int) -> None:
+    """Generations ``done`` + 1 .. ``s.generations`` of CMA-ES (``s.population`` samples each, as many
+    as the GA's generations hold). A resumed run replays the generations up to ``done`` from the
+    cached costs: the same seed asks for the same samples, told the same costs, so the optimiser is
+    where the straight run had it, with no state of its own in the checkpoint."""
+    from cmaes import CMA
+
+    lo = np.array([r[0] for r in s.gene_ranges])
+    width = np.array([r[1] for r in s.gene_ranges]) - lo
+    n = len(s.genes)
+    cma = CMA(mean=np.full(n, 0.5), sigma=s.cmaes_sigma, bounds=np.array([[0.0, 1.0]] * n), seed=s.seed,
+              population_size=s.population)
+    for g in range(s.generations + 1):
+        unit = [cma.ask() for _ in range(s.population)]
+        keys = [tuple(float(v) for v in lo + u * width) for u in unit]
+        if g > done:
+            run.costs(keys)
+            run.record_generation(g, keys, None)
+        elif any(k not in run.cost for k in keys):
+            raise CheckpointError(f"{run.out / CHECKPOINT}: generation {g}'s samples are not in it (a checkpoint "
+                                  "of another CMA-ES); remove it and individuals.csv to start afresh")
+        # a diverged episode (cost inf) ranks last; CMA-ES wants finite values
+        cma.tell([(u, min(run.cost[k], 1e12)) for u, k in zip(unit, keys)])

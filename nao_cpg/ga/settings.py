@@ -14,6 +14,7 @@ from typing import Any, Callable
 from .objectives import OBJECTIVES, dataclass_from_dict
 
 MUTATION_KINDS = ("redraw", "nudge")
+OPTIMIZERS = ("ga", "cmaes")
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,10 @@ class GaSettings:
     mutation_kind: ``redraw`` (a mutated gene is drawn anew from its range) or ``nudge`` (a step of
     N(0, (nudge_sigma * (high - low))^2), reflected into the range).
     parents: parents selected per generation by tournament (K = 3); 0 -> population // 2.
+    optimizer: ``ga`` (pygad, the thesis) or ``cmaes`` (CMA-ES of the ``cmaes`` package, Hansen's
+        (mu/mu_w, lambda) with ``population`` = lambda, on the genes scaled to [0, 1] by their ranges,
+        from the ranges' middle); crossover, mutation, elitism and parents are the GA's alone.
+    cmaes_sigma: CMA-ES's initial step size, as a fraction of each gene's range.
     """
 
     genes: tuple[str, ...]
@@ -44,6 +49,8 @@ class GaSettings:
     mutation_kind: str = "redraw"
     nudge_sigma: float = 0.1
     parents: int = 0
+    optimizer: str = "ga"
+    cmaes_sigma: float = 0.3
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise lists from JSON/YAML into tuples
@@ -111,6 +118,8 @@ RULES: tuple[tuple[str, str, Callable[[GaSettings], bool]], ...] = (
     ("parents", "needs an integer in [0, population={s.population}]",
      lambda s: _integer(s.parents) and 0 <= s.parents <= s.population),
     ("parents", "crossover needs at least 2 parents", lambda s: s.num_parents_mating >= 2),
+    ("optimizer", "valid: " + ", ".join(OPTIMIZERS), lambda s: s.optimizer in OPTIMIZERS),
+    ("cmaes_sigma", "needs a number in (0, 1]", lambda s: _number(s.cmaes_sigma) and 0 < s.cmaes_sigma <= 1),
 )
 
 
