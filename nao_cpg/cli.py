@@ -4,7 +4,7 @@
     nao-cpg record    record the reference gait (sim, walk and recorder nodes) to a bag, with figures
     nao-cpg learn     the CPG learns the recorded gait: cpg.yaml, thesis Fig. 5.1.x / 3.1.6-7, learn.yaml
     nao-cpg walk      the learned (or, --tuned, the GA's best) CPG walks the robot (sim, cpg, recorder nodes)
-    nao-cpg ga        the thesis' GA experiment 1 or 2 on parallel worker processes (ga_node)
+    nao-cpg ga        the thesis' GA experiment 1 or 2, or experiment 3, on parallel worker processes (ga_node)
     nao-cpg terrain   the reference walk and the CPG on the thesis' terrains (step, inclines, rough)
     nao-cpg push      pushes of growing impulse at random gait phases: the CPG walk's survival rate
     nao-cpg calibrate the CPG walker's speed and turn rate per swing amplitude: its cmd_vel map
@@ -50,7 +50,7 @@ def _learn(args) -> int:
 def _ga_options(args: argparse.Namespace) -> dict:
     """The ga subcommand's arguments as run_ga_stage / prepare_ga take them (besides the output)."""
     return {k: getattr(args, k) for k in ("experiment", "workers", "population", "generations", "episode_s", "seed",
-                                          "objective", "max_learning_s")}
+                                          "objective", "max_learning_s", "optimizer")}
 
 
 def _ga(args) -> int:
@@ -332,8 +332,10 @@ def _add_learn(sub) -> None:
 def _add_ga(sub) -> None:
     g = sub.add_parser("ga", help="tune the CPG with the thesis' GA on parallel workers (resumes from --output)")
     _add_output(g, "; the GA writes <output>/ga")
-    g.add_argument("--experiment", type=int, default=1, choices=(1, 2),
-                   help="1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]")
+    g.add_argument("--experiment", type=int, default=1, choices=(1, 2, 3),
+                   help="1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]; 3: the walker's inputs and "
+                        "reflex gain, learned once")
+    g.add_argument("--optimizer", default="ga", choices=("ga", "cmaes"), help="pygad's GA or CMA-ES")
     g.add_argument("--workers", type=int, default=None, help="worker processes, >= 1 (default: one per core)")
     g.add_argument("--population", type=int, default=30)
     g.add_argument("--generations", type=int, default=20)

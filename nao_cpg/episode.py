@@ -169,3 +169,23 @@ def run(sim, controller: Controller, ticks: int | None, until: Callable[[Episode
             episode.terminated = reason
             break
     return episode
+
+
+def senses(sim):
+    """What the CPG walker reads from an in-process sim this tick (``nao_cpg.cpg.walker.Senses``)."""
+    from nao_cpg.cpg.walker import Senses
+    imu = sim.imu()
+    return Senses(yaw_of_quaternion(*(float(v) for v in imu.orientation)), imu.angular_velocity, sim.fsr())
+
+
+def walker_on(sim, net, feedback, start=None):
+    """(controller, walker): the CPG walker of ``net`` (copied) with ``feedback`` (a ``Feedback``) on an
+    in-process ``sim``, from its measured posture, fed the sim's senses each tick; ``start``: the
+    inputs (a ``Drive``) it walks with from the first tick (default: the learned gait's)."""
+    from nao_cpg.cpg.walker import Walker
+    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
+    walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz, feedback, start=start,
+                    hip_yaw_pitch=q["LHipYawPitch"])
+    if start is not None:
+        walker.target = start
+    return StepController(walker.names, walker.dt, lambda: walker.step(senses(sim))), walker

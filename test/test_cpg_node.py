@@ -160,6 +160,16 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
     assert ros.spin_until(lambda: not running.last.data, 10.0)
     assert ros.call(Trigger, "pause_physics", timeout=30.0).success
+    # learning is deterministic: the same inputs again give the network it has at once (experiment 3's
+    # episodes learn once); another parameter learns anew
+    again = ros.call(Trigger, "cpg_node/learn", timeout=30.0)
+    assert again.success and "already, with these parameters" in again.message, again.message
+    eta = cpg.CpgParameters().eta
+    _set_doubles(ros, eta=eta / 2)
+    relearned = ros.call(Trigger, "cpg_node/learn", timeout=120.0)
+    _set_doubles(ros, eta=eta)
+    assert relearned.success and "oscillators" in relearned.message, relearned.message
+    assert ros.call(Trigger, "cpg_node/learn", timeout=120.0).success  # the module's network as it was
 
 
 def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path, module_graph):

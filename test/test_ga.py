@@ -220,9 +220,31 @@ def test_ga_run_is_the_one_check_of_the_run_parameters():
     assert custom.settings.genes == ("tau",) and custom.settings.gene_ranges == ((0.1, 2.0),)
 
 
+def test_experiment_3_tunes_the_walker_inputs_and_reflex_over_the_ranges_it_walked():
+    from nao_cpg.cpg.drive import Drive
+    from nao_cpg.cpg.walker import STEERED
+    from nao_cpg.ga.episode import walker_inputs
+    run = ga.ga_run({"experiment": 3, "optimizer": "cmaes"})
+    assert run.settings.genes == ("cadence", "sagittal", "lateral", "lean_rad", "width_rad", "balance_pitch")
+    assert run.settings.optimizer == "cmaes"
+    # every gene's range is one its input accepts; the neutral walker (the learned gait) lies inside
+    for gene, (lo, hi) in zip(run.settings.genes, run.settings.gene_ranges):
+        neutral = getattr(Drive(), gene, STEERED.balance_pitch)
+        assert lo < neutral < hi, gene
+    # its episodes walk with the studies' body rhythm and heading hold, planning no look-ahead
+    assert {k: run.fixed[k] for k in ("body_tau", "heading_kp", "lookahead_s")} == \
+        {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp, "lookahead_s": 0.0}
+    drive, feedback = walker_inputs(dict(zip(run.settings.genes, (1.2, 0.9, 1.0, -0.05, 0.02, 0.04))), run.fixed)
+    assert drive == Drive(cadence=1.2, sagittal=0.9, lean_rad=-0.05, width_rad=0.02)
+    assert feedback == dataclasses.replace(STEERED, balance_pitch=0.04)
+    with pytest.raises(ValueError, match="cadence"):
+        walker_inputs({"cadence": 3.0})
+
+
 @pytest.mark.parametrize("values, match", [
     ({"population": -3}, r"GaSettings\.population: needs an integer >= 2 \(got -3\)"),
-    ({"experiment": 3}, "experiment must be 0, 1 or 2, got 3"),
+    ({"experiment": 4}, "experiment must be 0, 1, 2 or 3, got 4"),
+    ({"optimizer": "pso"}, r"GaSettings\.optimizer: valid: ga, cmaes"),
     ({"experiment": 0, "genes": ["tau"], "gene_ranges": [0.1]}, "gene_ranges must hold 2 values per gene"),
     ({"episode_s": 0.0}, "episode_s must be a number > 0, got 0.0"),
     ({"max_learning_s": math.nan}, "max_learning_s must be a number > 0"),
@@ -356,6 +378,23 @@ def test_the_in_process_episode_walks_and_reports_a_divergence(sim):
     assert r.cop_margin_m is not None and -0.01 < r.cop_margin_m < 0.1
     assert math.isnan(bad.distance_m) and "diverged" in bad.extra["failed"]
     assert cost_of("thesis", bad)[0] == math.inf
+
+
+def test_experiment_3s_episode_walks_the_network_learned_once_with_the_genes(sim):
+    from nao_cpg import cpg, model
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.files import package_file
+    from nao_cpg.ga.episode import run_walker_episode
+
+    s = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
+    net, _ = cpg.learn(s.t, s.q, fundamental_hz=s.fundamental_hz, joints=s.joints, stop=cpg.StopRule(max_time_s=60.0))
+    fixed = ga.ga_run({"experiment": 3}).fixed
+    learned = {"cadence": 1.0, "sagittal": 1.0, "lateral": 1.0, "lean_rad": 0.0, "width_rad": 0.0, "balance_pitch": 0.05}
+    walks = [run_walker_episode(sim, net, genes, 8.0, fixed)
+             for genes in (learned, learned, {**learned, "sagittal": 0.3})]
+    assert walks[0] == dataclasses.replace(walks[1], wall_s=walks[0].wall_s)  # the same genes walk the same
+    assert not walks[0].fell and walks[0].duration_s == pytest.approx(8.0) and walks[0].forward_m > 0.45
+    assert not walks[2].fell and walks[2].forward_m < 0.5 * walks[0].forward_m  # a short swing walks less
 
 
 # ------------------------------------------------------------------------------ CMA-ES beside it

@@ -1,17 +1,21 @@
 """The GA's walking episode in one process (no ROS): the same steps ga_node's workers take over ROS
 (reset, learn with the genes, start from the reset posture, walk until ``episode_s`` or a fall),
-with NaoSim and the CPG library called directly. For benchmarks (what ROS costs) and for tests.
+with NaoSim and the CPG library called directly; experiment 3's (``run_walker_episode``) walks a
+network learned once with the CPG walker's inputs and feedback instead. For benchmarks (what ROS costs) and for tests.
 One difference: over ROS a command answers the state of tick k and acts from tick k + 1 (lockstep);
 here it acts at once, so the distances differ a little.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 from nao_cpg import cpg
+from nao_cpg.cpg.drive import RANGES, Drive
 from nao_cpg.cpg.player import CpgPlayer
 from nao_cpg.cpg.teach import TeachingSignal
-from nao_cpg.episode import StepController, run
+from nao_cpg.cpg.walker import Feedback
+from nao_cpg.episode import StepController, run, walker_on
 from nao_cpg.sim import NaoSim
 
 from .objectives import EpisodeResult
@@ -30,13 +34,37 @@ def run_episode(sim: NaoSim, signal: TeachingSignal, genes: dict, episode_s: flo
         return EpisodeResult(float("nan"), wall_s=time.monotonic() - wall0, extra={"failed": str(exc)[:300]})
     sim.reset()
     player = CpgPlayer.from_sim(net, sim)
+    return _walk(sim, StepController(signal.joints, player.dt, player.step), episode_s, wall0)
+
+
+def walker_inputs(genes: dict, fixed: dict | None = None) -> tuple[Drive, Feedback]:
+    """Experiment 3's ``genes`` with the episode's ``fixed`` cpg_node parameters, as the walker's
+    inputs and its feedback (the parameters' names are the fields'; the others are not the walker's)."""
+    values = {**(fixed or {}), **genes}
+    feedback = {f.name for f in dataclasses.fields(Feedback)}
+    return (Drive(**{k: float(v) for k, v in values.items() if k in RANGES}),
+            Feedback(**{k: float(v) for k, v in values.items() if k in feedback}))
+
+
+def run_walker_episode(sim: NaoSim, net: cpg.HopfCpg, genes: dict, episode_s: float = 20.0,
+                       fixed: dict | None = None) -> EpisodeResult:
+    """Experiment 3's episode: ``sim`` reset, the CPG walker of ``net`` (learned once for the run) from
+    the reset posture with the inputs and feedback of ``genes`` and ``fixed`` (``walker_inputs``),
+    until ``episode_s`` of sim time or a fall."""
+    wall0 = time.monotonic()
+    drive, feedback = walker_inputs(genes, fixed)
+    sim.reset()
+    controller, _ = walker_on(sim, net, feedback, start=drive)
+    return _walk(sim, controller, episode_s, wall0)
+
+
+def _walk(sim: NaoSim, controller, episode_s: float, wall0: float) -> EpisodeResult:
     t0 = sim.time
 
     def time_is_up(_) -> str | None:
         return "time" if sim.time - t0 >= episode_s - 1e-9 else None
 
-    walked = run(sim, StepController(signal.joints, player.dt, player.step), None, until=time_is_up,
-                 support_margin=True)
+    walked = run(sim, controller, None, until=time_is_up, support_margin=True)
     moved = walked.moved
     return EpisodeResult(
         distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,

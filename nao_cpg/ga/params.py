@@ -13,7 +13,10 @@ from .objectives import OBJECTIVES
 from .settings import EXPERIMENTS, GaSettings
 
 PARAMETERS: tuple[tuple[str, Any, str], ...] = (
-    ("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 0: genes/gene_ranges"),
+    ("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 3: the walker's inputs and "
+                      "reflex gain (the network learned once); 0: genes/gene_ranges"),
+    ("optimizer", "ga", "ga (pygad, the thesis) or cmaes (CMA-ES), on the same episodes"),
+    ("cmaes_sigma", 0.3, "CMA-ES: the initial step, a fraction of each gene's range"),
     ("genes", [""], "gene names (CpgParameters fields), with experiment 0"),
     ("gene_ranges", [0.0], "low, high per gene, flattened, with experiment 0"),
     ("population", 30, "individuals per generation"),
@@ -29,7 +32,16 @@ PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("max_learning_s", 150.0, "each episode's learning budget (s of teaching signal)"),
 )
 DEFAULTS: dict[str, Any] = {name: default for name, default, _ in PARAMETERS}
-_SETTINGS = ("population", "generations", "crossover", "mutation", "elitism", "seed", "objective", "mutation_kind")
+_SETTINGS = ("population", "generations", "crossover", "mutation", "elitism", "seed", "objective", "mutation_kind",
+             "optimizer", "cmaes_sigma")
+
+
+def walker_fixed() -> dict[str, float]:
+    """What experiment 3's episodes set on cpg_node besides the genes: the rest of the studies'
+    steered feedback (its body rhythm and heading hold; ``nao_cpg.cpg.walker.STEERED``), and no
+    look-ahead, which a balance reflex wants (docs/cpg.md)."""
+    from nao_cpg.cpg.walker import STEERED
+    return {"body_tau": STEERED.body_tau, "heading_kp": STEERED.heading_kp, "lookahead_s": 0.0}
 
 
 @dataclass(frozen=True)
@@ -64,7 +76,7 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
             raise ValueError(f"gene_ranges must hold 2 values per gene ({len(genes)} genes), got {len(ranges)}")
         pairs = [(ranges[2 * k], ranges[2 * k + 1]) for k in range(len(genes))]
     else:
-        raise ValueError(f"experiment must be 0, 1 or 2, got {experiment!r}")
+        raise ValueError(f"experiment must be 0, 1, 2 or 3, got {experiment!r}")
     for name in ("episode_s", "max_learning_s"):
         x = v[name]
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
@@ -73,5 +85,7 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
     if isinstance(joints, str) or not joints or not all(isinstance(j, str) and j for j in joints):
         raise ValueError(f"joints must name one or more joints, got {joints!r}")
     settings = GaSettings(genes=tuple(genes), gene_ranges=tuple(pairs), **{k: v[k] for k in _SETTINGS})
-    return GaRun(settings, float(v["episode_s"]),
-                 {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])}, v)
+    fixed = {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])}
+    if experiment == 3:
+        fixed.update(walker_fixed())
+    return GaRun(settings, float(v["episode_s"]), fixed, v)

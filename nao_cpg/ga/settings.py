@@ -1,4 +1,5 @@
-"""The GA's settings (thesis 4.3, 5.2) and the thesis' two experiments; no ROS here.
+"""The GA's settings (thesis 4.3, 5.2), the thesis' two experiments and experiment 3 (the CPG
+walker's gait: its inputs and reflex gain, the network learned once); no ROS here.
 
 ``GaSettings`` checks itself against one table, ``RULES``: a rule names the field it is about,
 says what the field needs, and holds the test; the first rule that fails is the ValueError
@@ -123,9 +124,18 @@ RULES: tuple[tuple[str, str, Callable[[GaSettings], bool]], ...] = (
 )
 
 
+#: experiment 3's genes: the CPG walker's inputs (``nao_cpg.cpg.drive.Drive``) and its ankle reflex's
+#: gain (``nao_cpg.cpg.walker.Feedback``), each over the range it walked without a fall alone
+#: (docs/cpg.md, "The walker's inputs"; the reflex gain: "Feedback off and on")
+WALKER_GENES: dict[str, tuple[float, float]] = {
+    "cadence": (0.7, 1.45), "sagittal": (0.3, 1.5), "lateral": (0.75, 1.25), "lean_rad": (-0.15, 0.1),
+    "width_rad": (-0.04, 0.12), "balance_pitch": (0.0, 0.1)}
+
+
 EXPERIMENTS: dict[int, GaSettings] = {
     1: GaSettings(genes=("epsilon", "eta"), gene_ranges=((0.001, 1.0), (0.001, 1.0))),
     2: GaSettings(genes=("epsilon", "eta", "gamma", "mu"),
                   gene_ranges=((0.001, 1.0), (0.001, 1.0), (0.001, 2.0), (0.001, 2.0))),
+    3: GaSettings(genes=tuple(WALKER_GENES), gene_ranges=tuple(WALKER_GENES.values())),
 }
-"""The thesis' experiments (5.2); vary them with dataclasses.replace(EXPERIMENTS[1], seed=...)."""
+"""The thesis' experiments (5.2) and experiment 3; vary them with dataclasses.replace(EXPERIMENTS[1], seed=...)."""

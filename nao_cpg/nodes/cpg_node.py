@@ -65,6 +65,7 @@ class CpgNode(Node):
         warm_up()  # before the first joint_states: a lockstep sim would step on while the kernel loads
         self.learned: cpg.HopfCpg | None = None  # the network as learned (or loaded)
         self._signal = None  # (key, TeachingSignal) of the last learn
+        self._learned_from = None  # what the last learn learned from (bag, joints, parameters, budget, file)
         self.walker: Walker | None = None
         self.measured: dict[str, float] = {}
         self.fallen = False
@@ -199,6 +200,12 @@ class CpgNode(Node):
             params = self.cpg_parameters()
             teach_bag = p["teach_bag"] or package_file("data/reference_walk")  # FileNotFoundError: none shipped
             signal = self.teaching_signal(teach_bag, tuple(p["joints"]), p["teach_source"])
+            learned_from = (self._signal[0], params, p["max_learning_s"], p["model_file"])
+            if self.learned is not None and learned_from == self._learned_from:
+                # learning is deterministic: the same inputs give the network it has (a GA over the
+                # walker's inputs learns once, not once per episode)
+                self.stop()
+                return True, f"learned {len(signal.joints)} joints from {signal.bag} already, with these parameters"
             net, log = cpg.learn(signal.t, signal.q, params, fundamental_hz=signal.fundamental_hz,
                                  stop=cpg.StopRule(max_time_s=p["max_learning_s"]), joints=signal.joints,
                                  source=signal.bag)
@@ -207,7 +214,7 @@ class CpgNode(Node):
         except (ValueError, cpg.CpgDiverged, OSError) as exc:
             return False, f"learn failed: {exc}"
         self.stop()
-        self.learned = net
+        self.learned, self._learned_from = net, learned_from
         worst = float(log.rms_error[-1].max()) if len(log.rms_error) else float("nan")
         saved = f"; saved to {p['model_file']}" if p["model_file"] else ""
         return True, (f"learned {len(signal.joints)} joints x {params.n_oscillators} oscillators from "

@@ -65,25 +65,6 @@ class DriveWalk:
     path: np.ndarray
 
 
-def senses(sim):
-    """What the walker reads from an in-process sim this tick (``nao_cpg.cpg.walker.Senses``)."""
-    from nao_cpg.cpg.walker import Senses
-    from nao_cpg.geometry import yaw_of_quaternion
-    imu = sim.imu()
-    return Senses(yaw_of_quaternion(*(float(v) for v in imu.orientation)), imu.angular_velocity, sim.fsr())
-
-
-def walker_on(sim, net, feedback):
-    """(controller, walker): the CPG walker of ``net`` (copied) with ``feedback`` (a ``Feedback``) on an
-    in-process ``sim``, from its measured posture, fed the sim's senses each tick."""
-    from nao_cpg.cpg.walker import Walker
-    from nao_cpg.episode import StepController
-    q = dict(zip(sim.joint_names, sim.joint_state()[0]))
-    walker = Walker(net, [q[j] for j in net.joints], 1.0 / sim.control_hz,
-                    feedback, hip_yaw_pitch=q["LHipYawPitch"])
-    return StepController(walker.names, walker.dt, lambda: walker.step(senses(sim))), walker
-
-
 def drive_walk(net, drive, seconds: float = SECONDS, feedback=None, schedule=None, wz: float = 0.0,
                before_tick=None, steady_s: float = STEADY_S) -> DriveWalk:
     """Walk ``net`` (a learned HopfCpg, copied) for ``seconds`` from StandInit with the inputs ``drive``
@@ -91,7 +72,7 @@ def drive_walk(net, drive, seconds: float = SECONDS, feedback=None, schedule=Non
     ``schedule``: [(sim s, Drive)] changes of the inputs during the walk; ``wz``: the turn rate the
     heading hold tracks (rad/s); ``before_tick(sim, k)`` runs before each tick (a push)."""
     from nao_cpg.cpg.walker import Feedback
-    from nao_cpg.episode import StepController, run
+    from nao_cpg.episode import StepController, run, walker_on
     from nao_cpg.sim import NaoSim
 
     changes = sorted(schedule or [], key=lambda c: c[0])

@@ -36,14 +36,14 @@ def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> 
 
 def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
                generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
-               max_learning_s: float = 150.0) -> tuple[ga.GaRun, Path, int]:
+               max_learning_s: float = 150.0, optimizer: str = "ga") -> tuple[ga.GaRun, Path, int]:
     """What the stage checks before it starts a process: (the run, the GA's folder ``<output>/ga``,
     the worker count). The GA parameters go through ga_node's own check (``ga.ga_run``); a
     checkpoint in the folder must be one this run resumes. InputError / ResumeError naming the problem."""
     try:
         run = ga.ga_run({"experiment": experiment, "population": population, "generations": generations,
                          "episode_s": float(episode_s), "seed": seed, "objective": objective,
-                         "max_learning_s": float(max_learning_s)})
+                         "max_learning_s": float(max_learning_s), "optimizer": optimizer})
     except ValueError as exc:
         raise InputError(str(exc)) from None
     n = (os.cpu_count() or 1) if workers is None else workers
@@ -86,16 +86,16 @@ def _ga_node_failed(returncode: int, lines: list[str], log_path: Path) -> StageE
 def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
                  generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
                  max_learning_s: float = 150.0, teach_bag: str | None = None, domain_id: int | None = None,
-                 log=print) -> Path:
+                 log=print, optimizer: str = "ga") -> Path:
     """Run the GA (see the module doc); returns the GA's output folder. Checks everything it can
     (``prepare_ga``) before it starts a process."""
     from nao_cpg.stages.learn import default_teach_bag
 
     run, ga_dir, n = prepare_ga(output, experiment, workers, population, generations, episode_s, seed, objective,
-                                max_learning_s)
+                                max_learning_s, optimizer)
     bag = str(teach_bag or default_teach_bag(Path(output)))
     with NodeGraph(domain_id=domain_id, workdir=ga_dir / "graph") as graph:
-        log(f"[ga] experiment {experiment}: {population} x {generations}, episodes of {episode_s} s, "
+        log(f"[ga] experiment {experiment} ({optimizer}): {population} x {generations}, episodes of {episode_s} s, "
             f"{n} worker(s) on ROS_DOMAIN_ID={graph.domain_id} (localhost only), learning from {bag}")
         names = start_workers(graph, n, bag, ga_dir / "graph")
         # the node logs are appended to: this run's lines are those after the current end

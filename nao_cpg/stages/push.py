@@ -198,7 +198,7 @@ def _trial(spec: tuple) -> PushTrial:
     sim.reset()
     if _WORKER["gait"] == "walker":
         from nao_cpg.cpg.walker import STEERED
-        from nao_cpg.stages.calibrate import walker_on
+        from nao_cpg.episode import walker_on
         controller, walker = walker_on(sim, net, STEERED)
         net = walker.cpg  # the network that walks (the walker's own copy)
     else:

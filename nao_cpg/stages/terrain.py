@@ -237,7 +237,7 @@ def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callabl
     if gait == "walker":
         from nao_cpg.cpg.state import from_dict
         from nao_cpg.cpg.walker import STEERED
-        from nao_cpg.stages.calibrate import walker_on
+        from nao_cpg.episode import walker_on
         return walker_on(sim, from_dict(cpg_doc, "the CPG file"), STEERED)[0], lambda: False
     raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
 
