@@ -389,7 +389,8 @@ def test_experiment_3s_episode_walks_the_network_learned_once_with_the_genes(sim
     s = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
     net, _ = cpg.learn(s.t, s.q, fundamental_hz=s.fundamental_hz, joints=s.joints, stop=cpg.StopRule(max_time_s=60.0))
     fixed = ga.ga_run({"experiment": 3}).fixed
-    learned = {"cadence": 1.0, "sagittal": 1.0, "lateral": 1.0, "lean_rad": 0.0, "width_rad": 0.0, "balance_pitch": 0.05}
+    learned = {"cadence": 1.0, "sagittal": 1.0, "lateral": 1.0, "lean_rad": 0.0, "width_rad": 0.0,
+               "balance_pitch": 0.05}
     walks = [run_walker_episode(sim, net, genes, 8.0, fixed)
              for genes in (learned, learned, {**learned, "sagittal": 0.3})]
     assert walks[0] == dataclasses.replace(walks[1], wall_s=walks[0].wall_s)  # the same genes walk the same
@@ -418,7 +419,7 @@ def test_cmaes_same_seed_same_run_and_a_resume_equals_the_straight_run(tmp_path)
     straight = run_ga(CMAES, synthetic, tmp_path / "straight", log=quiet)
     again = run_ga(CMAES, synthetic, tmp_path / "again", log=quiet)
     assert rows(tmp_path / "again") == rows(tmp_path / "straight") and again.best_genes == straight.best_genes
-    other = run_ga(dataclasses.replace(CMAES, seed=1), synthetic, tmp_path / "other", log=quiet)
+    run_ga(dataclasses.replace(CMAES, seed=1), synthetic, tmp_path / "other", log=quiet)
     assert rows(tmp_path / "other") != rows(tmp_path / "straight")
     ev = Counting(6, KeyboardInterrupt)
     with pytest.raises(KeyboardInterrupt):
