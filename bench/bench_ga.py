@@ -1,9 +1,10 @@
 """The GA at the thesis' size: experiment 2 (epsilon, eta in [0.001, 1], gamma, mu in [0.001, 2]),
 population 30 x 20 generations, learning in the loop, on parallel worker processes over ROS; and what
-one episode costs over ROS against the same episode in one process.
+one episode costs over ROS against the same episode in one process. ``--experiment 3``: the walker's
+inputs and reflex gain, the network learned once; ``--optimizer cmaes``: CMA-ES on the same episodes.
 
-    python bench/bench_ga.py [--experiment 2] [--workers 2] [--population 30] [--generations 20]
-                             [--episode-s 20] [--max-learning-s 150] [--output /tmp/bench_ga]
+    python bench/bench_ga.py [--experiment 2] [--optimizer ga] [--workers 2] [--population 30]
+                             [--generations 20] [--episode-s 20] [--max-learning-s 150] [--output /tmp/bench_ga]
 
 Prints the run's wall time (the issue's target: <= 15 min with 2 workers; the thesis: 30 hours), the
 learning budget, the best genes and distance, the best against the initial population's best
@@ -25,18 +26,19 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the source tree's nao_cpg
 
 
-def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
-    """One episode with the default CpgParameters on one fresh worker, over ROS."""
+def untuned_over_ros(experiment: int, episode_s: float, max_learning_s: float, workdir: Path):
+    """One episode with the experiment's untuned genes (``ga.params.untuned_genes``) on one fresh
+    worker, over ROS."""
     import rclpy
 
-    from nao_cpg import cpg
+    from nao_cpg.ga import ga_run
+    from nao_cpg.ga.params import untuned_genes
     from nao_cpg.graph import NodeGraph
-    from nao_cpg.model import LEG_JOINTS
     from nao_cpg.nodes.episode import RosWorker
     from nao_cpg.stages.ga import start_workers
 
-    defaults = cpg.CpgParameters()
-    genes = {"epsilon": defaults.epsilon, "eta": defaults.eta, "gamma": defaults.gamma, "mu": defaults.mu}
+    genes = untuned_genes(experiment)
+    fixed = ga_run({"experiment": experiment, "max_learning_s": max_learning_s}).fixed
     with NodeGraph(workdir=workdir) as graph:
         (name,) = start_workers(graph, 1, "", workdir)
         for key in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION"):
@@ -44,12 +46,65 @@ def untuned_over_ros(episode_s: float, max_learning_s: float, workdir: Path):
         rclpy.init()
         worker = RosWorker(name)
         try:
-            fixed = {"joints": list(LEG_JOINTS), "max_learning_s": max_learning_s}
             worker.episode(genes, 1.0, fixed)  # discovery and first-call costs out of the measurement
-            return genes, worker.episode(genes, episode_s, fixed)
+            return genes, fixed, worker.episode(genes, episode_s, fixed)
         finally:
             worker.close()
             rclpy.shutdown()
+
+
+def in_process(experiment: int, genes: dict, fixed: dict, episode_s: float, max_learning_s: float):
+    """The same episode in this process (experiment 3: the network learned once, as its workers do)."""
+    from nao_cpg import cpg, model
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.files import package_file
+    from nao_cpg.ga.episode import run_episode, run_walker_episode
+    from nao_cpg.sim import NaoSim
+
+    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
+    with NaoSim() as sim:
+        if experiment != 3:
+            return run_episode(sim, signal, genes, episode_s, max_learning_s)
+        net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                           stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
+        return run_walker_episode(sim, net, genes, episode_s, fixed)
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(experiment: int, fixed: dict, episode_s: float, max_learning_s: float) -> None:
+    from nao_cpg import cpg, model
+    from nao_cpg.cpg.teach import teaching_signal
+    from nao_cpg.files import package_file
+    from nao_cpg.sim import NaoSim
+    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
+    _WORKER.update(sim=NaoSim(), signal=signal, args=(experiment, fixed, episode_s, max_learning_s))
+    if experiment == 3:
+        _WORKER["net"], _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
+                                      stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
+
+
+def _episode(genes: dict):
+    from nao_cpg.ga.episode import run_episode, run_walker_episode
+    experiment, fixed, episode_s, max_learning_s = _WORKER["args"]
+    if experiment == 3:
+        return run_walker_episode(_WORKER["sim"], _WORKER["net"], genes, episode_s, fixed)
+    return run_episode(_WORKER["sim"], _WORKER["signal"], genes, episode_s, max_learning_s)
+
+
+def run_in_process(args, out: Path) -> Path:
+    """The same run with the episodes in a pool of ``args.workers`` processes, no ROS (what the
+    episodes cost without the graph: the run over ROS is that times the ROS / in-process ratio)."""
+    from nao_cpg.ga import ga_run, run_ga
+    from nao_cpg.stages import process_pool
+    run = ga_run({"experiment": args.experiment, "population": args.population, "generations": args.generations,
+                  "episode_s": args.episode_s, "max_learning_s": args.max_learning_s, "optimizer": args.optimizer})
+    with process_pool(args.workers, _init_worker, (args.experiment, run.fixed, args.episode_s,
+                                                   args.max_learning_s)) as pool:
+        run_ga(run.settings, lambda batch: list(pool.map(_episode, batch)), out, fixed=run.fixed,
+               conditions=run.conditions)
+    return out
 
 
 def _interrupt(signum, frame):
@@ -59,16 +114,12 @@ def _interrupt(signum, frame):
 def main() -> None:
     import signal
     signal.signal(signal.SIGTERM, _interrupt)  # ends the worker processes too (the GA resumes from --output)
-    from nao_cpg import model
-    from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.ga import EXPERIMENTS
-    from nao_cpg.ga.episode import run_episode
-    from nao_cpg.files import package_file
-    from nao_cpg.sim import NaoSim
     from nao_cpg.stages.ga import run_ga_stage
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--experiment", type=int, default=2, choices=(1, 2))
+    ap.add_argument("--experiment", type=int, default=2, choices=(1, 2, 3))
+    ap.add_argument("--optimizer", default="ga", choices=("ga", "cmaes"))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--population", type=int, default=30)
     ap.add_argument("--generations", type=int, default=20)
@@ -76,15 +127,13 @@ def main() -> None:
     ap.add_argument("--max-learning-s", type=float, default=150.0)
     ap.add_argument("--output", default="/tmp/bench_ga")
     ap.add_argument("--skip-ga", action="store_true", help="only the episode costs")
+    ap.add_argument("--in-process", action="store_true", help="the run's episodes in worker processes, no ROS")
     args = ap.parse_args()
     out = Path(args.output)
 
-    genes, ros = untuned_over_ros(args.episode_s, args.max_learning_s, out / "untuned")
-    sim = NaoSim()
-    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
-    local = run_episode(sim, signal, genes, args.episode_s, args.max_learning_s)
-    sim.close()
-    print(f"bench_ga: untuned CPG (defaults {genes}), {len(model.LEG_JOINTS)} leg joints, learning budget "
+    genes, fixed, ros = untuned_over_ros(args.experiment, args.episode_s, args.max_learning_s, out / "untuned")
+    local = in_process(args.experiment, genes, fixed, args.episode_s, args.max_learning_s)
+    print(f"bench_ga: experiment {args.experiment}, untuned {genes}; learning budget "
           f"{args.max_learning_s:g} s of teaching signal, episode {args.episode_s:g} s")
     print(f"one episode over ROS: {ros.wall_s:.2f} s wall, {ros.distance_m:.3f} m, fell {ros.fell}; in-process: "
           f"{local.wall_s:.2f} s wall, {local.distance_m:.3f} m, fell {local.fell}; ROS / in-process = "
@@ -96,9 +145,12 @@ def main() -> None:
     if ga_out.exists():
         shutil.rmtree(ga_out)
     wall = time.perf_counter()
-    ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
-                          generations=args.generations, episode_s=args.episode_s, seed=0,
-                          max_learning_s=args.max_learning_s)
+    if args.in_process:
+        ga_dir = run_in_process(args, ga_out)
+    else:
+        ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
+                              generations=args.generations, episode_s=args.episode_s, seed=0,
+                              max_learning_s=args.max_learning_s, optimizer=args.optimizer)
     wall = time.perf_counter() - wall
     with open(ga_dir / "individuals.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -107,7 +159,9 @@ def main() -> None:
     initial = max((r for r in rows if r["generation"] == "0"), key=dist)
     best = min(rows, key=lambda r: float(r["cost"]))
     episodes = sum(r["evaluated"] == "1" for r in rows)
-    print(f"GA experiment {args.experiment}: {args.population} x {args.generations} on {args.workers} workers: "
+    where = "in-process" if args.in_process else "ROS"
+    print(f"{args.optimizer} experiment {args.experiment}: {args.population} x {args.generations} on {args.workers} "
+          f"{where} workers: "
           f"{wall / 60:.1f} min wall ({episodes} episodes; target <= 15 min; the thesis: 30 h)")
     print("best genes: " + ", ".join(f"{n} {float(best[n]):.4g}" for n in names) +
           f"; distance {dist(best):.3f} m (fell {best['fell']}) in {args.episode_s:g} s")

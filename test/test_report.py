@@ -9,3 +9,21 @@ def test_a_folder_without_stage_outputs_reports_them_as_not_run(tmp_path):
     assert r.headline == {} and r.gif is None
     assert "Not run (no output in this folder): record, learn, walk, ga, walk --tuned, terrain, push." in text
     assert "| CPG walk distance" not in text and "## The GA" not in text
+
+
+def test_a_cma_es_run_beside_a_ga_run_of_the_same_genes_is_one_figure_of_both(tmp_path):
+    import dataclasses
+
+    from nao_cpg.figures.fitness import best_so_far
+    from nao_cpg.ga import EXPERIMENTS, EpisodeResult, read_individuals, run_ga
+
+    def bowl(batch):  # 1.5 m at epsilon 0.3, eta 0.6
+        return [EpisodeResult(distance_m=1.5 - (g["epsilon"] - 0.3) ** 2 - (g["eta"] - 0.6) ** 2) for g in batch]
+    for optimizer in ("ga", "cmaes"):
+        run_ga(dataclasses.replace(EXPERIMENTS[1], population=6, generations=3, optimizer=optimizer), bowl,
+               tmp_path / optimizer, log=lambda *_: None)
+    text = write_report(tmp_path, gif=False, log=lambda *_: None).path.read_text()
+    assert "## CMA-ES beside the GA" in text and "24 episodes" in text
+    assert "![optimizers](figures/optimizers.png)" in text and (tmp_path / "figures" / "optimizers.png").stat().st_size
+    episodes, best = best_so_far(read_individuals(tmp_path / "cmaes"))
+    assert episodes == list(range(1, 25)) and best == sorted(best, reverse=True)  # the best so far never worsens

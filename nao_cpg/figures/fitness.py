@@ -38,3 +38,37 @@ def fitness_figure(history: Sequence["GenerationStats"], settings: "GaSettings",
     png = io.BytesIO()
     fig.savefig(png, format="png", dpi=100)
     return write_atomic(path, png.getvalue())
+
+
+def best_so_far(rows: Sequence[dict]) -> tuple[list[int], list[float]]:
+    """(episodes run, best cost after them) from an individuals.csv's ``rows``, in the order they ran."""
+    episodes, best, n, low = [], [], 0, float("inf")
+    for r in rows:
+        if r["evaluated"] == "1":
+            n += 1
+            low = min(low, float(r["cost"]))
+            episodes.append(n)
+            best.append(low)
+    return episodes, best
+
+
+def optimizers_figure(runs: dict[str, Sequence[dict]], objective: str, path: Path) -> Path:
+    """The best cost reached against the episodes run, one line per run (``runs``: label ->
+    individuals.csv rows), to the PNG ``path``: GA against CMA-ES on the same experiment."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for label, rows in runs.items():
+        ax.step(*best_so_far(rows), where="post", label=label)
+    ax.set_xlabel("episodes run")
+    ax.set_ylabel(f"best cost so far ({objective})")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=100)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(path, png.getvalue())

@@ -36,6 +36,16 @@ _SETTINGS = ("population", "generations", "crossover", "mutation", "elitism", "s
              "optimizer", "cmaes_sigma")
 
 
+def untuned_genes(experiment: int) -> dict[str, float]:
+    """An experiment's genes as they are untuned: the CPG's default parameters (experiments 1, 2) or
+    the walker at the learned gait with the studies' reflex gain (3)."""
+    from nao_cpg.cpg import CpgParameters
+    from nao_cpg.cpg.drive import Drive
+    from nao_cpg.cpg.walker import STEERED
+    defaults = (CpgParameters(),) if experiment in (1, 2) else (Drive(), STEERED)
+    return {g: float(next(getattr(d, g) for d in defaults if hasattr(d, g))) for g in EXPERIMENTS[experiment].genes}
+
+
 def walker_fixed() -> dict[str, float]:
     """What experiment 3's episodes set on cpg_node besides the genes: the rest of the studies'
     steered feedback (its body rhythm and heading hold; ``nao_cpg.cpg.walker.STEERED``), and no

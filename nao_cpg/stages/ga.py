@@ -1,5 +1,6 @@
 """Stage ``ga``: the thesis' GA experiments (5.2) as a graph of processes.
 
+``optimizer`` cmaes runs CMA-ES on the same episodes and writes ``<output>/cmaes/`` instead.
 Starts ``workers`` worker namespaces ``w0``, ``w1``, … (each a lockstep ``sim_node`` and a
 ``cpg_node`` learning from the recorded bag) and one ``ga_node`` that runs the GA over them, on a
 domain of their own; waits for ga_node to finish and ends everything. Writes ``<output>/ga/``
@@ -49,7 +50,7 @@ def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = No
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    ga_dir = output_folder(output, "ga")
+    ga_dir = output_folder(output, optimizer)  # ga/ or cmaes/: the two side by side, each resumable
     try:
         ga.resumable(ga_dir, run.settings, run.conditions)
     except ga.CheckpointError as exc:

@@ -219,6 +219,36 @@ def _ga_section(o: StageOutputs) -> list[str]:
     return lines + [""] + _figures(out, [out / "ga" / "fitness.png"])
 
 
+def _optimizers_section(o: StageOutputs) -> list[str]:
+    """The CMA-ES run (``nao-cpg ga --optimizer cmaes``), and, beside a GA run of the same genes, the best
+    cost each reached against the episodes it ran."""
+    from nao_cpg.figures.fitness import optimizers_figure
+    out = o.out
+    try:
+        ckpt = load_checkpoint(out / "cmaes")
+    except ValueError:
+        ckpt = None
+    if ckpt is None:
+        return []
+    s = ckpt["settings"]
+    best = min(ckpt["evaluated"], key=lambda e: _cost(s, e))  # a diverged episode costs inf
+    text = (f"Genes {', '.join(s['genes'])}; {s['population']} samples a generation, {s['generations']} generations "
+            f"after the first, seed {s['seed']}; {ckpt['evaluations']} episodes. Best: "
+            + ", ".join(f"{g} {v:.4g}" for g, v in zip(s["genes"], best["genes"]))
+            + f", {best['result']['distance_m']:.3f} m (`cmaes/best.yaml`).")
+    runs = {"CMA-ES": read_individuals(out / "cmaes")}
+    ga_run = o.ckpt["settings"] if o.ckpt is not None else {}
+    if (ga_run.get("genes"), ga_run.get("objective")) == (s["genes"], s["objective"]):
+        runs = {"GA": read_individuals(out / "ga"), **runs}
+    figure = optimizers_figure(runs, s["objective"], out / "figures" / "optimizers.png")
+    return _section(out, "CMA-ES" + (" beside the GA" if len(runs) > 1 else ""), text, [figure])
+
+
+def _cost(settings: dict, evaluated: dict) -> float:
+    from nao_cpg.ga import EpisodeResult, cost_of
+    return cost_of(settings["objective"], EpisodeResult.from_dict(evaluated["result"]))[0]
+
+
 def _terrain_section(o: StageOutputs) -> list[str]:
     out = o.out
     terrain = _load_yaml(out / "terrain.yaml")
@@ -265,7 +295,7 @@ def _course_section(o: StageOutputs) -> list[str]:
 #: for a stage that left nothing.
 SECTIONS = (_stage_section("record", "The reference gait (thesis 4.1)", _record_text),
             _stage_section("learned", "The CPG learns the gait (thesis 5.1)", _learn_text),
-            _walk_sections, _course_section, _ga_section, _terrain_section, _push_section)
+            _walk_sections, _course_section, _ga_section, _optimizers_section, _terrain_section, _push_section)
 
 
 def write_report(output: str | Path, gif: bool = True, log=print) -> Report:
