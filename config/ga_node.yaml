@@ -4,7 +4,10 @@
 # A batch job: it exits when the run is complete; started again on the same output_dir it resumes.
 /**:
   ros__parameters:
-    experiment: 1                 # 1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]; 0: genes/gene_ranges
+    experiment: 1                 # 1: epsilon, eta in [0.001, 1]; 2: + gamma, mu in [0.001, 2]; 3: the walker's
+                                  # inputs and reflex gain (learned once); 0: genes/gene_ranges
+    optimizer: ga                 # ga (pygad) or cmaes (CMA-ES on the same episodes)
+    cmaes_sigma: 0.3              # CMA-ES: the first step, a fraction of each gene's range
     population: 30
     generations: 20
     crossover: 0.9                # single-point
