@@ -161,3 +161,26 @@ def test_a_truncated_checkpoint_is_one_line_naming_it_and_exit_3(graph, tmp_path
     rc, log = _refusal(graph, {"output_dir": str(tmp_path / "ga")}, "ga_node_truncated")
     assert rc == 3, log
     assert f"[FATAL] cannot resume: {ckpt} is unreadable" in log and "Traceback" not in log, log
+
+
+def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module_graph, tmp_path, ros_node):
+    """The walker's inputs and reflex gain as genes, CMA-ES as the optimiser, over ROS: each worker's
+    cpg_node learns the network once and walks every episode with the genes it is given."""
+    graph, out = module_graph, tmp_path / "cmaes"
+    names = start_workers(graph, 1, "", tmp_path, prefix="e")
+    values = {**SETTINGS, "experiment": 3, "optimizer": "cmaes", "generations": 1, "episode_s": 3.0}
+    ga = graph.start("ga_node", params={**values, "workers": names, "output_dir": str(out)}, log="ga_node_e3")
+    if not ros_node.spin_until(lambda: ga.poll() is not None, RUN_TIMEOUT):
+        pytest.fail(f"ga_node did not finish within {RUN_TIMEOUT} s")
+    assert ga.returncode == 0, graph.log("ga_node_e3")
+    rows = _rows(out)
+    genes = ("cadence", "sagittal", "lateral", "lean_rad", "width_rad", "balance_pitch")
+    assert len(rows) == 8 and all(r["evaluated"] == "1" and r["worker"] == "/e0" for r in rows)
+    assert len({tuple(r[g] for g in genes) for r in rows}) == 8  # CMA-ES samples: every one new
+    assert len({r["distance_m"] for r in rows}) > 1  # the genes change the walk
+    params = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
+    best = min(rows, key=lambda r: float(r["cost"]))
+    assert all(params[g] == float(best[g]) for g in genes)
+    assert (params["body_tau"], params["heading_kp"], params["lookahead_s"]) == (4.0, 1.0, 0.0)
+    log = graph.log("e0_cpg_node")
+    assert log.count("oscillators from") == 1 and log.count("already, with these parameters") == 7, log[-2000:]

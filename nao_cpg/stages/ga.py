@@ -20,11 +20,11 @@ from nao_cpg.progress import bar
 from nao_cpg.stages import LOCKSTEP_SIM, InputError, ResumeError, StageError, output_folder
 
 
-def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path) -> list[str]:
-    """``n`` worker namespaces on ``graph``: their names."""
+def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path, prefix: str = "w") -> list[str]:
+    """``n`` worker namespaces on ``graph`` (``<prefix>0``, ``<prefix>1``, ...): their names."""
     names = []
     for k in range(n):
-        ns = f"w{k}"
+        ns = f"{prefix}{k}"
         graph.start("sim_node", params=LOCKSTEP_SIM, namespace="/" + ns, log=f"{ns}_sim_node")
         # use_sim_time off: cpg_node stamps each command with the state it answers and never reads its
         # clock, and a namespaced sim publishes <ns>/clock, one more message per tick to deliver
