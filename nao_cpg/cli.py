@@ -149,6 +149,8 @@ def demo_stages(args: argparse.Namespace) -> list[tuple[str, object, argparse.Na
             stage("ga", f"tune the CPG with the GA ({ga['population']} x {ga['generations']}, "
                         f"{ga['episode_s']:g} s episodes)", **ga),
             stage("walk", "walk with the tuned CPG", tuned=True),
+            stage("ga", "tune the walker's gait with CMA-ES (experiment 3, the same budget)",
+                  **{**ga, "experiment": 3, "optimizer": "cmaes"}),
             stage("terrain", f"terrain study ({per_cell(terrain['trials'])}; `nao-cpg terrain` for more)", **terrain),
             stage("push", f"push study ({per_cell(push['trials'])}; `nao-cpg push` for more)", **push),
             stage("report", "report")]

@@ -61,6 +61,11 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     best = min(rows, key=lambda r: float(r["cost"]))
     params = yaml.safe_load((out / "ga" / "best.yaml").read_text())["/**"]["ros__parameters"]
     assert all(params[g] == float(best[g]) for g in ("epsilon", "eta", "gamma", "mu"))
+    # experiment 3 by CMA-ES, with the same budget: the walker's gait tuned, beside the thesis' GA
+    walker = list(csv.DictReader((out / "cmaes_walker" / "individuals.csv").open()))
+    assert len(walker) == 4 * 2 and all(r["evaluated"] == "1" for r in walker)
+    walker_best = yaml.safe_load((out / "cmaes_walker" / "best.yaml").read_text())["/**"]["ros__parameters"]
+    assert {"cadence", "sagittal", "balance_pitch", "body_tau"} <= set(walker_best)
     # report: its numbers are the logs', the GIF decodes and moves
     report = (out / "report.md").read_text()
     tuned = yaml.safe_load((out / "walk_tuned.yaml").read_text())
@@ -74,12 +79,13 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     assert all(r[-1] == 0.0 for r in rates.values()), rates  # 4 N·s throws it over (test_push: 1 N·s does not)
     assert survival_table(push) in report and "50 % survival at: forward" in report
     assert "| flat | 100 % (1/1) | 100 % (1/1) | - |" in report and "## Pushes during the CPG walk" in report
+    assert "## CMA-ES, the walker's gait" in report and "(`cmaes_walker/best.yaml`)" in report
     gif = Image.open(out / "cpg_walk.gif")
     assert gif.n_frames > 90 and gif.size == (320, 240)
     assert node_processes_under(out) == ""
     # the folder moved elsewhere still reports every figure
     def figure_links(text: str) -> int:
-        return text.count("](figures/") + text.count("](ga/")
+        return text.count("](figures/") + text.count("](ga/") + text.count("](cmaes_walker/")
     moved = out.rename(tmp_path / "moved")
-    assert figure_links(report) >= 6 + 4 + 2
+    assert figure_links(report) >= 6 + 4 + 2 + 2
     assert figure_links(write_report(moved, gif=False, log=print).path.read_text()) == figure_links(report)

@@ -23,7 +23,8 @@ def test_a_cma_es_run_beside_a_ga_run_of_the_same_genes_is_one_figure_of_both(tm
         run_ga(dataclasses.replace(EXPERIMENTS[1], population=6, generations=3, optimizer=optimizer), bowl,
                tmp_path / optimizer, log=lambda *_: None)
     text = write_report(tmp_path, gif=False, log=lambda *_: None).path.read_text()
-    assert "## CMA-ES beside the GA" in text and "24 episodes" in text
-    assert "![optimizers](figures/optimizers.png)" in text and (tmp_path / "figures" / "optimizers.png").stat().st_size
+    assert "## CMA-ES beside the GA" in text and "24 episodes" in text and "(`cmaes/best.yaml`)" in text
+    assert "(figures/optimizers_cmaes.png)" in text and (tmp_path / "figures" / "optimizers_cmaes.png").stat().st_size
     episodes, best = best_so_far(read_individuals(tmp_path / "cmaes"))
     assert episodes == list(range(1, 25)) and best == sorted(best, reverse=True)  # the best so far never worsens
+    assert "(cmaes/fitness.png)" in text and "(ga/fitness.png)" in text  # each run's own plot

@@ -1,11 +1,11 @@
-"""Stage ``ga``: the thesis' GA experiments (5.2) as a graph of processes.
+"""Stage ``ga``: the thesis' GA experiments (5.2), and experiment 3, as a graph of processes.
 
-``optimizer`` cmaes runs CMA-ES on the same episodes and writes ``<output>/cmaes/`` instead.
 Starts ``workers`` worker namespaces ``w0``, ``w1``, … (each a lockstep ``sim_node`` and a
 ``cpg_node`` learning from the recorded bag) and one ``ga_node`` that runs the GA over them, on a
 domain of their own; waits for ga_node to finish and ends everything. Writes ``<output>/ga/``
 (individuals.csv, checkpoint.json, best.yaml, fitness.png, the node logs under graph/). Started
-again on the same output it resumes the run.
+again on the same output it resumes the run. CMA-ES (``optimizer`` cmaes) on the same episodes writes
+``<output>/cmaes/``, experiment 3 ``<output>/ga_walker/`` or ``<output>/cmaes_walker/`` (``run_folder``).
 """
 from __future__ import annotations
 
@@ -18,6 +18,13 @@ from nao_cpg import ga
 from nao_cpg.graph import NodeGraph
 from nao_cpg.progress import bar
 from nao_cpg.stages import LOCKSTEP_SIM, InputError, ResumeError, StageError, output_folder
+
+
+def run_folder(experiment: int, optimizer: str = "ga") -> str:
+    """The folder of the output a run writes: ``ga`` for the thesis' GA (the one ``walk --tuned``
+    reads), ``cmaes`` for CMA-ES, each with ``_walker`` for experiment 3 (the walker's gait): runs of
+    either optimizer and either kind of genes lie side by side, each resumable."""
+    return optimizer + ("_walker" if experiment == 3 else "")
 
 
 def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path, prefix: str = "w") -> list[str]:
@@ -50,7 +57,7 @@ def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = No
     n = (os.cpu_count() or 1) if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise InputError(f"workers must be an integer >= 1, got {workers!r}")
-    ga_dir = output_folder(output, optimizer)  # ga/ or cmaes/: the two side by side, each resumable
+    ga_dir = output_folder(output, run_folder(experiment, optimizer))
     try:
         ga.resumable(ga_dir, run.settings, run.conditions)
     except ga.CheckpointError as exc:

@@ -49,11 +49,11 @@ def _rel(out: Path, p) -> str:
 
 
 def _find(out: Path, p) -> Path | None:
-    """A figure a stage listed, by its name in this folder's figures/ or ga/ (where the stages write
-    them: the folder may have been moved or copied since, or the stage ran from another working
-    directory), else where the stage wrote it."""
+    """A figure a stage listed, by its name in this folder's figures/ or in the folder of this output
+    it was written to (ga/, cmaes/, ...: the output may have been moved or copied since, or the stage
+    ran from another working directory), else where the stage wrote it."""
     p = Path(p)
-    for candidate in (out / "figures" / p.name, out / "ga" / p.name, p):
+    for candidate in (out / "figures" / p.name, out / p.parent.name / p.name, p):
         if candidate.is_file():
             return candidate
     return None
@@ -219,29 +219,43 @@ def _ga_section(o: StageOutputs) -> list[str]:
     return lines + [""] + _figures(out, [out / "ga" / "fitness.png"])
 
 
-def _optimizers_section(o: StageOutputs) -> list[str]:
-    """The CMA-ES run (``nao-cpg ga --optimizer cmaes``), and, beside a GA run of the same genes, the best
-    cost each reached against the episodes it ran."""
-    from nao_cpg.figures.fitness import optimizers_figure
-    out = o.out
+#: run folders beside the thesis' ga/ (``nao_cpg.stages.ga.run_folder``): label, folder, the GA run of the
+#: same genes it is drawn against
+OTHER_RUNS = (("CMA-ES", "cmaes", "ga"), ("GA, the walker's gait", "ga_walker", None),
+              ("CMA-ES, the walker's gait", "cmaes_walker", "ga_walker"))
+
+
+def _checkpoint(folder: Path) -> dict | None:
     try:
-        ckpt = load_checkpoint(out / "cmaes")
+        return load_checkpoint(folder)
     except ValueError:
-        ckpt = None
-    if ckpt is None:
-        return []
-    s = ckpt["settings"]
-    best = min(ckpt["evaluated"], key=lambda e: _cost(s, e))  # a diverged episode costs inf
-    text = (f"Genes {', '.join(s['genes'])}; {s['population']} samples a generation, {s['generations']} generations "
-            f"after the first, seed {s['seed']}; {ckpt['evaluations']} episodes. Best: "
-            + ", ".join(f"{g} {v:.4g}" for g, v in zip(s["genes"], best["genes"]))
-            + f", {best['result']['distance_m']:.3f} m (`cmaes/best.yaml`).")
-    runs = {"CMA-ES": read_individuals(out / "cmaes")}
-    ga_run = o.ckpt["settings"] if o.ckpt is not None else {}
-    if (ga_run.get("genes"), ga_run.get("objective")) == (s["genes"], s["objective"]):
-        runs = {"GA": read_individuals(out / "ga"), **runs}
-    figure = optimizers_figure(runs, s["objective"], out / "figures" / "optimizers.png")
-    return _section(out, "CMA-ES" + (" beside the GA" if len(runs) > 1 else ""), text, [figure])
+        return None
+
+
+def _optimizers_section(o: StageOutputs) -> list[str]:
+    """The runs of ``nao-cpg ga`` besides the thesis' GA (CMA-ES, experiment 3), and, beside a GA run of
+    the same genes, the best cost each reached against the episodes it ran."""
+    from nao_cpg.figures.fitness import optimizers_figure
+    out, lines = o.out, []
+    for label, folder, against in OTHER_RUNS:
+        ckpt = _checkpoint(out / folder)
+        if ckpt is None:
+            continue
+        s = ckpt["settings"]
+        best = min(ckpt["evaluated"], key=lambda e: _cost(s, e))  # a diverged episode costs inf
+        text = (f"Genes {', '.join(s['genes'])}; population {s['population']}, {s['generations']} generations after "
+                f"the first, seed {s['seed']}, objective {s['objective']}; {ckpt['evaluations']} episodes. Best: "
+                + ", ".join(f"{g} {v:.4g}" for g, v in zip(s["genes"], best["genes"]))
+                + f": {best['result']['distance_m']:.3f} m (`{folder}/best.yaml`).")
+        runs = {label.split(",")[0]: read_individuals(out / folder)}
+        other = _checkpoint(out / against) if against else None
+        if other is not None and (other["settings"]["genes"], other["settings"]["objective"]) == \
+                (s["genes"], s["objective"]):
+            runs = {"GA": read_individuals(out / against), **runs}
+        figures = [optimizers_figure(runs, s["objective"], out / "figures" / f"optimizers_{folder}.png")]
+        lines += _section(out, label + (" beside the GA" if len(runs) > 1 else ""), text,
+                          figures + [out / folder / "fitness.png"])
+    return lines
 
 
 def _cost(settings: dict, evaluated: dict) -> float:
