@@ -29,7 +29,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- pip-only (no rosdep keys in every distro): pybullet, pygad, rosbags; see setup.py -->
+  <!-- pip-only (no rosdep keys in every distro): pybullet, pygad, cmaes, rosbags; see setup.py -->
 
   <test_depend>python3-pytest</test_depend>
 
