@@ -247,6 +247,27 @@ def read_odometry(data: bytes) -> tuple[float, tuple]:
     return seconds(sec, nanosec), r.f64(7)
 
 
+def read_imu(data: bytes) -> tuple[tuple[int, int], tuple, tuple]:
+    """sensor_msgs/Imu bytes: ((sec, nanosec), orientation (x, y, z, w), angular velocity (rad/s))."""
+    r = CdrReader(data)
+    stamp = r.stamp()
+    r.string()
+    values = r.f64(4 + 9 + 3)
+    return stamp, values[:4], values[13:16]
+
+
+def read_float32_multi_array(data: bytes) -> np.ndarray:
+    """std_msgs/Float32MultiArray bytes: the data (the layout skipped)."""
+    r = CdrReader(data)
+    for _ in range(r.u32()):  # dimensions: label, size, stride
+        r.string()
+        r.unpack("<II", 8, 4)
+    r.u32()  # data_offset
+    n = r.u32()
+    values = np.frombuffer(r.data, "<f4", n, r.pos)
+    return values.astype(float)
+
+
 def read_string(data: bytes) -> str:
     """std_msgs/String bytes: the text."""
     return CdrReader(data).string()

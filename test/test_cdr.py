@@ -108,6 +108,7 @@ def test_imu():
     assert msg.header.frame_id == "ImuTorsoAccelerometer_frame" and msg.orientation.w == 1.0
     assert (msg.angular_velocity.y, msg.linear_acceleration.z) == (0.2, 9.81)
     _same_bytes(data, msg)
+    assert cdr.read_imu(data)[1:] == ((0.0, 0.0, 0.0, 1.0), (0.1, 0.2, 0.3))
 
 
 @pytest.mark.parametrize("label", ["LFsrFL,LFsrFR", ""])
@@ -119,6 +120,7 @@ def test_float32_multi_array(label):
     assert (dim.label, dim.size, dim.stride, msg.layout.data_offset) == (label, 8, 8, 0)
     assert np.array_equal(msg.data, values.astype(np.float32))
     _same_bytes(data, msg)
+    assert np.array_equal(cdr.read_float32_multi_array(data), values)
 
 
 @pytest.mark.parametrize("frame", ["odom", "a_longer_frame_name"])
@@ -203,3 +205,15 @@ def test_readers_give_back_what_rclpy_serialised():
     t, pose = cdr.read_odometry(serialize(odom))
     assert t == pytest.approx(T, abs=1e-9) and pose == (1.5, -0.25, 0.0, 0.0, 0.0, 0.0, 1.0)
     assert cdr.read_float32(serialize(Float32(data=-0.125))) == -0.125
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float32MultiArray, MultiArrayDimension
+    imu = Imu()
+    imu.header.stamp.sec, imu.header.stamp.nanosec, imu.header.frame_id = 12, 345678901, "imu_frame"
+    imu.orientation.x, imu.orientation.y, imu.orientation.z, imu.orientation.w = 0.1, 0.2, 0.3, 0.9
+    imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = 1.0, -2.0, 3.0
+    imu.linear_acceleration.z = 9.81
+    assert cdr.read_imu(serialize(imu)) == ((12, 345678901), (0.1, 0.2, 0.3, 0.9), (1.0, -2.0, 3.0))
+    fsr = Float32MultiArray(data=[0.5, 1.5, -2.0])
+    fsr.layout.dim = [MultiArrayDimension(label="LFsrFL,LFsrFR", size=3, stride=3)]
+    assert cdr.read_float32_multi_array(serialize(fsr)).tolist() == [0.5, 1.5, -2.0]
+    assert cdr.read_float32_multi_array(serialize(Float32MultiArray())).tolist() == []

@@ -143,8 +143,8 @@ class CpgNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
-        self.create_subscription(Imu, "imu", self._on_imu, NEWEST)
-        self.create_subscription(Float32MultiArray, "fsr", self._on_fsr, NEWEST)
+        self.create_subscription(Imu, "imu", self._on_imu, NEWEST, raw=True)
+        self.create_subscription(Float32MultiArray, "fsr", self._on_fsr, NEWEST, raw=True)
         for name, call in (("learn", self.learn), ("start", self.start), ("stop", self.stop), ("reset", self.reset)):
             self.create_service(Trigger, f"~/{name}", self._service(call))
 
@@ -336,14 +336,25 @@ class CpgNode(Node):
         self.target, self.wz = None, 0.0  # the walker's inputs back to neutral: the learned gait
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
-    def _on_imu(self, msg: Imu) -> None:
-        q, w = msg.orientation, msg.angular_velocity
-        self.imu = yaw_of_quaternion(q.x, q.y, q.z, q.w), np.array([w.x, w.y, w.z])
-        self.imu_t = seconds(msg.header.stamp.sec, msg.header.stamp.nanosec)
+    # imu and fsr come raw, as joint_states does: as message objects they cost cpg_node a third of its tick
+    def _on_imu(self, data: bytes) -> None:
+        try:
+            (sec, nanosec), q, w = cdr.read_imu(data)
+        except (ValueError, struct.error, UnicodeDecodeError) as exc:
+            self.get_logger().error(f"imu rejected: not a readable Imu ({exc})", throttle_duration_sec=5.0)
+            return
+        self.imu = yaw_of_quaternion(*q), np.array(w)
+        self.imu_t = seconds(sec, nanosec)
 
-    def _on_fsr(self, msg: Float32MultiArray) -> None:
-        if len(msg.data) == 8:
-            self.fsr = np.asarray(msg.data, float)
+    def _on_fsr(self, data: bytes) -> None:
+        try:
+            forces = cdr.read_float32_multi_array(data)
+        except (ValueError, struct.error, UnicodeDecodeError) as exc:
+            self.get_logger().error(f"fsr rejected: not a readable Float32MultiArray ({exc})",
+                                    throttle_duration_sec=5.0)
+            return
+        if len(forces) == 8:
+            self.fsr = forces
 
     # ------------------------------------------------------------------ one tick
     def _on_state(self, data: bytes) -> None:
