@@ -50,7 +50,7 @@ def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(f
     from nao_cpg.cli import demo_stages, parser
     args = parser().parse_args(["demo", "--output", "/tmp/x", "--domain-id", "42", *flag])
     stages = demo_stages(args)
-    assert _stage_names(stages) == ["record", "learn", "walk", "ga", "walk", "terrain", "push", "report"]
+    assert _stage_names(stages) == ["record", "learn", "walk", "ga", "walk", "ga", "terrain", "push", "report"]
     for _, func, stage_args in stages:
         name = func.__name__.strip("_")
         wanted = vars(parser().parse_args([name])).keys() - {"func", "command"}
@@ -58,8 +58,11 @@ def test_demo_runs_the_stages_in_order_each_with_all_its_subcommands_arguments(f
         assert stage_args.output == "/tmp/x"
         if "domain_id" in wanted:
             assert stage_args.domain_id == 42
-    ga = dict(zip(_stage_names(stages), (a for _, _, a in stages)))["ga"]
-    assert (ga.experiment, ga.population, ga.generations, ga.episode_s) == (2, *size)
+    thesis, walker = [a for _, f, a in stages if f.__name__ == "_ga"]
+    assert (thesis.experiment, thesis.optimizer, thesis.population, thesis.generations, thesis.episode_s) == \
+        (2, "ga", *size)
+    assert (walker.experiment, walker.optimizer, walker.population, walker.generations, walker.episode_s) == \
+        (3, "cmaes", *size)  # the walker's gait by CMA-ES, on the same budget
     by_name = {f.__name__.strip("_"): a for _, f, a in stages}
     assert (by_name["terrain"].trials, by_name["push"].trials) == trials
     assert by_name["terrain"].terrains == (["flat"] if "--terrains" in flag else None)  # None: all
