@@ -12,6 +12,7 @@
     pause_at_s: 0.0           # pause once the state of this sim time (s) is published (0 = never)
     start_paused: false       # start with the physics paused: nothing is published until unpause_physics
     pause_on_fall: false      # pause once the state in which fallen turns true is published
+    push_s: 0.1               # how long a push on push (geometry_msgs/WrenchStamped) acts: impulse = force x push_s
     fraction_max_speed: 0.3   # setAngles speed fraction of one-point trajectories (thesis: 0.3)
     initial_posture: StandInit  # StandInit, StandZero or Crouch
     terrain: flat             # flat, incline, step, rough

@@ -184,3 +184,31 @@ def test_sigint_and_sigterm_end_the_node_cleanly(graph, ros):
             pytest.fail(f"sim_node did not end within 15 s of {sig.name}")
         assert rc == 0, f"exit code {rc} after {sig.name}:\n{s.log()[-3000:]}"
         assert "Traceback" not in s.log(), f"traceback after {sig.name}:\n{s.log()[-3000:]}"
+
+
+def test_a_push_stamped_ahead_lands_on_its_tick_and_throws_the_robot_back_and_a_bad_one_is_refused(graph, ros):
+    """``push`` (geometry_msgs/WrenchStamped): a force on the torso for push_s, from the tick of its
+    stamp, in the robot's heading frame or the world's; a bad one is refused with the reason and the
+    sim runs on."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from nao_cpg.nodes.messages import stamp
+    sim = start_sim(graph, ros, "/pushed", real_time_factor=1.0)  # 1 s ahead is 1 s of wall time: in time
+    odom = sim.listen(Odometry, "odom")
+    sim.wait_first()
+    pub = ros.publisher(WrenchStamped, "/pushed/push")
+    assert ros.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    for frame, torque, why in (("map", 0.0, "frame_id 'map'"), ("odom", 1.0, "the torque must be 0")):
+        bad = WrenchStamped()
+        bad.header.frame_id, bad.wrench.force.x, bad.wrench.torque.z = frame, -40.0, torque
+        pub.publish(bad)
+        assert ros.spin_until(lambda: f"push rejected: {why}" in sim.log(), 10.0), sim.log()[-2000:]
+    at = sim.now + 1.0
+    x0 = odom.last.pose.pose.position.x
+    push = WrenchStamped()
+    push.header.stamp, push.header.frame_id, push.wrench.force.x = stamp(at), "base_footprint", -40.0
+    pub.publish(push)
+    sim.run_until(at + 1.5)
+    assert f"push of 40.0 N for 0.1 s (4.00 N*s) at t={at:.3f} s" in sim.log(), sim.log()[-2000:]
+    assert odom.last.pose.pose.position.x < x0 - 0.05  # pushed from the front, the torso goes back
+    sim.alive()

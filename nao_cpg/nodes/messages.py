@@ -59,6 +59,29 @@ def parse_trajectory(names: list[str], points: list[tuple]):
     return names, times, positions
 
 
+#: the frames a push on sim_node's ``push`` may be given in: the world, or the robot's heading
+#: (x forward, y to its left, z up, turned with the torso's yaw when the push begins)
+PUSH_FRAMES = ("odom", "base_footprint")
+
+
+def push_force(msg, yaw: float) -> np.ndarray:
+    """The world-frame force (N, (3,)) of a geometry_msgs/WrenchStamped ``msg`` on ``push``, the torso
+    at heading ``yaw`` (rad); ValueError saying what is wrong with it."""
+    f, tq = msg.wrench.force, msg.wrench.torque
+    force = np.array([f.x, f.y, f.z], dtype=float)
+    frame = msg.header.frame_id or "base_footprint"
+    if not np.isfinite(force).all():
+        raise ValueError(f"the force must be finite, got {force.tolist()}")
+    if (tq.x, tq.y, tq.z) != (0.0, 0.0, 0.0):
+        raise ValueError("the torque must be 0: a push acts at the torso's centre of mass")
+    if frame not in PUSH_FRAMES:
+        raise ValueError(f"frame_id {frame!r}: use odom (the world) or base_footprint (the robot's heading)")
+    if frame == "base_footprint":
+        c, s = np.cos(yaw), np.sin(yaw)
+        force = np.array([c * force[0] - s * force[1], s * force[0] + c * force[1], force[2]])
+    return force
+
+
 def pause_message(paused: bool, t: float, fallen: bool) -> str:
     """pause_physics / unpause_physics's answer: the sim time of the last state published (the one
     the physics stopped after) and whether the robot had fallen in it; ``paused_after`` reads it."""

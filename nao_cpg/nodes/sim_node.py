@@ -7,7 +7,7 @@ import time
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
@@ -16,6 +16,7 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from nao_cpg import cdr, model
+from nao_cpg.geometry import yaw_of_quaternion
 from nao_cpg.model.tf import TfTree
 from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import (LATCHED, STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher,
@@ -46,6 +47,8 @@ class SimNode(Node):
         self.pub_clock = self.create_publisher(Clock, "clock", STREAM)
         self._publish_robot()
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10, raw=True)
+        self.create_subscription(WrenchStamped, "push", self._on_push, 10)
+        self.pending_push = None  # (ROS time it begins at, world force N) of a push on push
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
         self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
@@ -79,6 +82,8 @@ class SimNode(Node):
         self.start_paused = d("start_paused", False, "start with the physics paused, nothing published until "
                               "unpause_physics (as a world started paused in Gazebo)")
         self.pause_on_fall = d("pause_on_fall", False, "pause after the state in which fallen turns true", False)
+        self.push_s = d("push_s", 0.1, "how long a push on push acts (s of sim time; impulse = force x push_s)",
+                        False, check=number(0.005, 5.0))
         fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False,
                      number(0.0, 1.0, lo_open=True))
         posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
@@ -108,7 +113,8 @@ class SimNode(Node):
         for prm in params:
             if prm.name == "fraction_max_speed":
                 self.sim.fraction_max_speed = float(prm.value)
-            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s", "pause_on_fall"):
+            elif prm.name in ("real_time_factor", "lockstep", "lockstep_timeout_s", "pause_at_s", "pause_on_fall",
+                              "push_s"):
                 setattr(self, prm.name, prm.value)
 
     def _on_trajectory(self, data: bytes) -> None:
@@ -138,6 +144,31 @@ class SimNode(Node):
                 self._reject(str(exc))
         if stamp == 0.0 or stamp >= self.state_stamp - 1e-9:
             self.answered = True
+
+    def _on_push(self, msg: WrenchStamped) -> None:
+        """A push (geometry_msgs/WrenchStamped: the force in N, in ``PUSH_FRAMES``) on the torso's centre
+        of mass for ``push_s``, from the tick of its stamp (ROS time; 0 or past: the next tick); a
+        newer push replaces one not yet begun. Stamped ahead, a push lands on the same tick however
+        late it arrives before it: an episode with a push repeats bit for bit."""
+        try:
+            m.push_force(msg, 0.0)  # checked now, turned with the heading when it begins
+        except ValueError as exc:
+            self.get_logger().warning(f"push rejected: {exc}")
+            return
+        self.pending_push = (seconds(msg.header.stamp.sec, msg.header.stamp.nanosec), msg)
+
+    def begin_push(self) -> None:
+        """Before the physics of the tick whose state was just published: the pending push, if it is due."""
+        if self.pending_push is None or self.pending_push[0] > self.state_stamp + 0.5 / self.sim.control_hz:
+            return
+        t, msg = self.pending_push
+        self.pending_push = None
+        if 0.0 < t < self.reset_stamp - 1e-9:
+            return  # stamped before the last reset_simulation: of the episode before it
+        force = m.push_force(msg, yaw_of_quaternion(*self.sim.torso().orientation))
+        duration = self.sim.push(force, self.push_s)
+        self.get_logger().info(f"push of {float((force ** 2).sum()) ** 0.5:.1f} N for {duration:g} s "
+                               f"({float((force ** 2).sum()) ** 0.5 * duration:.2f} N*s) at t={self.state_stamp:.3f} s")
 
     def _reject(self, why: str) -> None:
         reason = m.brief(why)
@@ -265,6 +296,7 @@ def spin(node: SimNode) -> None:
         node.answered = False
         before = node.state_stamp
         node.publish_state()
+        node.begin_push()
         node.sim.tick()
         executor.spin_once(timeout_sec=0)
         if node.lockstep and node.count_publishers("joint_trajectory") > 0:
