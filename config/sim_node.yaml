@@ -15,7 +15,7 @@
     push_s: 0.1               # how long a push on push (geometry_msgs/WrenchStamped) acts: impulse = force x push_s
     fraction_max_speed: 0.3   # setAngles speed fraction of one-point trajectories (thesis: 0.3)
     initial_posture: StandInit  # StandInit, StandZero or Crouch
-    terrain: flat             # flat, incline, step, rough
+    terrain: flat             # flat, incline, step, rough (the terrain parameters set while running: from the next reset)
     terrain_incline_deg: 4.0
     terrain_step_height_m: -0.01
     terrain_distance_m: 0.3

@@ -719,3 +719,24 @@ def test_physics_hz_multiple_of_control_hz_is_accepted():
 def test_default_urdf_is_the_committed_file():
     assert default_urdf().read_text(encoding="utf-8").startswith('<?xml version="1.0"?>')
     assert default_urdf().name == "nao.urdf" and default_urdf().parent.name == "urdf"
+
+
+def test_a_terrain_set_on_a_running_sim_replays_a_sim_made_with_it_bit_for_bit():
+    """``set_terrain`` builds the world afresh, so the episodes of a robust objective (flat, then an
+    incline, then flat again, on one sim) repeat exactly what fresh sims would do."""
+    def pushed(sim):
+        sim.push([-15.0, 5.0, 0.0], 0.1)
+        for _ in range(150):
+            sim.tick()
+        return sim.joint_state()[0].tolist(), tuple(sim.torso().position)
+
+    incline = Terrain(kind="incline", incline_deg=6.0, distance_m=0.0)
+    with NaoSim() as flat, NaoSim(terrain=incline) as sloped, NaoSim(terrain=incline) as switched:
+        on_flat, on_slope = pushed(flat), pushed(sloped)
+        assert on_flat != on_slope
+        switched.set_terrain(Terrain())
+        assert pushed(switched) == on_flat
+        switched.set_terrain(incline)
+        assert pushed(switched) == on_slope and switched.terrain == incline
+        with pytest.raises(ValueError, match="terrain must be a Terrain"):
+            switched.set_terrain("flat")

@@ -212,3 +212,32 @@ def test_a_push_stamped_ahead_lands_on_its_tick_and_throws_the_robot_back_and_a_
     assert f"push of 40.0 N for 0.1 s (4.00 N*s) at t={at:.3f} s" in sim.log(), sim.log()[-2000:]
     assert odom.last.pose.pose.position.x < x0 - 0.05  # pushed from the front, the torso goes back
     sim.alive()
+
+
+def test_terrain_set_while_running_is_built_at_the_next_reset_and_a_bad_one_refused(graph, ros):
+    from rcl_interfaces.msg import Parameter, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    sim = start_sim(graph, ros, "/reterrain")
+    sim.wait_first()
+
+    def set_(**values):
+        params = [Parameter(name=k, value=ParameterValue(
+            type=ParameterType.PARAMETER_STRING if isinstance(v, str) else ParameterType.PARAMETER_DOUBLE,
+            **({"string_value": v} if isinstance(v, str) else {"double_value": float(v)}))) for k, v in values.items()]
+        return ros.call(SetParameters, "/reterrain/sim_node/set_parameters",
+                        SetParameters.Request(parameters=params)).results
+    (lava,) = set_(terrain="lava")
+    assert not lava.successful and "terrain must be one of flat, incline, step, rough" in lava.reason
+    (steep,) = set_(terrain_incline_deg=30.0)
+    assert not steep.successful and "(-30, 30)" in steep.reason
+    assert all(r.successful for r in set_(terrain="incline", terrain_incline_deg=6.0))
+    sim.run_for(0.5)
+    assert "terrain incline" not in sim.log()  # not before the reset
+    sim.trigger("reset_simulation")
+    assert sim.wait_log("terrain incline from this reset on"), sim.log()[-2000:]
+    sim.run_for(0.5)
+    sim.trigger("reset_simulation")  # unchanged: the world is not built again
+    sim.run_for(0.5)
+    assert sim.log().count("from this reset on") == 1
+    sim.alive()

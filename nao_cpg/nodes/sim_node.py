@@ -22,9 +22,14 @@ from nao_cpg.nodes import messages as m
 from nao_cpg.nodes.common import (LATCHED, STREAM, LogThrottle, ParameterError, ParameterTable, StatePublisher,
                                   make_executor, number, run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
+from nao_cpg.sim.terrain import KINDS as TERRAINS
 from nao_cpg.stamps import seconds
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
+#: sim_node's terrain parameters: the Terrain field each sets
+TERRAIN_PARAMETERS = {"terrain": "kind", "terrain_incline_deg": "incline_deg", "terrain_step_height_m": "step_height_m",
+                      "terrain_distance_m": "distance_m", "terrain_rough_amplitude_m": "rough_amplitude_m",
+                      "seed": "seed"}
 DELIVERY_WAIT_S = 2.0  # a pause waits at most this long for its subscribers to have the states before it
 
 
@@ -48,7 +53,8 @@ class SimNode(Node):
         self._publish_robot()
         self.create_subscription(JointTrajectory, "joint_trajectory", self._on_trajectory, 10, raw=True)
         self.create_subscription(WrenchStamped, "push", self._on_push, 10)
-        self.pending_push = None  # (ROS time it begins at, world force N) of a push on push
+        self.pending_push = None  # (ROS time it begins at, the message) of a push on push
+        self.terrain_next = None  # the terrain the parameters ask for, built at the next reset
         self.create_service(Trigger, "reset_simulation", self._on_reset)
         self.create_service(Trigger, "pause_physics", lambda rq, rs: self._on_pause(rs, True))
         self.create_service(Trigger, "unpause_physics", lambda rq, rs: self._on_pause(rs, False))
@@ -87,15 +93,19 @@ class SimNode(Node):
         fraction = d("fraction_max_speed", 0.3, "setAngles speed fraction for one-point trajectories", False,
                      number(0.0, 1.0, lo_open=True))
         posture = d("initial_posture", "StandInit", "posture at start and reset: StandInit, StandZero, Crouch")
+        later = " (set while running: from the next reset_simulation)"
         terrain = Terrain(
-            kind=d("terrain", "flat", "flat, incline, step or rough"),
-            incline_deg=d("terrain_incline_deg", 4.0, "incline slope (deg, + = uphill)", check=number(-30, 30)),
-            step_height_m=d("terrain_step_height_m", -0.01, "step height (m, + = up)", check=number(-0.2, 0.2)),
-            distance_m=d("terrain_distance_m", 0.3, "where the incline/step/rough ground begins (m ahead)",
-                         check=number(0.0, 100.0)),
-            rough_amplitude_m=d("terrain_rough_amplitude_m", 0.01, "rough ground peak-to-peak height (m)",
-                                check=number(0.0, 0.1)),
-            seed=d("seed", 0, "random seed (rough terrain)", check=number(0, 2**32 - 1)))
+            kind=d("terrain", "flat", "flat, incline, step or rough" + later, False,
+                   check=lambda v: None if v in TERRAINS else f"must be one of {', '.join(TERRAINS)}"),
+            incline_deg=d("terrain_incline_deg", 4.0, "incline slope (deg, + = uphill)" + later, False,
+                          check=lambda v: None if -30 < v < 30 else "must be a finite number in (-30, 30)"),
+            step_height_m=d("terrain_step_height_m", -0.01, "step height (m, + = up)" + later, False,
+                            check=number(-0.2, 0.2)),
+            distance_m=d("terrain_distance_m", 0.3, "where the incline/step/rough ground begins (m ahead)" + later,
+                         False, check=number(0.0, 100.0)),
+            rough_amplitude_m=d("terrain_rough_amplitude_m", 0.01, "rough ground peak-to-peak height (m)" + later,
+                                False, check=number(0.0, 0.1)),
+            seed=d("seed", 0, "random seed (rough terrain)" + later, False, check=number(0, 2**32 - 1)))
         solver_iterations = d("solver_iterations", 50, "pybullet solver iterations", check=number(1, 1000))
         self.tf_joints = d("tf_joints", True, "on tf: the joints' transforms and tf_static too (false: "
                            "robot_state_publisher publishes them; odom -> base_footprint -> base_link stays here)")
@@ -110,6 +120,9 @@ class SimNode(Node):
         return self.time_offset + self.sim.time
 
     def _apply_parameters(self, params) -> None:
+        if any(prm.name in TERRAIN_PARAMETERS for prm in params):
+            self.terrain_next = Terrain(**{field: self.get_parameter(name).value
+                                           for name, field in TERRAIN_PARAMETERS.items()})
         for prm in params:
             if prm.name == "fraction_max_speed":
                 self.sim.fraction_max_speed = float(prm.value)
@@ -188,7 +201,12 @@ class SimNode(Node):
     def _on_reset(self, request, response):
         self.time_offset += self.sim.time
         self.reset_stamp = self.time_offset
-        self.sim.reset()
+        if self.terrain_next is not None and self.terrain_next != self.sim.terrain:
+            self.sim.set_terrain(self.terrain_next)
+            self.get_logger().info(f"terrain {self.sim.terrain.kind} from this reset on")
+        else:
+            self.sim.reset()
+        self.terrain_next = None
         self.fallen.set(self.sim.fallen)  # now, not at the next tick: the physics may be paused
         self.answered = True
         response.success, response.message = True, m.reset_message(self.sim.initial_posture, self.reset_stamp)

@@ -145,6 +145,15 @@ class NaoSim:
     def __exit__(self, *exc):
         self.close()
 
+    def set_terrain(self, terrain: Terrain) -> None:
+        """The ground rebuilt as ``terrain`` and the robot reset on it. The world is built afresh, ground
+        first, as a sim made with ``terrain`` builds it, so what follows replays that sim bit for bit."""
+        if not isinstance(terrain, Terrain):
+            raise ValueError(f"terrain must be a Terrain, got {terrain!r}")
+        self.terrain = terrain
+        self._build_world()
+        self.reset()
+
     # ---------------------------------------------------------------- reset / step
     def reset(self, posture: str | None = None) -> None:
         """Robot back in ``posture`` (default: the initial one) at the origin, feet flat on the ground,
