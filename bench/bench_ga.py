@@ -73,24 +73,28 @@ def in_process(experiment: int, genes: dict, fixed: dict, episode_s: float, max_
 _WORKER: dict = {}
 
 
-def _init_worker(experiment: int, fixed: dict, episode_s: float, max_learning_s: float) -> None:
+def _init_worker(experiment: int, fixed: dict, episode_s: float, max_learning_s: float, robust: tuple) -> None:
     from nao_cpg import cpg, model
     from nao_cpg.cpg.teach import teaching_signal
     from nao_cpg.files import package_file
     from nao_cpg.sim import NaoSim
     signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
-    _WORKER.update(sim=NaoSim(), signal=signal, args=(experiment, fixed, episode_s, max_learning_s))
+    _WORKER.update(sim=NaoSim(), signal=signal, args=(experiment, fixed, episode_s, max_learning_s), robust=robust)
     if experiment == 3:
         _WORKER["net"], _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
                                       stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
 
 
 def _episode(genes: dict):
+    from nao_cpg.ga.conditions import run_conditions
     from nao_cpg.ga.episode import run_episode, run_walker_episode
     experiment, fixed, episode_s, max_learning_s = _WORKER["args"]
-    if experiment == 3:
-        return run_walker_episode(_WORKER["sim"], _WORKER["net"], genes, episode_s, fixed)
-    return run_episode(_WORKER["sim"], _WORKER["signal"], genes, episode_s, max_learning_s)
+
+    def under(condition):
+        if experiment == 3:
+            return run_walker_episode(_WORKER["sim"], _WORKER["net"], genes, episode_s, fixed, condition)
+        return run_episode(_WORKER["sim"], _WORKER["signal"], genes, episode_s, max_learning_s, condition)
+    return run_conditions(_WORKER["robust"], under) if _WORKER["robust"] else under(None)
 
 
 def run_in_process(args, out: Path) -> Path:
@@ -99,9 +103,10 @@ def run_in_process(args, out: Path) -> Path:
     from nao_cpg.ga import ga_run, run_ga
     from nao_cpg.stages import process_pool
     run = ga_run({"experiment": args.experiment, "population": args.population, "generations": args.generations,
-                  "episode_s": args.episode_s, "max_learning_s": args.max_learning_s, "optimizer": args.optimizer})
+                  "episode_s": args.episode_s, "max_learning_s": args.max_learning_s, "optimizer": args.optimizer,
+                  "objective": args.objective})
     with process_pool(args.workers, _init_worker, (args.experiment, run.fixed, args.episode_s,
-                                                   args.max_learning_s)) as pool:
+                                                   args.max_learning_s, run.robust)) as pool:
         run_ga(run.settings, lambda batch: list(pool.map(_episode, batch)), out, fixed=run.fixed,
                conditions=run.conditions)
     return out
@@ -120,6 +125,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--experiment", type=int, default=2, choices=(1, 2, 3))
     ap.add_argument("--optimizer", default="ga", choices=("ga", "cmaes"))
+    ap.add_argument("--objective", default="thesis", help="e.g. robust_worst: each genes on flat, pushed, uphill")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--population", type=int, default=30)
     ap.add_argument("--generations", type=int, default=20)
@@ -150,7 +156,7 @@ def main() -> None:
     else:
         ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
                               generations=args.generations, episode_s=args.episode_s, seed=0,
-                              max_learning_s=args.max_learning_s, optimizer=args.optimizer)
+                              max_learning_s=args.max_learning_s, optimizer=args.optimizer, objective=args.objective)
     wall = time.perf_counter() - wall
     with open(ga_dir / "individuals.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -50,7 +50,7 @@ def _learn(args) -> int:
 def _ga_options(args: argparse.Namespace) -> dict:
     """The ga subcommand's arguments as run_ga_stage / prepare_ga take them (besides the output)."""
     return {k: getattr(args, k) for k in ("experiment", "workers", "population", "generations", "episode_s", "seed",
-                                          "objective", "max_learning_s", "optimizer")}
+                                          "objective", "max_learning_s", "optimizer", "conditions")}
 
 
 def _ga(args) -> int:
@@ -343,7 +343,10 @@ def _add_ga(sub) -> None:
     g.add_argument("--generations", type=int, default=20)
     g.add_argument("--episode-s", type=float, default=20.0, help="sim seconds per episode (default 20)")
     g.add_argument("--seed", type=int, default=0)
-    g.add_argument("--objective", default="thesis", help="thesis, distance_fall_penalty, cop_margin, heading")
+    g.add_argument("--objective", default="thesis",
+                   help="thesis, distance_fall_penalty, cop_margin, heading, robust_worst, robust_mean")
+    g.add_argument("--conditions", nargs="+", default=None, metavar="NAME",
+                   help="the robust objectives' conditions (default flat push_backward incline_up_6)")
     g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
     _add_domain_id(g)
     g.set_defaults(func=_ga)

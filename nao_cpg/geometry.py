@@ -29,3 +29,7 @@ def displacement(start: tuple[float, float, float], end: tuple[float, float, flo
     c, s = math.cos(yaw0), math.sin(yaw0)
     dx, dy = x1 - x0, y1 - y0
     return Displacement(math.hypot(dx, dy), c * dx + s * dy, -s * dx + c * dy, math.remainder(yaw1 - yaw0, math.tau))
+
+
+#: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
+PUSH_DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "right": -math.pi / 2}

@@ -396,6 +396,17 @@ def test_experiment_3s_episode_walks_the_network_learned_once_with_the_genes(sim
     assert walks[0] == dataclasses.replace(walks[1], wall_s=walks[0].wall_s)  # the same genes walk the same
     assert not walks[0].fell and walks[0].duration_s == pytest.approx(8.0) and walks[0].forward_m > 0.45
     assert not walks[2].fell and walks[2].forward_m < 0.5 * walks[0].forward_m  # a short swing walks less
+    # under the robust objectives' conditions: the same sim, its ground rebuilt, the push on its tick
+    from nao_cpg.ga.conditions import DEFAULT, run_conditions
+    plain = run_walker_episode(sim, net, learned, 10.0, fixed)
+    robust = [run_conditions(DEFAULT, lambda c: run_walker_episode(sim, net, learned, 10.0, fixed, c))
+              for _ in range(2)]
+    flat, pushed, uphill = (robust[0].extra["conditions"][n] for n in DEFAULT)
+    assert robust[0] == dataclasses.replace(robust[1], wall_s=robust[0].wall_s)  # repeatable: cacheable
+    assert flat == {"distance_m": plain.distance_m, "fell": False}  # after the incline, flat ground rebuilt
+    assert pushed["fell"] and pushed["distance_m"] < flat["distance_m"]  # 2.5 N·s from the front, at 8 s
+    assert not uphill["fell"] and uphill["distance_m"] != flat["distance_m"]
+    assert sim.terrain.kind == "incline"  # left as the last condition had it; the next reset that wants flat rebuilds
 
 
 # ------------------------------------------------------------------------------ CMA-ES beside it
@@ -444,3 +455,50 @@ def test_a_checkpoint_from_before_the_optimizer_setting_resumes_as_the_ga(straig
     (tmp_path / "checkpoint.json").write_text(json.dumps(ckpt))
     ev = Counting()
     assert run_ga(EXPERIMENTS[1], ev, tmp_path, log=quiet).best_genes == straight[0].best_genes and ev.calls == 0
+
+
+# ------------------------------------------------------------------------------ the robust objectives
+def _folded(**conditions):
+    from nao_cpg.ga.conditions import fold
+    return fold({name: EpisodeResult(distance_m=d, fell=fell, duration_s=20.0, wall_s=1.0)
+                 for name, (d, fell) in conditions.items()})
+
+
+def test_the_robust_objectives_score_the_worst_or_the_mean_condition_and_log_each():
+    r = _folded(flat=(1.6, False), push_backward=(0.3, True), incline_up_6=(1.5, False))
+    assert r.distance_m == pytest.approx((1.6 + 0.3 + 1.5) / 3) and r.fell and r.duration_s == 60.0
+    worst, terms = cost_of("robust_worst", r)
+    assert terms == {"flat_m": -1.6, "push_backward_m": pytest.approx(0.7), "incline_up_6_m": -1.5}
+    assert worst == pytest.approx(0.7)  # the fall after the push decides
+    assert cost_of("robust_mean", r)[0] == pytest.approx((-1.6 + 0.7 - 1.5) / 3)
+    steady = _folded(flat=(1.2, False), push_backward=(1.0, False), incline_up_6=(1.1, False))
+    assert cost_of("robust_worst", steady)[0] < worst  # a slower walk that stands is the better one
+    with pytest.raises(ValueError, match="need the episode walked under the run's conditions"):
+        cost_of("robust_worst", EpisodeResult(distance_m=1.0))
+    diverged = _folded(flat=(math.nan, False), push_backward=(1.0, False))
+    assert cost_of("robust_mean", diverged)[0] == math.inf
+
+
+def test_a_robust_run_walks_its_conditions_and_keeps_them_in_the_checkpoint(tmp_path):
+    from nao_cpg.ga.conditions import CONDITIONS, DEFAULT
+    run = ga.ga_run({"experiment": 3, "objective": "robust_worst"})
+    assert run.robust == DEFAULT == ("flat", "push_backward", "incline_up_6")
+    assert CONDITIONS["push_backward"].push_force(0.0) == pytest.approx((-25.0, 0.0, 0.0))  # 2.5 N·s from the front
+    assert CONDITIONS["incline_up_6"].sim_terrain.incline_deg == 6.0
+    assert ga.ga_run({"objective": "robust_mean", "conditions": ["rough", "flat"]}).robust == ("rough", "flat")
+    for values, match in (({"conditions": ["flat"]}, "are the robust objectives'"),
+                          ({"objective": "robust_worst", "conditions": ["flat", "flat"]}, "distinct names"),
+                          ({"objective": "robust_worst", "conditions": ["lava"]}, "got \\['lava'\\]")):
+        with pytest.raises(ValueError, match=match):
+            ga.ga_run(values)
+    walked = []
+
+    def evaluate(batch):
+        walked.extend(batch)
+        return [_folded(flat=(1.5 - abs(g["cadence"] - 1.2), False), push_backward=(1.0, g["cadence"] > 1.3))
+                for g in batch]
+    s = dataclasses.replace(run.settings, population=4, generations=1)
+    run_ga(s, evaluate, tmp_path, log=quiet, fixed=run.fixed, conditions=run.conditions)
+    assert json.loads((tmp_path / "checkpoint.json").read_text())["conditions"]["robust"] == list(DEFAULT)
+    with pytest.raises(ga.CheckpointError, match="robust"):  # another set of conditions is another run
+        run_ga(s, evaluate, tmp_path, log=quiet, fixed=run.fixed, conditions={**run.conditions, "robust": ["flat"]})

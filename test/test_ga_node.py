@@ -184,3 +184,41 @@ def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module
     assert (params["body_tau"], params["heading_kp"], params["lookahead_s"]) == (4.0, 1.0, 0.0)
     log = graph.log("e0_cpg_node")
     assert log.count("oscillators from") == 1 and log.count("already, with these parameters") == 7, log[-2000:]
+
+
+def test_a_robust_episode_over_ros_walks_each_condition_on_its_worker_and_repeats(module_graph, tmp_path):
+    """The robust objectives' episode over ROS: the worker's sim set to each condition's terrain (built
+    at the reset) and pushed on the condition's tick (push, stamped ahead); the same genes twice give
+    the same results, so they can be cached."""
+    import dataclasses
+
+    import rclpy
+
+    from nao_cpg import ga
+    from nao_cpg.ga.conditions import DEFAULT
+    from nao_cpg.ga.params import untuned_genes
+    from nao_cpg.nodes.episode import RosWorker
+
+    graph = module_graph
+    (name,) = start_workers(graph, 1, "", tmp_path, prefix="r")
+    run = ga.ga_run({"experiment": 3, "objective": "robust_worst", "max_learning_s": 40.0})
+    own = not rclpy.ok()
+    if own:
+        rclpy.init()
+    worker = RosWorker(name, 20.0, 120.0, 10.0)
+    try:
+        first, again = (worker.episode(untuned_genes(3), 9.0, run.fixed, run.robust) for _ in range(2))
+    finally:
+        worker.close()
+        if own:
+            rclpy.shutdown()
+    per = first.extra["conditions"]
+    print({n: (round(c["distance_m"], 3), c["fell"]) for n, c in per.items()})
+    assert tuple(per) == DEFAULT and first == dataclasses.replace(again, wall_s=first.wall_s)
+    assert not per["flat"]["fell"] and not per["incline_up_6"]["fell"]
+    assert per["push_backward"]["distance_m"] < per["flat"]["distance_m"]  # 2.5 N·s from the front at 8 s
+    log = graph.log("r0_sim_node")
+    assert log.count("terrain incline from this reset on") == 2 and log.count("terrain flat from this reset on") == 1
+    assert log.count("push of 25.0 N for 0.1 s (2.50 N*s)") == 2, log[-3000:]
+    cost, terms = ga.cost_of("robust_worst", first)
+    assert cost == max(terms.values()) == -min(c["distance_m"] for c in per.values())

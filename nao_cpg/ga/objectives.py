@@ -105,11 +105,39 @@ def heading(r: EpisodeResult) -> tuple[float, dict[str, float]]:
                                           "fall_penalty_m": fall}
 
 
+def _per_condition(r: EpisodeResult) -> dict[str, float]:
+    """Each condition's cost -distance_m + FALL_PENALTY_M * fell (m) of a folded result."""
+    conditions = r.extra.get("conditions")
+    if not conditions:
+        raise ValueError("the robust objectives need the episode walked under the run's conditions "
+                         "(EpisodeResult.extra['conditions']; nao_cpg.ga.conditions)")
+    return {f"{name}_m": (-c["distance_m"] if c["distance_m"] == c["distance_m"] else math.inf)
+            + (FALL_PENALTY_M if c["fell"] else 0.0) for name, c in conditions.items()}
+
+
+def robust_worst(r: EpisodeResult) -> tuple[float, dict[str, float]]:
+    """The same genes under each of the run's conditions (flat, a push, an incline: nao_cpg.ga.conditions);
+    cost = the worst condition's -distance_m + FALL_PENALTY_M * fell, in m."""
+    terms = _per_condition(r)
+    return max(terms.values()), terms
+
+
+def robust_mean(r: EpisodeResult) -> tuple[float, dict[str, float]]:
+    """As ``robust_worst``, the conditions' costs averaged."""
+    terms = _per_condition(r)
+    return sum(terms.values()) / len(terms), terms
+
+
+#: the objectives whose episodes are walked under the run's conditions
+ROBUST = ("robust_worst", "robust_mean")
+
 OBJECTIVES: dict[str, Objective] = {
     "thesis": thesis,
     "distance_fall_penalty": distance_fall_penalty,
     "cop_margin": cop_margin,
     "heading": heading,
+    "robust_worst": robust_worst,
+    "robust_mean": robust_mean,
 }
 
 

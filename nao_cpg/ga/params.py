@@ -9,7 +9,8 @@ from typing import Any, Mapping
 
 from nao_cpg.model import LEG_JOINTS
 
-from .objectives import OBJECTIVES
+from . import conditions
+from .objectives import OBJECTIVES, ROBUST
 from .settings import EXPERIMENTS, GaSettings
 
 PARAMETERS: tuple[tuple[str, Any, str], ...] = (
@@ -28,6 +29,8 @@ PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("objective", "thesis", f"one of {', '.join(OBJECTIVES)}"),
     ("mutation_kind", "redraw", "redraw (pygad with a gene space) or nudge"),
     ("episode_s", 20.0, "sim seconds per episode (fewer if it falls)"),
+    ("conditions", [""], f"the robust objectives' conditions, each genes walked under every one "
+                         f"(['']: {', '.join(conditions.DEFAULT)}); of {', '.join(conditions.CONDITIONS)}"),
     ("joints", list(LEG_JOINTS), "the joints the CPG drives (thesis: the 10 leg joints)"),
     ("max_learning_s", 150.0, "each episode's learning budget (s of teaching signal)"),
 )
@@ -62,11 +65,12 @@ class GaRun:
     episode_s: float
     fixed: dict[str, Any]  # the cpg_node parameters every episode sets besides the genes
     parameters: dict[str, Any]  # what it was made of, every name of PARAMETERS: ga_node's parameters
+    robust: tuple[str, ...] = ()  # the conditions each genes is walked under (a robust objective's)
 
     @property
     def conditions(self) -> dict[str, Any]:
         """What ``run_ga`` writes into the checkpoint and compares on a resume."""
-        return {**self.fixed, "episode_s": self.episode_s}
+        return {**self.fixed, "episode_s": self.episode_s, **({"robust": list(self.robust)} if self.robust else {})}
 
 
 def ga_run(values: Mapping[str, Any]) -> GaRun:
@@ -98,4 +102,12 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
     fixed = {"joints": list(joints), "max_learning_s": float(v["max_learning_s"])}
     if experiment == 3:
         fixed.update(walker_fixed())
-    return GaRun(settings, float(v["episode_s"]), fixed, v)
+    asked = [] if list(v["conditions"]) == [""] else list(v["conditions"])
+    if settings.objective in ROBUST:
+        robust = conditions.check_names(asked or conditions.DEFAULT)
+    elif asked:
+        raise ValueError(f"conditions {asked} are the robust objectives' ({', '.join(ROBUST)}), "
+                         f"not {settings.objective}'s")
+    else:
+        robust = ()
+    return GaRun(settings, float(v["episode_s"]), fixed, v, robust)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import rclpy
+from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.srv import SetParameters
 from std_msgs.msg import Bool, Float32
@@ -36,9 +37,10 @@ from std_srvs.srv import Trigger
 from nao_cpg import cdr
 from nao_cpg.client import ClientError, GraphClient
 from nao_cpg.ga import EpisodeResult
+from nao_cpg.ga.conditions import PUSH_S, Condition, run_conditions
 from nao_cpg.geometry import displacement, yaw_of_quaternion
 from nao_cpg.nodes.common import LATCHED
-from nao_cpg.nodes.messages import parameter, paused_after
+from nao_cpg.nodes.messages import parameter, paused_after, reset_at, stamp
 
 #: one odom message as ``cdr.read_odometry`` reads it: (stamp s, (x, y, z, qx, qy, qz, qw))
 Tick = tuple[float, tuple]
@@ -221,7 +223,9 @@ class RosWorker:
         self.call_timeout_s, self.learn_timeout_s = call_timeout_s, learn_timeout_s
         self.ros = GraphClient("ga_episodes", namespace=self.ns, context=rclpy.get_default_context())
         self.driver = EpisodeDriver(self.ros, stall_s, cop_margin)
-        self._matched = False
+        self.pub_push = self.ros.publisher(WrenchStamped, "push")
+        self._matched = self._push_ready = False
+        self._terrain: dict | None = None  # the terrain parameters last set on the sim (None: as it started)
 
     def close(self) -> None:
         self.ros.close()
@@ -245,8 +249,36 @@ class RosWorker:
         if bad:
             raise ValueError(f"{self.ns}/{node} refused parameters: {'; '.join(bad)}")
 
-    def episode(self, genes: dict, episode_s: float, fixed: dict | None = None) -> EpisodeResult:
-        """Run one episode with the CPG parameters ``genes`` (and ``fixed`` other cpg_node parameters)."""
+    def episode(self, genes: dict, episode_s: float, fixed: dict | None = None,
+                robust: tuple[str, ...] = ()) -> EpisodeResult:
+        """Run one episode with the CPG parameters ``genes`` (and ``fixed`` other cpg_node parameters);
+        with ``robust`` conditions, one under each, folded (nao_cpg.ga.conditions)."""
+        if robust:
+            return run_conditions(robust, lambda c: self._episode(genes, episode_s, fixed, c))
+        return self._episode(genes, episode_s, fixed, None)
+
+    def _set_terrain(self, condition: Condition) -> None:
+        """The condition's terrain parameters on the sim (the others at their defaults), built at the
+        next reset; set only when they change, since a new terrain builds the world afresh."""
+        from nao_cpg.sim.terrain import PARAMETERS, Terrain
+        wanted = {**{name: getattr(Terrain(), field) for name, field in PARAMETERS.items()}, **condition.terrain}
+        if wanted != self._terrain:
+            self.configure(wanted, "sim_node")
+            self._terrain = wanted
+
+    def _push(self, t: float, condition: Condition) -> None:
+        """The condition's push, stamped ``t`` (ROS time), in the robot's heading frame."""
+        if not self._push_ready:  # the first: the sim hears push and pushes as long as the conditions do
+            if not self.ros.wait_for_subscriber(self.pub_push, self.call_timeout_s):
+                raise WorkerError(f"{self.ns}/sim_node does not subscribe push within {self.call_timeout_s:.0f} s")
+            self.configure({"push_s": PUSH_S}, "sim_node")
+            self._push_ready = True
+        msg = WrenchStamped()
+        msg.header.stamp, msg.header.frame_id = stamp(t), "base_footprint"
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = condition.push_force()
+        self.pub_push.publish(msg)
+
+    def _episode(self, genes: dict, episode_s: float, fixed: dict | None, condition: Condition | None) -> EpisodeResult:
         wall0 = time.monotonic()
         if not self._matched:  # before the first episode: the sim pauses itself at a fall from now on
             self.driver.wait_ready(self.call_timeout_s)
@@ -254,7 +286,9 @@ class RosWorker:
             self._matched = True
         self.trigger("pause_physics")
         self.trigger("cpg_node/stop")
-        self.trigger("reset_simulation")
+        if condition is not None:
+            self._set_terrain(condition)
+        reset_t = reset_at(self.trigger("reset_simulation").message)
         self.configure({**(fixed or {}), **{k: float(v) for k, v in genes.items()}})
         learned = self.trigger("cpg_node/learn", self.learn_timeout_s, must_succeed=False)
         if not learned.success:
@@ -264,6 +298,8 @@ class RosWorker:
 
         def start() -> None:
             self.trigger("cpg_node/start")
+            if condition is not None and condition.push_ns:
+                self._push(reset_t + condition.push_at_s, condition)  # stamped ahead: lands on its tick
             self.trigger("unpause_physics")
         walked = self.driver.run(episode_s, start, lambda: self.trigger("pause_physics").message)
         self.trigger("cpg_node/stop")
@@ -279,8 +315,11 @@ class WorkerPool:
     """Runs a batch of episodes on all live workers at once; an episode whose worker fails is retried
     on another (at most ``retries`` times), the failed worker is dropped and reported."""
 
-    def __init__(self, workers: list[RosWorker], episode_s: float, fixed: dict, retries: int = 2, log=print):
+    def __init__(self, workers: list[RosWorker], episode_s: float, fixed: dict, retries: int = 2, log=print,
+                 robust: tuple[str, ...] = ()):
+        """``robust``: the conditions each episode is walked under (a robust objective's; nao_cpg.ga.conditions)."""
         self.workers, self.episode_s, self.fixed, self.retries, self.log = list(workers), episode_s, fixed, retries, log
+        self.robust = tuple(robust)
         self.dropped: list[str] = []
 
     def evaluate(self, batch: list[dict]) -> list[EpisodeResult]:
@@ -298,7 +337,7 @@ class WorkerPool:
                 except queue.Empty:
                     return
                 try:
-                    results[k] = worker.episode(genes, self.episode_s, self.fixed)
+                    results[k] = worker.episode(genes, self.episode_s, self.fixed, self.robust)
                 except WorkerError as exc:
                     with lock:
                         self.workers.remove(worker)

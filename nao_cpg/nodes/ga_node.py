@@ -49,7 +49,7 @@ class GaNode(Node):
         cop_margin = self.settings.objective == "cop_margin"
         self.episode_workers = [RosWorker(w, *timeouts, cop_margin=cop_margin) for w in self.workers]
         self.pool = WorkerPool(list(self.episode_workers), self.episode_s, self.fixed,
-                               self.retries, log=self.get_logger().warning)
+                               self.retries, log=self.get_logger().warning, robust=self.ga_run.robust)
         # latched, and kept 10 deep: a reader that falls behind (or comes late) still gets each generation
         self.pub_progress = self.create_publisher(DiagnosticStatus, "~/progress", PROGRESS_QOS)
 
@@ -70,7 +70,7 @@ class GaNode(Node):
         log.info(f"GA over {self.settings.genes} on workers {self.workers}, {self.settings.population} x "
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
         result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
-                           conditions={"episode_s": self.episode_s}, progress=self.report)
+                           conditions=self.ga_run.conditions, progress=self.report)
         last = result.history[-1] if result.history else None
         self.report(ga.Progress(self.settings.generations, self.settings.generations, result.best_cost,
                                 last.mean_cost if last else result.best_cost, result.evaluations, 0.0,

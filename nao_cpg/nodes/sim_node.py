@@ -23,13 +23,10 @@ from nao_cpg.nodes.common import (LATCHED, STREAM, LogThrottle, ParameterError, 
                                   make_executor, number, run_node)
 from nao_cpg.sim import CommandError, NaoSim, Terrain
 from nao_cpg.sim.terrain import KINDS as TERRAINS
+from nao_cpg.sim.terrain import PARAMETERS as TERRAIN_PARAMETERS
 from nao_cpg.stamps import seconds
 
 FSR_LABEL = ",".join(model.fsr_sensors())  # one dimension of 8, named in NAOqi's order
-#: sim_node's terrain parameters: the Terrain field each sets
-TERRAIN_PARAMETERS = {"terrain": "kind", "terrain_incline_deg": "incline_deg", "terrain_step_height_m": "step_height_m",
-                      "terrain_distance_m": "distance_m", "terrain_rough_amplitude_m": "rough_amplitude_m",
-                      "seed": "seed"}
 DELIVERY_WAIT_S = 2.0  # a pause waits at most this long for its subscribers to have the states before it
 
 

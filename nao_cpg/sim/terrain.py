@@ -15,6 +15,9 @@ import pybullet as p
 from ..fields import bounded, check, check_bounded
 
 KINDS = ("flat", "incline", "step", "rough")
+#: sim_node's terrain parameters, and the Terrain field each sets
+PARAMETERS = {"terrain": "kind", "terrain_incline_deg": "incline_deg", "terrain_step_height_m": "step_height_m",
+              "terrain_distance_m": "distance_m", "terrain_rough_amplitude_m": "rough_amplitude_m", "seed": "seed"}
 GROUND_RGB = (0.75, 0.72, 0.65)  # the ground's colour (the GIF's checkerboard is shades of it)
 
 

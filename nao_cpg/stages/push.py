@@ -42,11 +42,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import yaml
 
+from nao_cpg.geometry import PUSH_DIRECTIONS
 from nao_cpg.progress import tracked
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
-#: Horizontal push directions, as the angle (rad) from the robot's heading (counter-clockwise).
-DIRECTIONS = {"forward": 0.0, "backward": math.pi, "lateral": math.pi / 2, "right": -math.pi / 2}
+DIRECTIONS = PUSH_DIRECTIONS
 #: Default impulse levels (N*s): on the reference CPG 100 % survival at 1 N*s, 0 % at 4 N*s (3 x 20
 #: trials each), 45-70 % at 2.5 N*s (see push.yaml's half_survival_ns).
 IMPULSES_NS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
