@@ -14,7 +14,9 @@
     mutation: 0.2                 # probability per gene (redraw from the gene's range)
     elitism: 0.1                  # 3 of 30 kept unchanged
     seed: 0
-    objective: thesis             # thesis = 1/(walkDistance + 0.01); distance_fall_penalty, cop_margin, heading
+    objective: thesis             # thesis = 1/(walkDistance + 0.01); distance_fall_penalty, cop_margin, heading,
+                                  # robust_worst, robust_mean (each genes under every one of conditions)
+    conditions: [""]              # the robust objectives' set ([""] = flat, push_backward, incline_up_6)
     episode_s: 20.0               # sim seconds per episode (fewer if the robot falls)
     workers: [/w0, /w1]
     joints: [LHipRoll, LHipPitch, LKneePitch, LAnklePitch, LAnkleRoll, RHipRoll, RHipPitch, RKneePitch, RAnklePitch, RAnkleRoll]
