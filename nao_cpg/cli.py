@@ -98,7 +98,8 @@ def _terrain(args) -> int:
     from nao_cpg.stages.terrain import run_terrain_study
     from nao_cpg.stages.terrain import TERRAIN_NAMES
     run_terrain_study(args.output, trials=args.trials, gaits=args.gaits, cpg_file=args.cpg_file, seed=args.seed,
-                      workers=args.workers, terrains=args.terrains or TERRAIN_NAMES)  # it prints the table
+                      workers=args.workers, terrains=args.terrains or TERRAIN_NAMES,
+                      walker_params=_walker_params(args))  # it prints the table
     return 0
 
 
@@ -110,11 +111,16 @@ def _calibrate(args) -> int:
     return 0
 
 
+def _walker_params(args) -> dict | None:
+    from nao_cpg.stages.walk import read_params_file
+    return read_params_file(args.walker_params) if args.walker_params else None
+
+
 def _push(args) -> int:
     from nao_cpg.stages.push import run_push_study
     run_push_study(args.output, impulses_ns=args.impulses, directions=args.directions, trials=args.trials,
                    cpg_file=args.cpg_file, seed=args.seed, workers=args.workers,
-                   gait=args.gait)  # it prints the table
+                   gait=args.gait, walker_params=_walker_params(args))  # it prints the table
     return 0
 
 
@@ -245,6 +251,8 @@ def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> Non
     p.add_argument("--cpg-file", default=None, help="the CPG to walk (default: <output>/cpg_tuned.yaml, else cpg.yaml)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    p.add_argument("--walker-params", default=None, metavar="FILE",
+                   help="the walker gait's inputs and feedback from a params file (experiment 3's best.yaml)")
 
 
 def _add_demo_and_record(sub) -> None:

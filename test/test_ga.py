@@ -239,6 +239,11 @@ def test_experiment_3_tunes_the_walker_inputs_and_reflex_over_the_ranges_it_walk
     assert feedback == dataclasses.replace(STEERED, balance_pitch=0.04)
     with pytest.raises(ValueError, match="cadence"):
         walker_inputs({"cadence": 3.0})
+    # the studies' walker gait: STEERED at the learned gait, or a tuned walker's best.yaml over STEERED
+    from nao_cpg.ga.episode import study_walker
+    assert study_walker(None) == (STEERED, None)
+    best = {"joints": ["LHipPitch"], "max_learning_s": 150.0, "lookahead_s": 0.0, "cadence": 1.3, "balance_pitch": 0.02}
+    assert study_walker(best) == (dataclasses.replace(STEERED, balance_pitch=0.02), Drive(cadence=1.3))
 
 
 @pytest.mark.parametrize("values, match", [

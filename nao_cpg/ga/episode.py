@@ -47,6 +47,16 @@ def walker_inputs(genes: dict, fixed: dict | None = None) -> tuple[Drive, Feedba
             Feedback(**{k: float(v) for k, v in values.items() if k in feedback}))
 
 
+def study_walker(params: dict | None = None) -> tuple[Feedback, Drive | None]:
+    """(feedback, inputs) the studies' ``walker`` gait walks with: ``STEERED`` at the learned gait, or the
+    inputs and feedback of ``params`` (an experiment-3 best.yaml's cpg_node parameters), over STEERED's."""
+    from nao_cpg.cpg.walker import STEERED
+    if not params:
+        return STEERED, None
+    drive, feedback = walker_inputs({**dataclasses.asdict(STEERED), **params})
+    return feedback, drive
+
+
 def run_walker_episode(sim: NaoSim, net: cpg.HopfCpg, genes: dict, episode_s: float = 20.0,
                        fixed: dict | None = None, condition: Condition | None = None) -> EpisodeResult:
     """Experiment 3's episode: ``sim`` reset, the CPG walker of ``net`` (learned once for the run) from

@@ -119,6 +119,7 @@ class PushStudy:
     workers: int
     levels: dict = field(default_factory=dict)  # direction -> [PushLevel per impulse]
     gait: str = "cpg"  # cpg: the open-loop player; walker: with the steered feedback
+    walker_params: dict | None = None  # the walker's inputs and feedback (None: STEERED at the learned gait)
     yaml_file: Path | None = None
     figure: Path | None = None
 
@@ -150,7 +151,7 @@ class PushStudy:
             cpg_file=str(self.cpg_file), seed=self.seed, trials=self.trials, push_s=self.push_s,
             settle_s=self.settle_s, observe_s=self.observe_s, period_s=self.period_s,
             robot_mass_kg=self.robot_mass_kg, impulses_ns=list(self.impulses_ns), directions=list(self.directions),
-            gait=self.gait, wall_s=round(self.wall_s, 2), workers=self.workers,
+            gait=self.gait, walker_params=self.walker_params, wall_s=round(self.wall_s, 2), workers=self.workers,
             half_survival_ns={d: self.half_survival_ns(d) for d in self.directions},
             results={d: [lv.as_dict() for lv in self.levels[d]] for d in self.directions},
             figure=str(self.figure) if self.figure else None)
@@ -173,13 +174,14 @@ def survival_table(study: dict) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(cpg_doc: dict, cpg_where: str, gait: str = "cpg") -> None:
+def _init_worker(cpg_doc: dict, cpg_where: str, gait: str = "cpg", walker_params: dict | None = None) -> None:
     from nao_cpg import cpg
     from nao_cpg.sim import NaoSim
     _WORKER.clear()
     _WORKER["net"] = cpg.from_dict(cpg_doc, cpg_where)
     _WORKER["sim"] = NaoSim()
     _WORKER["gait"] = gait
+    _WORKER["walker_params"] = walker_params
 
 
 def _trial(spec: tuple) -> PushTrial:
@@ -197,9 +199,10 @@ def _trial(spec: tuple) -> PushTrial:
     at_push = dict(phase=math.nan, heading=math.nan, time=math.nan)
     sim.reset()
     if _WORKER["gait"] == "walker":
-        from nao_cpg.cpg.walker import STEERED
         from nao_cpg.episode import walker_on
-        controller, walker = walker_on(sim, net, STEERED)
+        from nao_cpg.ga.episode import study_walker
+        feedback, drive = study_walker(_WORKER["walker_params"])
+        controller, walker = walker_on(sim, net, feedback, start=drive)
         net = walker.cpg  # the network that walks (the walker's own copy)
     else:
         player = CpgPlayer.from_sim(net, sim)
@@ -245,7 +248,8 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
                    directions: Sequence[str] = ("forward", "backward", "lateral"),
                    trials: int = 20, cpg_file: str | Path | None = None, seed: int = 0, push_s: float = 0.1,
                    workers: int | None = None, settle_s: float = SETTLE_S, observe_s: float = OBSERVE_S,
-                   gait: str = "cpg", log: Callable[[str], Any] = print) -> PushStudy:
+                   gait: str = "cpg", log: Callable[[str], Any] = print,
+                   walker_params: dict | None = None) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
     ``<output>/figures/push_survival.png``. ``gait``: ``cpg``, the open-loop player (the thesis), or
     ``walker``, the CPG walker with the steered feedback (``nao_cpg.cpg.walker.STEERED``). StageError
@@ -270,14 +274,15 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
     log(f"[push] {path}: {len(directions)} directions x {len(impulses)} impulses x {trials} trials = "
         f"{len(specs)} walks of {settle_s + period / 2 + observe_s:.1f} s on {workers} worker(s)")
     wall0 = time.monotonic()
-    results = _run_trials(specs, workers, (cpg.to_dict(net), str(path), gait))
+    results = _run_trials(specs, workers, (cpg.to_dict(net), str(path), gait, walker_params))
     wall = time.monotonic() - wall0
     it = iter(results)
     levels = {d: [PushLevel(d, imp, imp / push_s, [next(it) for _ in range(trials)]) for imp in impulses]
               for d in directions}
     study = PushStudy(cpg_file=path, impulses_ns=impulses, directions=directions, trials=trials, seed=int(seed),
                       push_s=push_s, settle_s=float(settle_s), observe_s=float(observe_s), period_s=period,
-                      robot_mass_kg=mass, wall_s=wall, workers=workers, levels=levels, gait=gait)
+                      robot_mass_kg=mass, wall_s=wall, workers=workers, levels=levels, gait=gait,
+                      walker_params=walker_params)
     _log_falls(results, wall, log)
     study.figure = survival_figure(study, out / "figures" / FIGURE_FILE)
     study.yaml_file = out / YAML_FILE

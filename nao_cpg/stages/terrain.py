@@ -152,6 +152,7 @@ class TerrainStudy:
     cells: dict  # (gait, terrain) -> Cell
     wall_s: float
     simulated: int  # runs actually simulated (flat ground once per gait)
+    walker_params: dict | None = None  # the walker gait's inputs and feedback (None: STEERED at the learned gait)
 
     def cell(self, gait: str, terrain: str) -> Cell:
         return self.cells[(gait, terrain)]
@@ -170,7 +171,7 @@ class TerrainStudy:
         return dict(trials=self.trials, seed=self.seed, success_m=SUCCESS_M, timeout_s=self.timeout_s,
                     reference_goal_m=REFERENCE_GOAL_M, feature_start_m=list(FEATURE_START_M),
                     rough_amplitude_m=ROUGH_AMPLITUDE_M, cpg_file=self.cpg_file, cpg_joints=self.cpg_joints,
-                    gaits=list(self.gaits), terrains=list(self.terrains),
+                    gaits=list(self.gaits), terrains=list(self.terrains), walker_params=self.walker_params,
                     thesis={t.name: t.thesis for t in TERRAINS if t.name in self.terrains and t.thesis},
                     wall_s=round(self.wall_s, 2), simulated_runs=self.simulated, results=results)
 
@@ -193,9 +194,11 @@ def success_table(study: dict) -> str:
 
 
 # ---------------------------------------------------------------- one trial (in a worker process)
-def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | None = None) -> dict:
+def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | None = None,
+              walker_params: dict | None = None) -> dict:
     """Walk ``gait`` on ``terrain`` (a ``Terrain``) until 1 m ahead, a fall, the reference engine
-    standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``)."""
+    standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``);
+    ``walker_params``: the ``walker`` gait's inputs and feedback (``ga.episode.study_walker``)."""
     from nao_cpg.episode import run
     from nao_cpg.geometry import displacement
     from nao_cpg.sim import NaoSim
@@ -203,7 +206,7 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
     wall0 = time.monotonic()
     sim = NaoSim(terrain=terrain)
     try:
-        controller, stopped = _gait_controller(gait, sim, cpg_doc)
+        controller, stopped = _gait_controller(gait, sim, cpg_doc, walker_params)
 
         def reached_or_stopped(walked) -> str | None:
             if walked.moved.forward_m >= SUCCESS_M:
@@ -219,7 +222,8 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
         sim.close()
 
 
-def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callable[[], bool]]:
+def _gait_controller(gait: str, sim, cpg_doc: dict | None,
+                     walker_params: dict | None = None) -> tuple[Any, Callable[[], bool]]:
     """The controller of ``gait`` on ``sim`` (started as the module doc says) and whether it has stopped
     walking (only the reference engine stops by itself)."""
     if gait == "reference":
@@ -236,9 +240,10 @@ def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callabl
         return StepController(list(net.joints), player.dt, player.step), lambda: False
     if gait == "walker":
         from nao_cpg.cpg.state import from_dict
-        from nao_cpg.cpg.walker import STEERED
         from nao_cpg.episode import walker_on
-        return walker_on(sim, from_dict(cpg_doc, "the CPG file"), STEERED)[0], lambda: False
+        from nao_cpg.ga.episode import study_walker
+        feedback, drive = study_walker(walker_params)
+        return walker_on(sim, from_dict(cpg_doc, "the CPG file"), feedback, start=drive)[0], lambda: False
     raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
 
 
@@ -246,9 +251,10 @@ def _gait_controller(gait: str, sim, cpg_doc: dict | None) -> tuple[Any, Callabl
 def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] = DEFAULT_GAITS,
                       cpg_file: str | Path | None = None, seed: int = 0, workers: int | None = None,
                       timeout_s: float = TIMEOUT_S, terrains: Sequence[str] = TERRAIN_NAMES,
-                      log: Callable[[str], Any] = print) -> TerrainStudy:
+                      log: Callable[[str], Any] = print, walker_params: dict | None = None) -> TerrainStudy:
     """Walk every gait ``trials`` times on every terrain (see the module doc); writes
-    ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all)."""
+    ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all);
+    ``walker_params``: the ``walker`` gait's inputs and feedback (a tuned walker's best.yaml parameters)."""
     wall0 = time.monotonic()
     out = output_folder(output)
     gaits, terrains, trials = _check_study_args(gaits, terrains, trials, timeout_s)
@@ -258,7 +264,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
     log(f"[terrain] {len(plan)} trials ({len(jobs)} to simulate) of {', '.join(gaits)} on {', '.join(terrains)}, "
         f"{workers} processes, up to {timeout_s:g} s of sim time each")
-    results = _simulate(jobs, workers, timeout_s, cpg_doc, log)
+    results = _simulate(jobs, workers, timeout_s, cpg_doc, log, walker_params)
     cells = {(g, name): Cell(g, name) for g in gaits for name in terrains}
     for g, name, setup, key in plan:
         cells[(g, name)].trials.append(Trial(seed=setup["seed"], feature_start_m=setup["feature_start_m"],
@@ -266,7 +272,7 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
     study = TerrainStudy(output=out, gaits=gaits, terrains=terrains, trials=trials, seed=int(seed),
                          timeout_s=float(timeout_s), cpg_file=str(cpg_path) if cpg_path else None,
                          cpg_joints=cpg_joints, cells=cells, wall_s=time.monotonic() - wall0,
-                         simulated=len(jobs))
+                         simulated=len(jobs), walker_params=walker_params)
     (out / "terrain.yaml").write_text(study.to_yaml())
     log(f"[terrain] {study.wall_s:.0f} s wall; {out / 'terrain.yaml'}\n" + study.table_markdown())
     return study
@@ -316,12 +322,12 @@ def _plan(gaits: tuple, terrains: tuple, trials: int, seed: int) -> tuple[list, 
 
 
 def _simulate(jobs: dict, workers: int, timeout_s: float, cpg_doc: dict | None,
-              log: Callable[[str], Any]) -> dict:
+              log: Callable[[str], Any], walker_params: dict | None = None) -> dict:
     """Run every job's trial in ``workers`` processes; (gait, Terrain) -> ``run_trial``'s result."""
     results = {}
     with process_pool(workers) as pool:
-        futures = {pool.submit(run_trial, g, ground, timeout_s, None if g == "reference" else cpg_doc): (g, ground)
-                   for g, ground in jobs}
+        futures = {pool.submit(run_trial, g, ground, timeout_s, None if g == "reference" else cpg_doc,
+                               walker_params): (g, ground) for g, ground in jobs}
         for fut in tracked(concurrent.futures.as_completed(futures), len(futures), "terrain trials"):
             key = futures[fut]
             try:
