@@ -315,14 +315,15 @@ def test_settings_round_trip_and_elitism():
 def test_unknown_objective_lists_the_valid_names():
     with pytest.raises(ValueError, match="cop_margin.*distance_fall_penalty.*heading.*thesis"):
         ga.get_objective("speed")
-    assert set(OBJECTIVES) == {"thesis", "distance_fall_penalty", "cop_margin", "heading"}
+    assert set(OBJECTIVES) == {"thesis", "distance_fall_penalty", "cop_margin", "heading", "robust_worst",
+                               "robust_mean"}
 
 
 def test_objective_orderings():
     def r(**kw):
         return EpisodeResult(**{"distance_m": 1.0, "cop_margin_m": 0.02, **kw})
 
-    for name in OBJECTIVES:  # more distance -> lower cost, for every objective
+    for name in set(OBJECTIVES) - set(ga.objectives.ROBUST):  # more distance -> lower cost (robust: below)
         costs = [cost_of(name, r(distance_m=d))[0] for d in (0.0, 0.1, 0.5, 1.0, 2.0)]
         assert costs == sorted(costs, reverse=True) and len(set(costs)) == 5, name
         value, terms = cost_of(name, r())
