@@ -53,23 +53,6 @@ def untuned_over_ros(experiment: int, episode_s: float, max_learning_s: float, w
             rclpy.shutdown()
 
 
-def in_process(experiment: int, genes: dict, fixed: dict, episode_s: float, max_learning_s: float):
-    """The same episode in this process (experiment 3: the network learned once, as its workers do)."""
-    from nao_cpg import cpg, model
-    from nao_cpg.cpg.teach import teaching_signal
-    from nao_cpg.files import package_file
-    from nao_cpg.ga.episode import run_episode, run_walker_episode
-    from nao_cpg.sim import NaoSim
-
-    signal = teaching_signal(package_file("data/reference_walk"), model.LEG_JOINTS)
-    with NaoSim() as sim:
-        if experiment != 3:
-            return run_episode(sim, signal, genes, episode_s, max_learning_s)
-        net, _ = cpg.learn(signal.t, signal.q, fundamental_hz=signal.fundamental_hz, joints=signal.joints,
-                           stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
-        return run_walker_episode(sim, net, genes, episode_s, fixed)
-
-
 _WORKER: dict = {}
 
 
@@ -95,6 +78,17 @@ def _episode(genes: dict):
             return run_walker_episode(_WORKER["sim"], _WORKER["net"], genes, episode_s, fixed, condition)
         return run_episode(_WORKER["sim"], _WORKER["signal"], genes, episode_s, max_learning_s, condition)
     return run_conditions(_WORKER["robust"], under) if _WORKER["robust"] else under(None)
+
+
+def in_process(experiment: int, genes: dict, fixed: dict, episode_s: float, max_learning_s: float):
+    """The same episode in this process, set up as the in-process run's workers are (experiment 3: the
+    network learned once)."""
+    _init_worker(experiment, fixed, episode_s, max_learning_s, ())
+    try:
+        return _episode(genes)
+    finally:
+        _WORKER.pop("sim").close()
+        _WORKER.clear()
 
 
 def run_in_process(args, out: Path) -> Path:

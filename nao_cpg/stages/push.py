@@ -46,7 +46,6 @@ from nao_cpg.geometry import PUSH_DIRECTIONS
 from nao_cpg.progress import tracked
 from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
 
-DIRECTIONS = PUSH_DIRECTIONS
 #: Default impulse levels (N*s): on the reference CPG 100 % survival at 1 N*s, 0 % at 4 N*s (3 x 20
 #: trials each), 45-70 % at 2.5 N*s (see push.yaml's half_survival_ns).
 IMPULSES_NS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
@@ -212,7 +211,7 @@ def _trial(spec: tuple) -> PushTrial:
         if k != push_tick:
             return
         _, _, at_push["heading"] = torso_pose(sim)
-        a = at_push["heading"] + DIRECTIONS[direction]
+        a = at_push["heading"] + PUSH_DIRECTIONS[direction]
         at_push["time"] = sim.time
         at_push["phase"] = float((net.theta0[ref] / (2 * math.pi)) % 1.0)
         sim.push([impulse / push_s * math.cos(a), impulse / push_s * math.sin(a), 0.0], push_s)
@@ -234,9 +233,9 @@ def _check_args(impulses_ns, directions, trials, push_s) -> tuple[list, list]:
     if len(set(impulses)) != len(impulses):
         raise StageError(f"impulses_ns has repeated levels: {impulses_ns!r}")
     directions = list(directions)
-    bad = [d for d in directions if d not in DIRECTIONS]
+    bad = [d for d in directions if d not in PUSH_DIRECTIONS]
     if not directions or bad or len(set(directions)) != len(directions):
-        raise StageError(f"directions must be distinct names from {list(DIRECTIONS)}, got {directions!r}")
+        raise StageError(f"directions must be distinct names from {list(PUSH_DIRECTIONS)}, got {directions!r}")
     if isinstance(trials, bool) or int(trials) != trials or trials < 1:
         raise StageError(f"trials must be an integer >= 1, got {trials!r}")
     if not (math.isfinite(push_s) and push_s > 0):
