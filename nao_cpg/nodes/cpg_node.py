@@ -336,7 +336,7 @@ class CpgNode(Node):
         self.target, self.wz = None, 0.0  # the walker's inputs back to neutral: the learned gait
         return True, "the network is back in its learned state" if self.learned is not None else "nothing learned"
 
-    # imu and fsr come raw, as joint_states does: as message objects they cost cpg_node a third of its tick
+    # imu and fsr come raw, as joint_states does (as message objects: 1.02 against 0.95 core-s a 20 s episode)
     def _on_imu(self, data: bytes) -> None:
         try:
             (sec, nanosec), q, w = cdr.read_imu(data)

@@ -1,6 +1,7 @@
 """sim_node: the pybullet NAO as a ROS 2 node (topics, services and parameters: see docs/contract.md)."""
 from __future__ import annotations
 
+import math
 import struct
 import time
 
@@ -176,9 +177,9 @@ class SimNode(Node):
         if 0.0 < t < self.reset_stamp - 1e-9:
             return  # stamped before the last reset_simulation: of the episode before it
         force = m.push_force(msg, yaw_of_quaternion(*self.sim.torso().orientation))
-        duration = self.sim.push(force, self.push_s)
-        self.get_logger().info(f"push of {float((force ** 2).sum()) ** 0.5:.1f} N for {duration:g} s "
-                               f"({float((force ** 2).sum()) ** 0.5 * duration:.2f} N*s) at t={self.state_stamp:.3f} s")
+        duration, size = self.sim.push(force, self.push_s), math.hypot(*force)
+        self.get_logger().info(f"push of {size:.1f} N for {duration:g} s ({size * duration:.2f} N*s) "
+                               f"at t={self.state_stamp:.3f} s")
 
     def _reject(self, why: str) -> None:
         reason = m.brief(why)
