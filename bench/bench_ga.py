@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import math
 import os
 import shutil
@@ -68,10 +69,11 @@ def _init_worker(experiment: int, fixed: dict, episode_s: float, max_learning_s:
                                       stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
 
 
-def _episode(genes: dict):
+def _episode(genes: dict, episode_s: float | None = None):
     from nao_cpg.ga.conditions import run_conditions
     from nao_cpg.ga.episode import run_episode, run_walker_episode
-    experiment, fixed, episode_s, max_learning_s = _WORKER["args"]
+    experiment, fixed, run_episode_s, max_learning_s = _WORKER["args"]
+    episode_s = run_episode_s if episode_s is None else episode_s
 
     def under(condition):
         if experiment == 3:
@@ -98,11 +100,12 @@ def run_in_process(args, out: Path) -> Path:
     from nao_cpg.stages import process_pool
     run = ga_run({"experiment": args.experiment, "population": args.population, "generations": args.generations,
                   "episode_s": args.episode_s, "max_learning_s": args.max_learning_s, "optimizer": args.optimizer,
-                  "objective": args.objective})
+                  "objective": args.objective, "validate_top": args.validate_top, "validate_s": args.validate_s})
     with process_pool(args.workers, _init_worker, (args.experiment, run.fixed, args.episode_s,
                                                    args.max_learning_s, run.robust)) as pool:
-        run_ga(run.settings, lambda batch: list(pool.map(_episode, batch)), out, fixed=run.fixed,
-               conditions=run.conditions)
+        def walk(batch: list[dict], episode_s: float | None = None) -> list:
+            return list(pool.map(functools.partial(_episode, episode_s=episode_s), batch))
+        run_ga(run.settings, walk, out, fixed=run.fixed, conditions=run.conditions, validation=run.validation(walk))
     return out
 
 
@@ -125,6 +128,8 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--episode-s", type=float, default=20.0)
     ap.add_argument("--max-learning-s", type=float, default=150.0)
+    ap.add_argument("--validate-top", type=int, default=5, help="the best N walk --validate-s at the end")
+    ap.add_argument("--validate-s", type=float, default=60.0)
     ap.add_argument("--output", default="/tmp/bench_ga")
     ap.add_argument("--skip-ga", action="store_true", help="only the episode costs")
     ap.add_argument("--in-process", action="store_true", help="the run's episodes in worker processes, no ROS")
@@ -150,7 +155,8 @@ def main() -> None:
     else:
         ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
                               generations=args.generations, episode_s=args.episode_s, seed=0,
-                              max_learning_s=args.max_learning_s, optimizer=args.optimizer, objective=args.objective)
+                              max_learning_s=args.max_learning_s, optimizer=args.optimizer, objective=args.objective,
+                              validate_top=args.validate_top, validate_s=args.validate_s)
     wall = time.perf_counter() - wall
     with open(ga_dir / "individuals.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -168,6 +174,15 @@ def main() -> None:
     print(f"best / initial population's best ({dist(initial):.3f} m) = {dist(best) / max(dist(initial), 1e-9):.2f} "
           f"(target >= 1.5); best / untuned CPG ({ros.distance_m:.3f} m) = "
           f"{dist(best) / max(ros.distance_m, 1e-9):.2f}")
+    validation = ga_dir / "validation.csv"
+    if validation.exists():
+        with open(validation, newline="") as f:
+            for row in csv.DictReader(f):
+                print(f"validation {row['rank']}: " + ", ".join(f"{n} {float(row[n]):.4g}" for n in names) +
+                      f"; {float(row['episode_s']):g} s: {float(row['distance_m']):.3f} m, {row['speed_m_s']} m/s, "
+                      f"fell {row['fell']}")
+        print("best.yaml (the best validation walk without a fall): "
+              + next(line for line in (ga_dir / "best.yaml").read_text().splitlines() if "validated" in line))
     print(f"log {ga_dir / 'individuals.csv'}; plot {ga_dir / 'fitness.png'}; best params {ga_dir / 'best.yaml'}")
 
 

@@ -50,7 +50,8 @@ def _learn(args) -> int:
 def _ga_options(args: argparse.Namespace) -> dict:
     """The ga subcommand's arguments as run_ga_stage / prepare_ga take them (besides the output)."""
     return {k: getattr(args, k) for k in ("experiment", "workers", "population", "generations", "episode_s", "seed",
-                                          "objective", "max_learning_s", "optimizer", "conditions")}
+                                          "objective", "max_learning_s", "optimizer", "conditions", "validate_top",
+                                          "validate_s")}
 
 
 def _ga(args) -> int:
@@ -125,8 +126,9 @@ def _push(args) -> int:
 
 
 #: The demo's GA budget (finishes in a few minutes on 2 cores); --thesis-ga: the thesis' size.
-DEMO_GA = {"experiment": 2, "population": 6, "generations": 2, "episode_s": 10.0}
-THESIS_GA = {"experiment": 2, "population": 30, "generations": 20, "episode_s": 20.0}
+DEMO_GA = {"experiment": 2, "population": 6, "generations": 2, "episode_s": 10.0, "validate_top": 2, "validate_s": 20.0}
+THESIS_GA = {"experiment": 2, "population": 30, "generations": 20, "episode_s": 20.0, "validate_top": 5,
+             "validate_s": 60.0}
 DEMO_TERRAIN = {"trials": 1, "gaits": ["reference", "cpg"]}
 DEMO_PUSH = {"trials": 2, "impulses": [1.0, 2.5, 4.0], "directions": ["forward", "backward", "lateral"]}
 
@@ -356,6 +358,10 @@ def _add_ga(sub) -> None:
     g.add_argument("--conditions", nargs="+", default=None, metavar="NAME",
                    help="the robust objectives' conditions (default flat push_backward incline_up_6)")
     g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
+    g.add_argument("--validate-top", type=int, default=5, metavar="N",
+                   help="the best N genes walk --validate-s after the last generation; best.yaml gets the best "
+                        "of them that did not fall (0: the lowest cost; default 5)")
+    g.add_argument("--validate-s", type=float, default=60.0, help="sim seconds of each validation walk (default 60)")
     _add_domain_id(g)
     g.set_defaults(func=_ga)
 

@@ -16,7 +16,7 @@ from test_ga import synthetic
 
 NAO_CPG = Path(sys.executable).parent / "nao-cpg"
 OUTPUT_COMMANDS = ["ga", "learn", "record", "demo", "walk", "terrain", "push", "calibrate", "report"]
-SMALL_GA = ["--population", "4", "--generations", "1", "--episode-s", "5"]
+SMALL_GA = ["--population", "4", "--generations", "1", "--episode-s", "5", "--validate-top", "0"]
 
 
 def nao_cpg(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
@@ -106,7 +106,9 @@ BAD_GA = [(["--population", "-3"], ["GaSettings.population", "got -3"]),
           (["--episode-s", "0"], ["episode_s must be a number > 0"])]
 BAD_GA_ONLY = [(["--max-learning-s", "-1"], ["max_learning_s must be a number > 0"]),
                (["--objective", "speed"], ["GaSettings.objective", "thesis"]),
-               (["--workers", "0"], ["workers must be an integer >= 1"])]
+               (["--workers", "0"], ["workers must be an integer >= 1"]),
+               (["--validate-top", "-1"], ["validate_top must be an integer >= 0"]),
+               (["--validate-s", "0"], ["validate_s must be a number > 0"])]
 
 
 @pytest.mark.parametrize("command, args, words", [("ga", *bad) for bad in BAD_GA + BAD_GA_ONLY]

@@ -508,3 +508,72 @@ def test_a_robust_run_walks_its_conditions_and_keeps_them_in_the_checkpoint(tmp_
     assert json.loads((tmp_path / "checkpoint.json").read_text())["conditions"]["robust"] == list(DEFAULT)
     with pytest.raises(ga.CheckpointError, match="robust"):  # another set of conditions is another run
         run_ga(s, evaluate, tmp_path, log=quiet, fixed=run.fixed, conditions={**run.conditions, "robust": ["flat"]})
+
+
+# ------------------------------------------------------------------------------ validation
+def long_walks(fragile: set, calls: list):
+    """Episodes of ``episode_s``: the synthetic gait walks on at its speed; the genes in ``fragile``
+    walk farther but fall at 80 % of the walk."""
+    def walk(batch, episode_s):
+        calls.append([tuple(g.values()) for g in batch])
+        out = []
+        for g, r in zip(batch, synthetic(batch)):
+            falls = tuple(g.values()) in fragile
+            out.append(EpisodeResult(distance_m=r.distance_m * episode_s / (5.0 if falls else 10.0), fell=falls,
+                                     duration_s=0.8 * episode_s if falls else episode_s))
+        return out
+    return walk
+
+
+def test_validation_walks_the_best_longer_and_best_yaml_gets_the_best_that_did_not_fall(straight, tmp_path):
+    import shutil
+    from nao_cpg.ga.validation import Validation
+    res, out, _ = straight
+    shutil.copytree(out, tmp_path, dirs_exist_ok=True)
+    best_key = tuple(res.best_genes.values())
+    calls: list = []
+    walk = long_walks({best_key}, calls)
+    ev = Counting()
+    got = run_ga(EXPERIMENTS[1], ev, tmp_path, log=quiet, validation=Validation(lambda b: walk(b, 60.0), 5, 60.0))
+    assert ev.calls == 0  # the finished run is not run again: only its best walk again
+    assert len(calls) == 1 and len(calls[0]) == 5 and calls[0][0] == best_key  # one batch, best first
+    assert [v.key for v in got.validation] == calls[0]
+    assert got.validation[0].result.fell and got.validated is got.validation[1]  # the best by 20 s fell
+    assert got.best_genes == dict(zip(("epsilon", "eta"), calls[0][1]))
+    params = yaml.safe_load((tmp_path / "best.yaml").read_text())["/**"]["ros__parameters"]
+    assert params == got.best_genes
+    assert "# validated: 60 s walked" in (tmp_path / "best.yaml").read_text()
+    with open(tmp_path / "validation.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert [int(r["fell"]) for r in table] == [1, 0, 0, 0, 0]
+    assert all(float(r["episode_s"]) == 60.0 for r in table)
+    assert float(table[1]["speed_m_s"]) == pytest.approx(got.validated.result.distance_m / 60.0, abs=1e-4)
+    # re-reported: the walks are read back, not walked again; another length walks again
+    again = run_ga(EXPERIMENTS[1], Counting(), tmp_path, log=quiet,
+                   validation=Validation(lambda b: walk(b, 60.0), 5, 60.0))
+    assert len(calls) == 1 and again.best_genes == got.best_genes
+    run_ga(EXPERIMENTS[1], Counting(), tmp_path, log=quiet, validation=Validation(lambda b: walk(b, 30.0), 5, 30.0))
+    assert len(calls) == 2
+
+
+def test_when_every_validation_walk_falls_the_lowest_cost_of_them_wins(straight, tmp_path):
+    import shutil
+    from nao_cpg.ga.validation import Validation, candidates
+    res, out, _ = straight
+    shutil.copytree(out, tmp_path, dirs_exist_ok=True)
+    ckpt = json.loads((tmp_path / "checkpoint.json").read_text())
+    cost = {tuple(e["genes"]): cost_of("thesis", EpisodeResult.from_dict(e["result"]))[0] for e in ckpt["evaluated"]}
+    top = candidates(cost, 3)
+    walk = long_walks(set(top), [])
+    validation = Validation(lambda b: walk(b, 60.0), 3, 60.0)
+    got = run_ga(EXPERIMENTS[1], Counting(), tmp_path, log=quiet, validation=validation)
+    assert all(v.result.fell for v in got.validation)
+    assert got.validated.key == min(top, key=lambda k: 1 / (walk([dict(zip(("epsilon", "eta"), k))], 60.0)[0]
+                                                            .distance_m + 0.01))
+
+
+@pytest.mark.parametrize("top, episode_s", [(0, 60.0), (True, 60.0), (2, 0.0), (2, float("nan"))])
+def test_a_bad_validation_is_refused(top, episode_s):
+    from nao_cpg.ga.validation import Validation
+    with pytest.raises(ValueError, match="validation needs"):
+        Validation(lambda b: [], top, episode_s)

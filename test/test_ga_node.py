@@ -18,7 +18,7 @@ from nao_cpg.stages.ga import start_workers
 
 pytestmark = pytest.mark.graph
 SETTINGS = {"experiment": 1, "population": 4, "generations": 2, "episode_s": 4.0, "seed": 3,
-            "max_learning_s": 40.0, "call_timeout_s": 20.0, "stall_s": 10.0}
+            "max_learning_s": 40.0, "call_timeout_s": 20.0, "stall_s": 10.0, "validate_top": 0}
 RUN_TIMEOUT = 400.0  # wall s
 
 
@@ -168,7 +168,8 @@ def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module
     cpg_node learns the network once and walks every episode with the genes it is given."""
     graph, out = module_graph, tmp_path / "cmaes"
     names = start_workers(graph, 1, "", tmp_path, prefix="e")
-    values = {**SETTINGS, "experiment": 3, "optimizer": "cmaes", "generations": 1, "episode_s": 3.0}
+    values = {**SETTINGS, "experiment": 3, "optimizer": "cmaes", "generations": 1, "episode_s": 3.0,
+              "validate_top": 2, "validate_s": 5.0}
     ga = graph.start("ga_node", params={**values, "workers": names, "output_dir": str(out)}, log="ga_node_e3")
     if not ros_node.spin_until(lambda: ga.poll() is not None, RUN_TIMEOUT):
         pytest.fail(f"ga_node did not finish within {RUN_TIMEOUT} s")
@@ -178,12 +179,22 @@ def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module
     assert len(rows) == 8 and all(r["evaluated"] == "1" and r["worker"] == "/e0" for r in rows)
     assert len({tuple(r[g] for g in genes) for r in rows}) == 8  # CMA-ES samples: every one new
     assert len({r["distance_m"] for r in rows}) > 1  # the genes change the walk
+    # the best two walked 5 s again; best.yaml holds the better of those that did not fall
+    with open(out / "validation.csv", newline="") as f:
+        walked = list(csv.DictReader(f))
+    by_cost = sorted(rows, key=lambda r: float(r["cost"]))
+    assert [tuple(r[g] for g in genes) for r in walked] == [tuple(r[g] for g in genes) for r in by_cost[:2]]
+    for long, short in zip(walked, by_cost):
+        assert float(long["episode_s"]) == 5.0
+        if long["fell"] == "0":  # 5 s of the same walk: farther than its 3 s
+            assert float(long["duration_s"]) == pytest.approx(5.0, abs=0.011)
+            assert float(long["distance_m"]) > float(short["distance_m"]), (long, short)
+    best = min([r for r in walked if r["fell"] == "0"] or walked, key=lambda r: float(r["cost"]))
     params = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
-    best = min(rows, key=lambda r: float(r["cost"]))
     assert all(params[g] == float(best[g]) for g in genes)
     assert (params["body_tau"], params["heading_kp"], params["lookahead_s"]) == (4.0, 1.0, 0.0)
     log = graph.log("e0_cpg_node")
-    assert log.count("oscillators from") == 1 and log.count("already, with these parameters") == 7, log[-2000:]
+    assert log.count("oscillators from") == 1 and log.count("already, with these parameters") == 9, log[-2000:]
 
 
 def test_a_robust_episode_over_ros_walks_each_condition_on_its_worker_and_repeats(module_graph, tmp_path):

@@ -23,7 +23,9 @@ generators (docs/environment.md, pygad). The checkpoint saves both states at the
 
 Output folder (plain data only; nothing in it can run code when loaded): individuals.csv and
 checkpoint.json (nao_cpg.ga.checkpoint), and at the end
-  best.yaml        the best genes as a ROS 2 params file (/**: ros__parameters: ...)
+  validation.csv   with a ``Validation``: the best genes walked longer (nao_cpg.ga.validation)
+  best.yaml        the best genes as a ROS 2 params file (/**: ros__parameters: ...): with a
+                   ``Validation``, the best of the long walks, else the run's lowest cost
   fitness.png      best/mean/worst cost per generation (thesis Fig. 5.2.1/5.2.2; nao_cpg.figures.fitness)
 """
 from __future__ import annotations
@@ -32,6 +34,7 @@ import csv
 import dataclasses
 import io
 import logging
+import math
 import os
 import time
 from dataclasses import dataclass
@@ -49,6 +52,7 @@ from .checkpoint import (CHECKPOINT, INDIVIDUALS, CheckpointError, append_indivi
                          truncate_individuals, write_checkpoint)
 from .objectives import EpisodeResult, cost_of
 from .settings import GaSettings
+from .validation import Validated, Validation, validate
 
 BEST = "best.yaml"
 PLOT = "fitness.png"
@@ -80,6 +84,9 @@ class Progress:
 
 @dataclass
 class GaResult:
+    """The run's outcome: ``best_*`` what best.yaml holds (its cost and result in the run's episodes);
+    ``validation``: the best genes' long walks, best first by the run's cost (empty without one), of
+    which ``validated`` is best.yaml's."""
     best_genes: dict[str, float]
     best_cost: float
     best_result: EpisodeResult
@@ -87,6 +94,8 @@ class GaResult:
     history: list[GenerationStats]
     evaluations: int  # episodes run in total (over all resumes)
     output_dir: Path
+    validation: list[Validated] = dataclasses.field(default_factory=list)
+    validated: Validated | None = None
 
 
 # ------------------------------------------------------------------------------ the run
@@ -213,15 +222,24 @@ class _Run:
         self.recorded = int(ckpt["generation"])
 
     # -- final outputs
-    def result(self) -> GaResult:
+    def result(self, validation: Validation | None = None) -> GaResult:
         best_key = min(self.cost, key=self.cost.__getitem__)  # first seen wins a tie
+        validated, walked = None, []
+        if validation is not None and math.isfinite(self.cost[best_key]):
+            validated, walked = validate(self.out, self.s.genes, self.s.objective, self.cost, validation, self.log)
+            best_key = validated.key
         best_gen = first_generation_of(self.out, self.s.genes, best_key)
         best = GaResult(dict(zip(self.s.genes, best_key)), self.cost[best_key], self.cache[best_key], best_gen,
-                        list(self.history), self.evaluations, self.out)
+                        list(self.history), self.evaluations, self.out, walked, validated)
         params = {"/**": {"ros__parameters": {**self.fixed, **best.best_genes}}}
         header = (f"# nao_cpg GA best: objective {self.s.objective}, cost {best.best_cost!r}, "
                   f"distance {best.best_result.distance_m:.4f} m, fell {best.best_result.fell}, "
                   f"generation {best_gen}, seed {self.s.seed}\n")
+        if validated is not None:
+            rank = walked.index(validated)
+            header += (f"# validated: {validation.episode_s:g} s walked {validated.result.distance_m:.4f} m, "
+                       f"fell {validated.result.fell} (number {rank + 1} of the best {len(walked)} by the run's "
+                       f"cost; validation.csv)\n")
         write_atomic(self.out / BEST, header + yaml.safe_dump(params, sort_keys=False))
         fitness_figure(self.history, self.s, self.out / PLOT)
         return best
@@ -273,7 +291,8 @@ def _make_ga(s: GaSettings, run: _Run, num_generations: int, initial_population:
 
 def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLike,
            log: Callable[[str], Any] = print, fixed: dict[str, Any] | None = None,
-           conditions: dict[str, Any] | None = None, progress: Callable[[Progress], Any] | None = None) -> GaResult:
+           conditions: dict[str, Any] | None = None, progress: Callable[[Progress], Any] | None = None,
+           validation: Validation | None = None) -> GaResult:
     """Evolve ``settings.genes`` with ``evaluate`` scoring each generation's new individuals.
 
     ``evaluate(genes_batch)`` gets a list of {gene name: value} (only individuals never evaluated
@@ -286,6 +305,8 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
     ``generations`` may grow: see ``resumable``, whose CheckpointError names what does not match or
     is damaged), and gives the same generations as an uninterrupted run; a finished run is just
     re-reported, or extended to more generations. ``progress`` gets a ``Progress`` after each generation.
+    ``validation``: after the last generation the best genes walk longer and best.yaml gets the best
+    of those walks (nao_cpg.ga.validation); a re-reported run reuses the walks validation.csv holds.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -305,7 +326,7 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
         g = run.recorded
         if g >= settings.generations:
             log(f"{out}: the run finished already (generation {g}); more --generations extend it")
-            return run.result()
+            return run.result(validation)
         if g >= ckpt["settings"].get("generations", settings.generations):
             log(f"{out}: extending the finished run from generation {g} to {settings.generations}")
         else:
@@ -318,7 +339,7 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
         _evolve_cmaes(settings, run, run.recorded)
     else:
         ga.run()
-    return run.result()
+    return run.result(validation)
 
 
 def _evolve_cmaes(s: GaSettings, run: _Run, done: int) -> None:

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 from nao_cpg.model import LEG_JOINTS
 
 from . import conditions
-from .objectives import OBJECTIVES, ROBUST
+from .objectives import OBJECTIVES, ROBUST, EpisodeResult
 from .settings import EXPERIMENTS, GaSettings
+from .validation import Validation
 
 PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("experiment", 1, "thesis experiment 1 (epsilon, eta) or 2 (+ gamma, mu); 3: the walker's inputs and "
@@ -29,6 +30,9 @@ PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("objective", "thesis", f"one of {', '.join(OBJECTIVES)}"),
     ("mutation_kind", "redraw", "redraw (pygad with a gene space) or nudge"),
     ("episode_s", 20.0, "sim seconds per episode (fewer if it falls)"),
+    ("validate_top", 5, "after the last generation the best N distinct genes walk validate_s, and best.yaml "
+                        "gets the best of them that did not fall (0 = off: the lowest cost)"),
+    ("validate_s", 60.0, "sim seconds of each validation walk"),
     ("conditions", [""], f"the robust objectives' conditions, each genes walked under every one "
                          f"(['']: {', '.join(conditions.DEFAULT)}); of {', '.join(conditions.CONDITIONS)}"),
     ("joints", list(LEG_JOINTS), "the joints the CPG drives (thesis: the 10 leg joints)"),
@@ -66,6 +70,15 @@ class GaRun:
     fixed: dict[str, Any]  # the cpg_node parameters every episode sets besides the genes
     parameters: dict[str, Any]  # what it was made of, every name of PARAMETERS: ga_node's parameters
     robust: tuple[str, ...] = ()  # the conditions each genes is walked under (a robust objective's)
+    validate_top: int = 0  # the best genes walked validate_s before best.yaml is written (0: none)
+    validate_s: float = 60.0
+
+    def validation(self, walk: Callable[[list[dict[str, float]], float], Sequence[EpisodeResult]]) -> Validation | None:
+        """The run's validation with ``walk(genes_batch, episode_s)`` (the run's evaluate, of another
+        length), or None when ``validate_top`` is 0."""
+        if not self.validate_top:
+            return None
+        return Validation(lambda batch: walk(batch, self.validate_s), self.validate_top, self.validate_s)
 
     @property
     def conditions(self) -> dict[str, Any]:
@@ -91,10 +104,13 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
         pairs = [(ranges[2 * k], ranges[2 * k + 1]) for k in range(len(genes))]
     else:
         raise ValueError(f"experiment must be 0, 1, 2 or 3, got {experiment!r}")
-    for name in ("episode_s", "max_learning_s"):
+    for name in ("episode_s", "max_learning_s", "validate_s"):
         x = v[name]
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
             raise ValueError(f"{name} must be a number > 0, got {x!r}")
+    top = v["validate_top"]
+    if isinstance(top, bool) or not isinstance(top, int) or top < 0:
+        raise ValueError(f"validate_top must be an integer >= 0, got {top!r}")
     joints = v["joints"]
     if isinstance(joints, str) or not joints or not all(isinstance(j, str) and j for j in joints):
         raise ValueError(f"joints must name one or more joints, got {joints!r}")
@@ -110,4 +126,4 @@ def ga_run(values: Mapping[str, Any]) -> GaRun:
                          f"not {settings.objective}'s")
     else:
         robust = ()
-    return GaRun(settings, float(v["episode_s"]), fixed, v, robust)
+    return GaRun(settings, float(v["episode_s"]), fixed, v, robust, top, float(v["validate_s"]))

@@ -322,7 +322,9 @@ class WorkerPool:
         self.robust = tuple(robust)
         self.dropped: list[str] = []
 
-    def evaluate(self, batch: list[dict]) -> list[EpisodeResult]:
+    def evaluate(self, batch: list[dict], episode_s: float | None = None) -> list[EpisodeResult]:
+        """One episode of each genes in ``batch`` (of ``episode_s``, default the pool's), in order."""
+        episode_s = self.episode_s if episode_s is None else episode_s
         todo: queue.Queue = queue.Queue()
         for k, genes in enumerate(batch):
             todo.put((k, genes, 0))
@@ -337,7 +339,7 @@ class WorkerPool:
                 except queue.Empty:
                     return
                 try:
-                    results[k] = worker.episode(genes, self.episode_s, self.fixed, self.robust)
+                    results[k] = worker.episode(genes, episode_s, self.fixed, self.robust)
                 except WorkerError as exc:
                     with lock:
                         self.workers.remove(worker)

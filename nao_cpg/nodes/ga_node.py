@@ -70,7 +70,8 @@ class GaNode(Node):
         log.info(f"GA over {self.settings.genes} on workers {self.workers}, {self.settings.population} x "
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
         result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
-                           conditions=self.ga_run.conditions, progress=self.report)
+                           conditions=self.ga_run.conditions, progress=self.report,
+                           validation=self.ga_run.validation(self.pool.evaluate))
         last = result.history[-1] if result.history else None
         self.report(ga.Progress(self.settings.generations, self.settings.generations, result.best_cost,
                                 last.mean_cost if last else result.best_cost, result.evaluations, 0.0,
@@ -78,7 +79,10 @@ class GaNode(Node):
         # its readers (``ros2 topic echo``) hold the last word before the node ends
         self.pub_progress.wait_for_all_acked(Duration(seconds=2.0))
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
-        log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m) "
+        v = result.validated
+        fell = v is not None and v.result.fell
+        walked = f"; {v.result.duration_s:g} s walked {v.result.distance_m:.3f} m, fell {fell}" if v is not None else ""
+        log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m{walked}) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")
         return result
 

@@ -44,8 +44,8 @@ def start_workers(graph: NodeGraph, n: int, teach_bag: str, model_dir: Path, pre
 
 def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
                generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
-               max_learning_s: float = 150.0, optimizer: str = "ga",
-               conditions: list[str] | None = None) -> tuple[ga.GaRun, Path, int]:
+               max_learning_s: float = 150.0, optimizer: str = "ga", conditions: list[str] | None = None,
+               validate_top: int = 5, validate_s: float = 60.0) -> tuple[ga.GaRun, Path, int]:
     """What the stage checks before it starts a process: (the run, the GA's folder ``<output>/ga``,
     the worker count). The GA parameters go through ga_node's own check (``ga.ga_run``); a
     checkpoint in the folder must be one this run resumes. InputError / ResumeError naming the problem."""
@@ -53,7 +53,8 @@ def prepare_ga(output: str | Path, experiment: int = 1, workers: int | None = No
         run = ga.ga_run({"experiment": experiment, "population": population, "generations": generations,
                          "episode_s": float(episode_s), "seed": seed, "objective": objective,
                          "max_learning_s": float(max_learning_s), "optimizer": optimizer,
-                         "conditions": list(conditions or [""])})
+                         "conditions": list(conditions or [""]), "validate_top": validate_top,
+                         "validate_s": float(validate_s)})
     except ValueError as exc:
         raise InputError(str(exc)) from None
     n = (os.cpu_count() or 1) if workers is None else workers
@@ -96,13 +97,14 @@ def _ga_node_failed(returncode: int, lines: list[str], log_path: Path) -> StageE
 def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = None, population: int = 30,
                  generations: int = 20, episode_s: float = 20.0, seed: int = 0, objective: str = "thesis",
                  max_learning_s: float = 150.0, teach_bag: str | None = None, domain_id: int | None = None,
-                 log=print, optimizer: str = "ga", conditions: list[str] | None = None) -> Path:
+                 log=print, optimizer: str = "ga", conditions: list[str] | None = None, validate_top: int = 5,
+                 validate_s: float = 60.0) -> Path:
     """Run the GA (see the module doc); returns the GA's output folder. Checks everything it can
     (``prepare_ga``) before it starts a process."""
     from nao_cpg.stages.learn import default_teach_bag
 
     run, ga_dir, n = prepare_ga(output, experiment, workers, population, generations, episode_s, seed, objective,
-                                max_learning_s, optimizer, conditions)
+                                max_learning_s, optimizer, conditions, validate_top, validate_s)
     bag = str(teach_bag or default_teach_bag(Path(output)))
     with NodeGraph(domain_id=domain_id, workdir=ga_dir / "graph") as graph:
         log(f"[ga] experiment {experiment} ({optimizer}): {population} x {generations}, episodes of {episode_s} s, "
@@ -119,7 +121,7 @@ def run_ga_stage(output: str | Path, experiment: int = 1, workers: int | None = 
                 lines, offset = _new_lines(log_path, offset)
                 said += lines
                 for line in lines:
-                    if any(w in line for w in ("generation", "best", "dropped", "resum", "extending")):
+                    if any(w in line for w in ("generation", "best", "dropped", "resum", "extending", "validation")):
                         log(f"[ga] {_text(line)}")
                     done = re.search(r"generation (\d+)/\d+:", line)
                     if done:

@@ -215,8 +215,29 @@ def _ga_section(o: StageOutputs) -> list[str]:
     if o.best_params is not None:
         genes = o.best_params
         lines += ["", "Best: " + ", ".join(f"{g} {genes[g]:.4g}" for g in s["genes"] if g in genes)
-                  + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."]
+                  + " (`ga/best.yaml`: `cpg_node --ros-args --params-file ga/best.yaml`)."
+                  + _validation_text(out / "ga")]
     return lines + [""] + _figures(out, [out / "ga" / "fitness.png"])
+
+
+def _validation_text(folder: Path) -> str:
+    """What validation.csv says of a run's best genes walked longer (nao_cpg.ga.validation), or ""."""
+    import csv
+
+    from nao_cpg.ga.validation import VALIDATION
+    try:
+        with open(folder / VALIDATION, newline="") as f:
+            rows = list(csv.DictReader(f))
+        best = read_params_file(folder / "best.yaml")
+        genes = [k for k in rows[0] if k not in ("rank", "run_cost", "episode_s", "distance_m", "fell", "duration_s",
+                                                 "speed_m_s", "cost", "result")]
+        walks = "; ".join(f"{float(r['speed_m_s']):.3f} m/s" + (f", fell at {float(r['duration_s']):.1f} s"
+                                                                 if r["fell"] == "1" else "") for r in rows)
+        held = next(int(r["rank"]) + 1 for r in rows if all(float(r[g]) == best.get(g) for g in genes))
+    except (OSError, KeyError, IndexError, ValueError, StopIteration):
+        return ""
+    return (f" Validated: the best {len(rows)} by the run's cost walked {float(rows[0]['episode_s']):g} s each "
+            f"({walks}); best.yaml holds number {held}, the best that did not fall (`validation.csv`).")
 
 
 #: run folders beside the thesis' ga/ (``nao_cpg.stages.ga.run_folder``): label, folder, the GA run of the
@@ -244,9 +265,11 @@ def _optimizers_section(o: StageOutputs) -> list[str]:
         s = ckpt["settings"]
         best = min(ckpt["evaluated"], key=lambda e: _cost(s, e))  # a diverged episode costs inf
         text = (f"Genes {', '.join(s['genes'])}; population {s['population']}, {s['generations']} generations after "
-                f"the first, seed {s['seed']}, objective {s['objective']}; {ckpt['evaluations']} episodes. Best: "
+                f"the first, seed {s['seed']}, objective {s['objective']}; {ckpt['evaluations']} episodes. "
+                "Best by the run's cost: "
                 + ", ".join(f"{g} {v:.4g}" for g, v in zip(s["genes"], best["genes"]))
-                + f": {best['result']['distance_m']:.3f} m (`{folder}/best.yaml`).")
+                + f": {best['result']['distance_m']:.3f} m"
+                + ("." + validated if (validated := _validation_text(out / folder)) else f" (`{folder}/best.yaml`)."))
         runs = {label.split(",")[0]: read_individuals(out / folder)}
         other = _checkpoint(out / against) if against else None
         if other is not None and (other["settings"]["genes"], other["settings"]["objective"]) == \
