@@ -2,7 +2,7 @@
 
 An objective scored over 20 s episodes cannot see a fall at 30 s, and the genes it ranks first are
 the ones pushed hardest: the fastest gait of a run is often one that falls soon after the episode's
-end (docs/ga.md, "Validation"). So after the last generation the ``top`` best distinct genes walk
+end (docs/architecture.md, "The pipeline"). So after the last generation the ``top`` best distinct genes walk
 ``episode_s`` (60 s by default) under the run's objective and conditions, and best.yaml gets the
 one that walked it best without a fall: the lowest cost over the long walk among those that did not
 fall (if all fell, the lowest cost of all).
