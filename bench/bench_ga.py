@@ -100,7 +100,8 @@ def run_in_process(args, out: Path) -> Path:
     from nao_cpg.stages import process_pool
     run = ga_run({"experiment": args.experiment, "population": args.population, "generations": args.generations,
                   "episode_s": args.episode_s, "max_learning_s": args.max_learning_s, "optimizer": args.optimizer,
-                  "objective": args.objective, "validate_top": args.validate_top, "validate_s": args.validate_s})
+                  "objective": args.objective, "validate_top": args.validate_top, "validate_s": args.validate_s,
+                  "conditions": args.conditions or [""]})
     with process_pool(args.workers, _init_worker, (args.experiment, run.fixed, args.episode_s,
                                                    args.max_learning_s, run.robust)) as pool:
         def walk(batch: list[dict], episode_s: float | None = None) -> list:
@@ -128,6 +129,7 @@ def main() -> None:
     ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--episode-s", type=float, default=20.0)
     ap.add_argument("--max-learning-s", type=float, default=150.0)
+    ap.add_argument("--conditions", nargs="+", default=None, help="the robust objectives' (nao_cpg.ga.conditions)")
     ap.add_argument("--validate-top", type=int, default=5, help="the best N walk --validate-s at the end")
     ap.add_argument("--validate-s", type=float, default=60.0)
     ap.add_argument("--output", default="/tmp/bench_ga")
@@ -156,7 +158,7 @@ def main() -> None:
         ga_dir = run_ga_stage(ga_out, experiment=args.experiment, workers=args.workers, population=args.population,
                               generations=args.generations, episode_s=args.episode_s, seed=0,
                               max_learning_s=args.max_learning_s, optimizer=args.optimizer, objective=args.objective,
-                              validate_top=args.validate_top, validate_s=args.validate_s)
+                              validate_top=args.validate_top, validate_s=args.validate_s, conditions=args.conditions)
     wall = time.perf_counter() - wall
     with open(ga_dir / "individuals.csv", newline="") as f:
         rows = list(csv.DictReader(f))

@@ -491,6 +491,13 @@ def test_a_robust_run_walks_its_conditions_and_keeps_them_in_the_checkpoint(tmp_
     assert run.robust == DEFAULT == ("flat", "push_backward", "incline_up_6")
     assert CONDITIONS["push_backward"].push_force(0.0) == pytest.approx((-25.0, 0.0, 0.0))  # 2.5 N·s from the front
     assert CONDITIONS["incline_up_6"].sim_terrain.incline_deg == 6.0
+    from nao_cpg.stages.terrain import TERRAINS
+    for case in TERRAINS:  # a condition named after a ground of the terrain study is that ground
+        if case.name in CONDITIONS:
+            t = CONDITIONS[case.name].sim_terrain
+            field = {"incline": "incline_deg", "step": "step_height_m", "rough": "rough_amplitude_m"}.get(case.kind)
+            assert t.kind == case.kind and (field is None or getattr(t, field) == getattr(case, field))
+    assert {"step_down_1cm", "incline_up_6", "incline_down_6"} <= set(CONDITIONS)
     assert ga.ga_run({"objective": "robust_mean", "conditions": ["rough", "flat"]}).robust == ("rough", "flat")
     for values, match in (({"conditions": ["flat"]}, "are the robust objectives'"),
                           ({"objective": "robust_worst", "conditions": ["flat", "flat"]}, "distinct names"),

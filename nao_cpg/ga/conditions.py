@@ -45,10 +45,12 @@ class Condition:
         return f * math.cos(a), f * math.sin(a), 0.0
 
 
-#: the conditions a run may name; the thesis' terrain study's 6° climb and the push study's pushes of
-#: 2.5 N·s (where the untuned walker's survival falls off), 8 s into the walk
+#: the conditions a run may name: grounds of the thesis' terrain study (the 1 cm step down, the 6°
+#: slopes, each from 0.3 m ahead, sim_node's terrain_distance_m) and our rough ground, and the push
+#: study's pushes of 2.5 N·s (where the untuned walker's survival falls off), 8 s into the walk
 CONDITIONS: dict[str, Condition] = {
     "flat": Condition(),
+    "step_down_1cm": Condition(terrain={"terrain": "step", "terrain_step_height_m": -0.01}),
     "incline_up_6": Condition(terrain={"terrain": "incline", "terrain_incline_deg": 6.0}),
     "incline_down_6": Condition(terrain={"terrain": "incline", "terrain_incline_deg": -6.0}),
     "rough": Condition(terrain={"terrain": "rough", "terrain_rough_amplitude_m": 0.01, "seed": 7}),
