@@ -82,6 +82,13 @@ class Episode:
     def end(self) -> tuple[float, float, float]:
         return tick_pose(self.odometry[-1])
 
+    @property
+    def duration_s(self) -> float:
+        """From the first tick to the last, to the nanosecond of the stamps: the difference of two
+        absolute times carries their rounding (a sim 600 s on: 9 s may come out 8.999999999999998),
+        and cached results must not depend on when in the sim's life an episode ran."""
+        return round(self.t_end - self.t_start, 9)
+
 
 class EpisodeDriver:
     """The ticks of episodes on one namespace, through a GraphClient ``ros`` in it: odom (and
@@ -307,7 +314,7 @@ class RosWorker:
         finite = [m for m in walked.margins if math.isfinite(m)]  # none without cop_margin
         return EpisodeResult(
             distance_m=moved.distance_m, forward_m=moved.forward_m, lateral_m=moved.lateral_m,
-            heading_change_rad=moved.heading_change_rad, fell=walked.fell, duration_s=walked.t_end - walked.t_start,
+            heading_change_rad=moved.heading_change_rad, fell=walked.fell, duration_s=walked.duration_s,
             cop_margin_m=min(finite) if finite else None, worker=self.ns, wall_s=time.monotonic() - wall0)
 
 
