@@ -170,6 +170,21 @@ def test_learn_then_start_walks_a_metre_in_20_s_with_the_cpg_alone(cpg_graph, ro
     _set_doubles(ros, eta=eta)
     assert relearned.success and "oscillators" in relearned.message, relearned.message
     assert ros.call(Trigger, "cpg_node/learn", timeout=120.0).success  # the module's network as it was
+    # the sim computes and sends imu and fsr only to a walk whose feedback reads them (each is a message a tick)
+    def reader(topic: str) -> bool:
+        return any(e.node_name == "cpg_node" for e in ros.node.get_subscriptions_info_by_topic(topic))
+    assert not reader("/imu") and not reader("/fsr")  # the open-loop CPG walked without them
+    assert ros.call(Trigger, "unpause_physics", timeout=30.0).success  # a walk begins at the next joint_states
+    for feedback, senses in (({"body_tau": 4.0, "heading_kp": 1.0}, ("/imu",)),
+                             ({"phase_reset": 0.5}, ("/imu", "/fsr"))):
+        _set_doubles(ros, **feedback)
+        response = ros.call(Trigger, "cpg_node/start", timeout=30.0)
+        assert response.success, response.message
+        assert ros.spin_until(lambda: all(reader(t) for t in senses), 10.0), senses
+        assert reader("/fsr") == ("/fsr" in senses)
+        assert ros.call(Trigger, "cpg_node/stop", timeout=30.0).success
+    assert ros.call(Trigger, "pause_physics", timeout=30.0).success
+    _set_doubles(ros, body_tau=0.0, heading_kp=0.0, phase_reset=0.0)
 
 
 def test_autostart_without_a_model_learns_it_and_walks(graph, ros, tmp_path, module_graph):

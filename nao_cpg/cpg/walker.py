@@ -49,6 +49,14 @@ class Feedback:
         check(self.phase_reset == 0.0 or self.body_tau > 0,
               "feedback phase_reset acts on the body rhythm: it needs body_tau > 0")
 
+    @property
+    def senses(self) -> tuple[str, ...]:
+        """What this feedback reads: ``imu`` (the heading hold, the balance reflexes; ``Senses`` carries
+        it with any other), ``fsr`` (phase resetting); none for the open-loop CPG and the body rhythm alone."""
+        fsr = self.phase_reset > 0
+        imu = fsr or self.heading_kp > 0 or self.balance_pitch > 0 or self.balance_roll > 0
+        return ("imu",) * imu + ("fsr",) * fsr
+
 
 #: the steered walker's feedback (``nao-cpg walk --course``, the studies' ``walker`` gait): one body
 #: rhythm, the heading held from the IMU, the ankles' pitch reflex (docs/cpg.md, "Feedback off and on")
@@ -59,11 +67,11 @@ STEERED = Feedback(body_tau=4.0, heading_kp=1.0, balance_pitch=0.05)
 class Senses:
     """What the walker reads each tick: ``yaw`` (rad, from the IMU orientation), ``gyro`` (3,) the
     torso's angular velocity in its own frame (rad/s), ``fsr`` (8,) the foot forces (N, left foot's
-    four first); ``age_s``: how long before the tick being planned they were measured (a controller
-    that runs ahead of the sim)."""
+    four first; None where the feedback does not read them: ``Feedback.senses``); ``age_s``: how long
+    before the tick being planned they were measured (a controller that runs ahead of the sim)."""
     yaw: float
     gyro: np.ndarray
-    fsr: np.ndarray
+    fsr: np.ndarray | None
     age_s: float = 0.0
 
 

@@ -51,6 +51,7 @@ from nao_cpg.nodes.common import (LATCHED, NEWEST, STREAM, ParameterError, Param
 #: the walker's feedback settings (``nao_cpg.cpg.walker.Feedback``) that are node parameters
 #: a balance reflex on senses this old (s) walks differently from the in-process walker (docs/cpg.md)
 LATE_REFLEX_S = 0.05
+SENSES_MATCH_S = 1.0  # the longest a start waits for the sim's imu / fsr publisher to match a new subscription
 FEEDBACK_FIELDS = ("body_tau", "heading_kp", "heading_ki", "phase_reset", "balance_pitch", "balance_roll")
 #: CpgParameters fields that are node parameters (the thesis' symbols keep their names)
 CPG_FIELDS = ("n_oscillators", "epsilon", "eta", "gamma", "mu", "tau", "coupling", "phase_reference", "init",
@@ -143,8 +144,7 @@ class CpgNode(Node):
         self.create_subscription(JointState, "joint_states", self._on_state, NEWEST, raw=True)
         self.create_subscription(Bool, "fallen", self._on_fallen, LATCHED)
         self.create_subscription(Twist, "cmd_vel", self._on_cmd_vel, 10)
-        self.create_subscription(Imu, "imu", self._on_imu, NEWEST, raw=True)
-        self.create_subscription(Float32MultiArray, "fsr", self._on_fsr, NEWEST, raw=True)
+        self.sensed: dict[str, object] = {}  # imu, fsr: subscribed once a walk's feedback reads them
         for name, call in (("learn", self.learn), ("start", self.start), ("stop", self.stop), ("reset", self.reset)):
             self.create_service(Trigger, f"~/{name}", self._service(call))
 
@@ -277,6 +277,7 @@ class CpgNode(Node):
                                walker.output)
         except ValueError as exc:
             return False, f"start failed: {exc}"
+        self._subscribe_senses(feedback.senses)
         self.ahead.reset(t)
         self.set_running(walker)
         lookahead = self.ahead.lookahead_s
@@ -285,6 +286,20 @@ class CpgNode(Node):
                                       "walker plans that far ahead of the state it answers): set lookahead_s 0 "
                                       "(lockstep) or a few ticks (real time)")
         return True, f"walking with the CPG of {len(net.joints)} joints"
+
+    def _subscribe_senses(self, names: tuple[str, ...]) -> None:
+        """Subscribe ``imu`` / ``fsr`` the first time a walk's feedback reads them (the sim computes and
+        sends only what somebody subscribes to: two of its five messages a tick for the open-loop CPG),
+        and wait (at most ``SENSES_MATCH_S``, in the walk's first joint_states, which a lockstep sim
+        waits for the answer to) until the sim's publisher is matched. The walker reads its senses only
+        after ``move_s``, so a reading that comes a few ticks after the start changes nothing."""
+        kinds = {"imu": (Imu, self._on_imu), "fsr": (Float32MultiArray, self._on_fsr)}
+        new = [n for n in names if n not in self.sensed]
+        for name in new:
+            self.sensed[name] = self.create_subscription(kinds[name][0], name, kinds[name][1], NEWEST, raw=True)
+        end = time.monotonic() + SENSES_MATCH_S
+        while new and any(self.sensed[n].get_publisher_count() == 0 for n in new) and time.monotonic() < end:
+            time.sleep(0.005)
 
     def drive_parameters(self) -> Drive:
         return Drive(**{name: self.get_parameter(name).value for name in RANGES})
@@ -303,10 +318,12 @@ class CpgNode(Node):
         """The newest IMU and FSR readings, once both have come, with the IMU's age at the tick the
         walker plans (by its stamp: the walker runs ``lookahead_s`` ahead of the state it answers, and
         an IMU reading can come after the joint_states of its tick)."""
-        if self.imu is None or self.fsr is None:
+        needs_fsr = "fsr" in self.walker.feedback.senses
+        if self.imu is None or (needs_fsr and self.fsr is None):
             return None
         ahead = self.ahead
-        return Senses(*self.imu, self.fsr, age_s=max(0.0, ahead.time - ahead.controller_time(self.imu_t)))
+        return Senses(*self.imu, self.fsr if needs_fsr else None,
+                      age_s=max(0.0, ahead.time - ahead.controller_time(self.imu_t)))
 
     def _on_cmd_vel(self, msg: Twist) -> None:
         """vx = linear.x, wz = angular.z through the model's calibration onto the walker's inputs; a
