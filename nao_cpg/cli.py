@@ -254,7 +254,7 @@ def _add_study(p: argparse.ArgumentParser, trials: int, trials_help: str) -> Non
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     p.add_argument("--walker-params", default=None, metavar="FILE",
-                   help="the walker gait's inputs and feedback from a params file (experiment 3's best.yaml)")
+                   help="the walker_tuned gait's inputs and feedback: a params file (experiment 3's best.yaml)")
 
 
 def _add_demo_and_record(sub) -> None:
@@ -310,17 +310,17 @@ def _add_studies(sub) -> None:
     te = sub.add_parser("terrain", help="success rates of the reference walk and the CPG on the thesis' terrains")
     _add_study(te, 3, "trials per gait and terrain")
     te.add_argument("--gaits", nargs="+", default=["reference", "cpg"],
-                    help="reference, cpg (open loop, the thesis) and/or walker (the CPG with feedback: "
-                         "body rhythm, heading hold, ankle pitch reflex)")
+                    help="reference, cpg (open loop, the thesis), walker (the CPG with feedback: body rhythm, "
+                         "heading hold, ankle pitch reflex) and/or walker_tuned (the walker with --walker-params)")
     _add_terrains(te)
     te.set_defaults(func=_terrain)
     pu = sub.add_parser("push", help="survival rate of the CPG walk against push impulse (forward, backward, lateral)")
     _add_study(pu, 20, "pushes per impulse and direction")
     pu.add_argument("--impulses", type=float, nargs="+", default=[1.0, 1.5, 2.0, 2.5, 3.0, 4.0], help="N s")
     pu.add_argument("--directions", nargs="+", default=["forward", "backward", "lateral"])
-    pu.add_argument("--gait", default="cpg", choices=("cpg", "walker"),
+    pu.add_argument("--gait", default="cpg", choices=("cpg", "walker", "walker_tuned"),
                     help="cpg: the open-loop CPG (the thesis, default); walker: with feedback (body rhythm, "
-                         "heading hold, ankle pitch reflex)")
+                         "heading hold, ankle pitch reflex); walker_tuned: the walker with --walker-params")
     pu.set_defaults(func=_push)
 
 

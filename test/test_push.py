@@ -241,5 +241,7 @@ def test_the_walker_gait_is_pushed_as_the_open_loop_cpg_is(learned_dir, tmp_path
     study = run_push_study(out, workers=2, gait="walker", **dict(STUDY, impulses_ns=(0.5,), trials=2))
     assert study.rate("forward", 0.5) == study.rate("lateral", 0.5) == 1.0
     assert yaml.safe_load((out / "push.yaml").read_text())["gait"] == "walker"
-    with pytest.raises(StageError, match="gait must be one of cpg, walker"):
+    with pytest.raises(StageError, match="gait must be one of cpg, walker, walker_tuned"):
         run_push_study(out, gait="legs", log=print)
+    with pytest.raises(StageError, match="give --walker-params"):
+        run_push_study(out, gait="walker_tuned", log=print)

@@ -108,11 +108,22 @@ def test_without_a_cpg_file_the_study_says_which_files_it_looked_for(tmp_path):
 
 
 def test_the_walker_gait_is_the_cpg_with_its_feedback_and_walks_one_metre_on_flat_ground(learned, tmp_path):
-    study = run_terrain_study(learned, trials=1, gaits=("cpg", "walker"), terrains=("flat",), workers=2,
-                              log=lambda *a: None)
+    # experiment 3's best by CMA-ES (bench/README.md), beside the untuned walker
+    fast = {"cadence": 1.447, "sagittal": 1.442, "lateral": 1.207, "lean_rad": 0.072, "width_rad": 0.091,
+            "balance_pitch": 0.021}
+    study = run_terrain_study(learned, trials=1, gaits=("cpg", "walker", "walker_tuned"), terrains=("flat",),
+                              workers=2, log=lambda *a: None, walker_params=fast)
     (trial,) = study.cell("walker", "flat").trials
-    print(f"walker flat: {trial.outcome} at {trial.reached_m:.3f} m after {trial.sim_s:.1f} s sim")
-    assert trial.outcome == "reached" and not trial.fell
+    (tuned,) = study.cell("walker_tuned", "flat").trials
+    print(f"walker flat: {trial.outcome} at {trial.reached_m:.3f} m after {trial.sim_s:.1f} s sim; "
+          f"tuned: {tuned.outcome} after {tuned.sim_s:.1f} s")
+    assert trial.outcome == tuned.outcome == "reached" and not trial.fell
+    assert tuned.sim_s < 0.7 * trial.sim_s  # the faster gait: the metre sooner
     assert study.cpg_joints == list(model.WALK_JOINTS)
+    assert yaml.safe_load((learned / "terrain.yaml").read_text())["walker_params"] == fast
     with pytest.raises(StageError, match="walker"):
         run_terrain_study(learned, gaits=("legs",), log=lambda *a: None)
+    with pytest.raises(StageError, match="give --walker-params"):
+        run_terrain_study(learned, gaits=("walker_tuned",), log=lambda *a: None)
+    with pytest.raises(StageError, match="add walker_tuned"):
+        run_terrain_study(learned, gaits=("walker",), walker_params=fast, log=lambda *a: None)

@@ -89,6 +89,23 @@ def load_study_cpg(output: str | Path, cpg_file: str | Path | None = None) -> tu
     return path, net
 
 
+#: the studies' walker gaits: ``walker``, the CPG walker with the steered feedback at the learned gait
+#: (``nao_cpg.cpg.walker.STEERED``), and ``walker_tuned``, the same with a tuned walker's inputs and
+#: feedback (``--walker-params``: experiment 3's best.yaml), so one study puts them side by side
+WALKER_GAITS = ("walker", "walker_tuned")
+
+
+def walker_params_of(gaits, walker_params: dict | None) -> dict | None:
+    """``walker_params`` checked against the studied ``gaits``: the ``walker_tuned`` gait walks them,
+    and only it; StageError if one comes without the other."""
+    tuned = "walker_tuned" in gaits
+    if tuned and not walker_params:
+        raise StageError("the walker_tuned gait walks a tuned walker's parameters: give --walker-params FILE")
+    if walker_params and not tuned:
+        raise StageError("--walker-params are the walker_tuned gait's: add walker_tuned to the gaits")
+    return walker_params if tuned else None
+
+
 def trial_seed(seed: int, *names: str | int | float) -> int:
     """The 32-bit seed of one trial of a study seeded with ``seed``, the trial named by ``names``
     (e.g. terrain and trial number), the same in every process and Python run (no ``hash()``);

@@ -44,7 +44,8 @@ import yaml
 
 from nao_cpg.geometry import PUSH_DIRECTIONS
 from nao_cpg.progress import tracked
-from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
+from nao_cpg.stages import (WALKER_GAITS, StageError, load_study_cpg, output_folder, process_pool, trial_seed,
+                             walker_params_of)
 
 #: Default impulse levels (N*s): on the reference CPG 100 % survival at 1 N*s, 0 % at 4 N*s (3 x 20
 #: trials each), 45-70 % at 2.5 N*s (see push.yaml's half_survival_ns).
@@ -52,7 +53,7 @@ IMPULSES_NS = (1.0, 1.5, 2.0, 2.5, 3.0, 4.0)
 SETTLE_S = 4.0
 OBSERVE_S = 5.0
 PHASE_JOINT = "LHipPitch"
-GAITS = ("cpg", "walker")
+GAITS = ("cpg", *WALKER_GAITS)
 YAML_FILE = "push.yaml"
 FIGURE_FILE = "push_survival.png"
 
@@ -117,8 +118,8 @@ class PushStudy:
     wall_s: float
     workers: int
     levels: dict = field(default_factory=dict)  # direction -> [PushLevel per impulse]
-    gait: str = "cpg"  # cpg: the open-loop player; walker: with the steered feedback
-    walker_params: dict | None = None  # the walker's inputs and feedback (None: STEERED at the learned gait)
+    gait: str = "cpg"  # cpg: the open-loop player; walker: with the steered feedback; walker_tuned: as walker_params
+    walker_params: dict | None = None  # the walker_tuned gait's inputs and feedback
     yaml_file: Path | None = None
     figure: Path | None = None
 
@@ -197,10 +198,10 @@ def _trial(spec: tuple) -> PushTrial:
     ref = net.joints.index(PHASE_JOINT) if PHASE_JOINT in net.joints else 0
     at_push = dict(phase=math.nan, heading=math.nan, time=math.nan)
     sim.reset()
-    if _WORKER["gait"] == "walker":
+    if _WORKER["gait"] in WALKER_GAITS:
         from nao_cpg.episode import walker_on
         from nao_cpg.ga.episode import study_walker
-        feedback, drive = study_walker(_WORKER["walker_params"])
+        feedback, drive = study_walker(_WORKER["walker_params"])  # None for the untuned walker
         controller, walker = walker_on(sim, net, feedback, start=drive)
         net = walker.cpg  # the network that walks (the walker's own copy)
     else:
@@ -251,11 +252,13 @@ def run_push_study(output: str | Path, impulses_ns: Sequence[float] = IMPULSES_N
                    walker_params: dict | None = None) -> PushStudy:
     """Push the CPG's walk (see the module doc); writes ``<output>/push.yaml`` and
     ``<output>/figures/push_survival.png``. ``gait``: ``cpg``, the open-loop player (the thesis), or
-    ``walker``, the CPG walker with the steered feedback (``nao_cpg.cpg.walker.STEERED``). StageError
+    ``walker``, the CPG walker with the steered feedback (``nao_cpg.cpg.walker.STEERED``), or
+    ``walker_tuned``, the walker with ``walker_params`` (a tuned walker's best.yaml). StageError
     naming a bad argument or a missing CPG."""
     impulses, directions = _check_args(impulses_ns, directions, trials, push_s)
     if gait not in GAITS:
         raise StageError(f"gait must be one of {', '.join(GAITS)}, got {gait!r}")
+    walker_params = walker_params_of((gait,), walker_params)
     if not (math.isfinite(settle_s) and settle_s >= 0 and math.isfinite(observe_s) and observe_s > 0):
         raise StageError(f"settle_s must be >= 0 and observe_s > 0, got {settle_s!r}, {observe_s!r}")
     out = output_folder(output)

@@ -40,12 +40,13 @@ import numpy as np
 import yaml
 
 from nao_cpg.progress import tracked
-from nao_cpg.stages import StageError, load_study_cpg, output_folder, process_pool, trial_seed
+from nao_cpg.stages import (WALKER_GAITS, StageError, load_study_cpg, output_folder, process_pool, trial_seed,
+                             walker_params_of)
 
 if TYPE_CHECKING:
     from nao_cpg.sim.terrain import Terrain
 
-GAITS = ("reference", "cpg", "walker")  # walker: the CPG with the steered walker's feedback
+GAITS = ("reference", "cpg", *WALKER_GAITS)  # walker: the CPG with the steered walker's feedback
 DEFAULT_GAITS = ("reference", "cpg")  # the thesis' two
 SUCCESS_M = 1.0  # forward distance of a success (the thesis' 1 m)
 REFERENCE_GOAL_M = 1.2  # the reference engine's moveTo: past 1 m, with the ~0.1 m it may fall short by
@@ -152,7 +153,7 @@ class TerrainStudy:
     cells: dict  # (gait, terrain) -> Cell
     wall_s: float
     simulated: int  # runs actually simulated (flat ground once per gait)
-    walker_params: dict | None = None  # the walker gait's inputs and feedback (None: STEERED at the learned gait)
+    walker_params: dict | None = None  # the walker_tuned gait's inputs and feedback
 
     def cell(self, gait: str, terrain: str) -> Cell:
         return self.cells[(gait, terrain)]
@@ -198,7 +199,7 @@ def run_trial(gait: str, terrain, timeout_s: float = TIMEOUT_S, cpg_doc: dict | 
               walker_params: dict | None = None) -> dict:
     """Walk ``gait`` on ``terrain`` (a ``Terrain``) until 1 m ahead, a fall, the reference engine
     standing again, or ``timeout_s``. ``cpg_doc`` is the CPG file's document (``cpg.state.to_dict``);
-    ``walker_params``: the ``walker`` gait's inputs and feedback (``ga.episode.study_walker``)."""
+    ``walker_params``: the ``walker_tuned`` gait's inputs and feedback (``ga.episode.study_walker``)."""
     from nao_cpg.episode import run
     from nao_cpg.geometry import displacement
     from nao_cpg.sim import NaoSim
@@ -238,11 +239,11 @@ def _gait_controller(gait: str, sim, cpg_doc: dict | None,
         net = from_dict(cpg_doc, "the CPG file")
         player = CpgPlayer.from_sim(net, sim)
         return StepController(list(net.joints), player.dt, player.step), lambda: False
-    if gait == "walker":
+    if gait in WALKER_GAITS:
         from nao_cpg.cpg.state import from_dict
         from nao_cpg.episode import walker_on
         from nao_cpg.ga.episode import study_walker
-        feedback, drive = study_walker(walker_params)
+        feedback, drive = study_walker(walker_params if gait == "walker_tuned" else None)
         return walker_on(sim, from_dict(cpg_doc, "the CPG file"), feedback, start=drive)[0], lambda: False
     raise ValueError(f"unknown gait {gait!r}; choose from {', '.join(GAITS)}")
 
@@ -254,11 +255,12 @@ def run_terrain_study(output: str | Path, trials: int = 3, gaits: Sequence[str] 
                       log: Callable[[str], Any] = print, walker_params: dict | None = None) -> TerrainStudy:
     """Walk every gait ``trials`` times on every terrain (see the module doc); writes
     ``<output>/terrain.yaml`` and returns the study. ``terrains``: names from ``TERRAIN_NAMES`` (all);
-    ``walker_params``: the ``walker`` gait's inputs and feedback (a tuned walker's best.yaml parameters)."""
+    ``walker_params``: the ``walker_tuned`` gait's inputs and feedback (a tuned walker's best.yaml parameters)."""
     wall0 = time.monotonic()
     out = output_folder(output)
     gaits, terrains, trials = _check_study_args(gaits, terrains, trials, timeout_s)
-    cpg_path, cpg_doc, cpg_joints = _study_cpg(out, cpg_file, log) if {"cpg", "walker"} & set(gaits) \
+    walker_params = walker_params_of(gaits, walker_params)
+    cpg_path, cpg_doc, cpg_joints = _study_cpg(out, cpg_file, log) if {"cpg", *WALKER_GAITS} & set(gaits) \
         else (None, None, None)
     plan, jobs = _plan(gaits, terrains, trials, seed)
     workers = max(1, min(int(workers or os.cpu_count() or 1), len(jobs)))
