@@ -8,8 +8,9 @@ physics paused so that nothing moves between the calls (repeatable, so the GA's 
     W/cpg_node/set_parameters                      the genes (+ joints, learning budget)
     W/cpg_node/learn                               from its teach_bag with those parameters
     W/cpg_node/start, W/unpause_physics            the CPG begins at the first state after the reset
-    ... until episode_s of sim time (W/odom stamps) or W/fallen (the sim pauses itself at the fall:
-    W/sim_node's pause_on_fall)
+    W/sim_node/set_parameters pause_at_s           at the first odom t0: t0 + episode_s
+    ... until episode_s of sim time (W/odom stamps) or W/fallen (the sim pauses itself at that tick
+    or at the fall: W/sim_node's pause_at_s, pause_on_fall)
     W/pause_physics (its answer: the last tick), W/cpg_node/stop; the result from W/odom at the
     episode's last tick (and the min of W/support_margin up to it)
 
@@ -308,7 +309,16 @@ class RosWorker:
             if condition is not None and condition.push_ns:
                 self._push(reset_t + condition.push_at_s, condition)  # stamped ahead: lands on its tick
             self.trigger("unpause_physics")
-        walked = self.driver.run(episode_s, start, lambda: self.trigger("pause_physics").message)
+        ends: list[float] = []
+
+        def pause_at_the_end(odometry: list) -> None:
+            # the sim pauses itself at the episode's last tick: it runs no tick past it while this
+            # process reads its way there, and pause_physics then only reads where it stopped
+            if odometry and not ends:
+                ends.append(odometry[0][0] + episode_s)
+                self.configure({"pause_at_s": ends[0]}, "sim_node")
+        walked = self.driver.run(episode_s, start, lambda: self.trigger("pause_physics").message,
+                                 poll=pause_at_the_end)
         self.trigger("cpg_node/stop")
         moved = displacement(walked.start, walked.end)
         finite = [m for m in walked.margins if math.isfinite(m)]  # none without cop_margin
