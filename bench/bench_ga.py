@@ -69,17 +69,18 @@ def _init_worker(experiment: int, fixed: dict, episode_s: float, max_learning_s:
                                       stop=cpg.StopRule(max_time_s=max_learning_s), source=signal.bag)
 
 
-def _episode(genes: dict, episode_s: float | None = None):
+def _episode(genes: dict, episode_s: float | None = None, robust: tuple | None = None):
     from nao_cpg.ga.conditions import run_conditions
     from nao_cpg.ga.episode import run_episode, run_walker_episode
     experiment, fixed, run_episode_s, max_learning_s = _WORKER["args"]
     episode_s = run_episode_s if episode_s is None else episode_s
+    robust = _WORKER["robust"] if robust is None else robust
 
     def under(condition):
         if experiment == 3:
             return run_walker_episode(_WORKER["sim"], _WORKER["net"], genes, episode_s, fixed, condition)
         return run_episode(_WORKER["sim"], _WORKER["signal"], genes, episode_s, max_learning_s, condition)
-    return run_conditions(_WORKER["robust"], under) if _WORKER["robust"] else under(None)
+    return run_conditions(robust, under) if robust else under(None)
 
 
 def in_process(experiment: int, genes: dict, fixed: dict, episode_s: float, max_learning_s: float):
@@ -104,8 +105,8 @@ def run_in_process(args, out: Path) -> Path:
                   "conditions": args.conditions or [""]})
     with process_pool(args.workers, _init_worker, (args.experiment, run.fixed, args.episode_s,
                                                    args.max_learning_s, run.robust)) as pool:
-        def walk(batch: list[dict], episode_s: float | None = None) -> list:
-            return list(pool.map(functools.partial(_episode, episode_s=episode_s), batch))
+        def walk(batch: list[dict], episode_s: float | None = None, robust: tuple | None = None) -> list:
+            return list(pool.map(functools.partial(_episode, episode_s=episode_s, robust=robust), batch))
         run_ga(run.settings, walk, out, fixed=run.fixed, conditions=run.conditions, validation=run.validation(walk))
     return out
 

@@ -18,8 +18,8 @@
                                   # robust_worst, robust_mean (each genes under every one of conditions)
     conditions: [""]              # the robust objectives' set ([""] = flat, push_backward, incline_up_6)
     episode_s: 20.0               # sim seconds per episode (fewer if the robot falls)
-    validate_top: 5               # then the best 5 genes walk validate_s each; best.yaml: the best of them
-                                  # that did not fall (0 = off: the lowest cost of the run's episodes)
+    validate_top: 5               # then the best 5 genes walk validate_s each on flat ground; best.yaml: the
+                                  # farthest of them without a fall (0 = off: the lowest cost of the run's episodes)
     validate_s: 60.0
     workers: [/w0, /w1]
     joints: [LHipRoll, LHipPitch, LKneePitch, LAnklePitch, LAnkleRoll, RHipRoll, RHipPitch, RKneePitch, RAnklePitch, RAnkleRoll]

@@ -359,8 +359,8 @@ def _add_ga(sub) -> None:
                    help="the robust objectives' conditions (default flat push_backward incline_up_6)")
     g.add_argument("--max-learning-s", type=float, default=150.0, help="each episode's learning budget (s)")
     g.add_argument("--validate-top", type=int, default=5, metavar="N",
-                   help="the best N genes walk --validate-s after the last generation; best.yaml gets the best "
-                        "of them that did not fall (0: the lowest cost; default 5)")
+                   help="the best N genes walk --validate-s on flat ground after the last generation; best.yaml "
+                        "gets the farthest of them that did not fall (0: the lowest cost; default 5)")
     g.add_argument("--validate-s", type=float, default=60.0, help="sim seconds of each validation walk (default 60)")
     _add_domain_id(g)
     g.set_defaults(func=_ga)

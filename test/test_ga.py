@@ -498,6 +498,11 @@ def test_a_robust_run_walks_its_conditions_and_keeps_them_in_the_checkpoint(tmp_
             field = {"incline": "incline_deg", "step": "step_height_m", "rough": "rough_amplitude_m"}.get(case.kind)
             assert t.kind == case.kind and (field is None or getattr(t, field) == getattr(case, field))
     assert {"step_down_1cm", "incline_up_6", "incline_down_6"} <= set(CONDITIONS)
+    # its validation walks flat ground (its grounds end a few metres on), a plain run's the sim as it is
+    asked = []
+    for r in (run, ga.ga_run({"experiment": 3})):
+        r.validation(lambda batch, episode_s, robust: asked.append((episode_s, robust)) or []).walk([])
+    assert asked == [(60.0, ("flat",)), (60.0, ())]
     assert ga.ga_run({"objective": "robust_mean", "conditions": ["rough", "flat"]}).robust == ("rough", "flat")
     for values, match in (({"conditions": ["flat"]}, "are the robust objectives'"),
                           ({"objective": "robust_worst", "conditions": ["flat", "flat"]}, "distinct names"),
@@ -532,7 +537,7 @@ def long_walks(fragile: set, calls: list):
     return walk
 
 
-def test_validation_walks_the_best_longer_and_best_yaml_gets_the_best_that_did_not_fall(straight, tmp_path):
+def test_validation_walks_the_best_longer_and_best_yaml_gets_the_farthest_that_did_not_fall(straight, tmp_path):
     import shutil
     from nao_cpg.ga.validation import Validation
     res, out, _ = straight
@@ -563,7 +568,7 @@ def test_validation_walks_the_best_longer_and_best_yaml_gets_the_best_that_did_n
     assert len(calls) == 2
 
 
-def test_when_every_validation_walk_falls_the_lowest_cost_of_them_wins(straight, tmp_path):
+def test_when_every_validation_walk_falls_the_farthest_of_them_wins(straight, tmp_path):
     import shutil
     from nao_cpg.ga.validation import Validation, candidates
     res, out, _ = straight
@@ -575,8 +580,7 @@ def test_when_every_validation_walk_falls_the_lowest_cost_of_them_wins(straight,
     validation = Validation(lambda b: walk(b, 60.0), 3, 60.0)
     got = run_ga(EXPERIMENTS[1], Counting(), tmp_path, log=quiet, validation=validation)
     assert all(v.result.fell for v in got.validation)
-    assert got.validated.key == min(top, key=lambda k: 1 / (walk([dict(zip(("epsilon", "eta"), k))], 60.0)[0]
-                                                            .distance_m + 0.01))
+    assert got.validated.key == max(top, key=lambda k: walk([dict(zip(("epsilon", "eta"), k))], 60.0)[0].distance_m)
 
 
 @pytest.mark.parametrize("top, episode_s", [(0, 60.0), (True, 60.0), (2, 0.0), (2, float("nan"))])

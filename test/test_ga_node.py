@@ -179,7 +179,7 @@ def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module
     assert len(rows) == 8 and all(r["evaluated"] == "1" and r["worker"] == "/e0" for r in rows)
     assert len({tuple(r[g] for g in genes) for r in rows}) == 8  # CMA-ES samples: every one new
     assert len({r["distance_m"] for r in rows}) > 1  # the genes change the walk
-    # the best two walked 5 s again; best.yaml holds the better of those that did not fall
+    # the best two walked 5 s again; best.yaml holds the farther of those that did not fall
     with open(out / "validation.csv", newline="") as f:
         walked = list(csv.DictReader(f))
     by_cost = sorted(rows, key=lambda r: float(r["cost"]))
@@ -189,7 +189,7 @@ def test_experiment_3_by_cma_es_tunes_the_walker_learning_once_per_worker(module
         if long["fell"] == "0":  # 5 s of the same walk: farther than its 3 s
             assert float(long["duration_s"]) == pytest.approx(5.0, abs=0.011)
             assert float(long["distance_m"]) > float(short["distance_m"]), (long, short)
-    best = min([r for r in walked if r["fell"] == "0"] or walked, key=lambda r: float(r["cost"]))
+    best = max([r for r in walked if r["fell"] == "0"] or walked, key=lambda r: float(r["distance_m"]))
     params = yaml.safe_load((out / "best.yaml").read_text())["/**"]["ros__parameters"]
     assert all(params[g] == float(best[g]) for g in genes)
     assert (params["body_tau"], params["heading_kp"], params["lookahead_s"]) == (4.0, 1.0, 0.0)

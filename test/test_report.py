@@ -47,5 +47,5 @@ def test_a_validated_run_says_how_its_best_walked_longer_and_which_one_best_yaml
     run_ga(dataclasses.replace(EXPERIMENTS[1], population=6, generations=3, optimizer="cmaes"), bowl,
            tmp_path / "cmaes", log=lambda *_: None, validation=Validation(longer, 3, 40.0))
     text = write_report(tmp_path, gif=False, log=lambda *_: None).path.read_text()
-    assert "Validated: the best 3 by the run's cost walked 40 s each (" in text
-    assert ", fell at 12.0 s; " in text and "best.yaml holds number 2, the best that did not fall" in text
+    assert "Validated: the best 3 by the run's cost walked 40 s each on flat ground (" in text
+    assert ", fell at 12.0 s; " in text and "best.yaml holds number 2, the farthest that did not fall" in text

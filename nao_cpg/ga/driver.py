@@ -226,7 +226,7 @@ class _Run:
         best_key = min(self.cost, key=self.cost.__getitem__)  # first seen wins a tie
         validated, walked = None, []
         if validation is not None and math.isfinite(self.cost[best_key]):
-            validated, walked = validate(self.out, self.s.genes, self.s.objective, self.cost, validation, self.log)
+            validated, walked = validate(self.out, self.s.genes, self.cost, validation, self.log)
             best_key = validated.key
         best_gen = first_generation_of(self.out, self.s.genes, best_key)
         best = GaResult(dict(zip(self.s.genes, best_key)), self.cost[best_key], self.cache[best_key], best_gen,

@@ -30,8 +30,8 @@ PARAMETERS: tuple[tuple[str, Any, str], ...] = (
     ("objective", "thesis", f"one of {', '.join(OBJECTIVES)}"),
     ("mutation_kind", "redraw", "redraw (pygad with a gene space) or nudge"),
     ("episode_s", 20.0, "sim seconds per episode (fewer if it falls)"),
-    ("validate_top", 5, "after the last generation the best N distinct genes walk validate_s, and best.yaml "
-                        "gets the best of them that did not fall (0 = off: the lowest cost)"),
+    ("validate_top", 5, "after the last generation the best N distinct genes walk validate_s on flat ground, "
+                        "and best.yaml gets the farthest of them that did not fall (0 = off: the lowest cost)"),
     ("validate_s", 60.0, "sim seconds of each validation walk"),
     ("conditions", [""], f"the robust objectives' conditions, each genes walked under every one "
                          f"(['']: {', '.join(conditions.DEFAULT)}); of {', '.join(conditions.CONDITIONS)}"),
@@ -73,12 +73,15 @@ class GaRun:
     validate_top: int = 0  # the best genes walked validate_s before best.yaml is written (0: none)
     validate_s: float = 60.0
 
-    def validation(self, walk: Callable[[list[dict[str, float]], float], Sequence[EpisodeResult]]) -> Validation | None:
-        """The run's validation with ``walk(genes_batch, episode_s)`` (the run's evaluate, of another
-        length), or None when ``validate_top`` is 0."""
+    def validation(self, walk: Callable[[list[dict[str, float]], float, tuple[str, ...]], Sequence[EpisodeResult]]
+                   ) -> Validation | None:
+        """The run's validation with ``walk(genes_batch, episode_s, conditions)`` (the run's evaluate, of
+        another length, under other conditions), or None when ``validate_top`` is 0: on flat ground
+        (a robust run's sims set back to it)."""
         if not self.validate_top:
             return None
-        return Validation(lambda batch: walk(batch, self.validate_s), self.validate_top, self.validate_s)
+        flat = ("flat",) if self.robust else ()
+        return Validation(lambda batch: walk(batch, self.validate_s, flat), self.validate_top, self.validate_s)
 
     @property
     def conditions(self) -> dict[str, Any]:

@@ -2,10 +2,10 @@
 
 An objective scored over 20 s episodes cannot see a fall at 30 s, and the genes it ranks first are
 the ones pushed hardest: the fastest gait of a run is often one that falls soon after the episode's
-end (docs/architecture.md, "The pipeline"). So after the last generation the ``top`` best distinct genes walk
-``episode_s`` (60 s by default) under the run's objective and conditions, and best.yaml gets the
-one that walked it best without a fall: the lowest cost over the long walk among those that did not
-fall (if all fell, the lowest cost of all).
+end (docs/architecture.md, "The pipeline"). So after the last generation the ``top`` best distinct
+genes by the run's cost walk ``episode_s`` (60 s by default) on flat ground, and best.yaml gets the
+one that walked farthest without a fall (if all fell, the farthest). Flat ground whatever the run's
+conditions: they are what the run's own episodes test, and its grounds end a few metres on.
 
 ``validation.csv`` in the output folder holds each long walk (plain data, as individuals.csv): a
 resumed or re-reported run reuses the rows of the same genes and length instead of walking them again.
@@ -21,7 +21,7 @@ from typing import Callable, Sequence
 
 from nao_cpg.files import write_atomic
 
-from .objectives import EpisodeResult, cost_of
+from .objectives import EpisodeResult
 
 VALIDATION = "validation.csv"
 
@@ -30,8 +30,8 @@ Key = tuple[float, ...]
 
 @dataclass(frozen=True)
 class Validation:
-    """How a run validates its best: ``walk(genes_batch)`` runs episodes of ``episode_s`` (the run's
-    evaluate, longer), for the ``top`` best distinct genes."""
+    """How a run validates its best: ``walk(genes_batch)`` runs episodes of ``episode_s`` on flat
+    ground (the run's evaluate, longer and without its conditions), for the ``top`` best distinct genes."""
     walk: Callable[[list[dict[str, float]]], Sequence[EpisodeResult]]
     top: int
     episode_s: float
@@ -46,11 +46,10 @@ class Validation:
 @dataclass(frozen=True)
 class Validated:
     """One of the best genes over the long walk: ``run_cost`` its cost in the run's episodes,
-    ``result`` and ``cost`` the long walk's."""
+    ``result`` the long walk's."""
     key: Key
     run_cost: float
     result: EpisodeResult
-    cost: float
 
     @property
     def speed_m_s(self) -> float:
@@ -64,14 +63,14 @@ def candidates(cost: dict[Key, float], top: int) -> list[Key]:
 
 
 def chosen(validated: list[Validated]) -> Validated:
-    """The one best.yaml gets: the lowest long-walk cost among those that did not fall, else of all."""
+    """The one best.yaml gets: the farthest long walk among those that did not fall, else of all (the
+    first of a tie: the better by the run's cost)."""
     standing = [v for v in validated if not v.result.fell] or validated
-    return min(standing, key=lambda v: v.cost)
+    return max(standing, key=lambda v: v.result.distance_m if math.isfinite(v.result.distance_m) else -math.inf)
 
 
 def _header(genes: Sequence[str]) -> list[str]:
-    return ["rank", *genes, "run_cost", "episode_s", "distance_m", "fell", "duration_s", "speed_m_s", "cost",
-            "result"]
+    return ["rank", *genes, "run_cost", "episode_s", "distance_m", "fell", "duration_s", "speed_m_s", "result"]
 
 
 def _read(path: Path, genes: Sequence[str], episode_s: float) -> dict[Key, EpisodeResult]:
@@ -91,7 +90,7 @@ def _read(path: Path, genes: Sequence[str], episode_s: float) -> dict[Key, Episo
     return out
 
 
-def validate(out: Path, genes: Sequence[str], objective: str, cost: dict[Key, float], validation: Validation,
+def validate(out: Path, genes: Sequence[str], cost: dict[Key, float], validation: Validation,
              log: Callable[[str], object] = print) -> tuple[Validated, list[Validated]]:
     """Walk the best genes of ``cost`` (the run's costs by gene tuple) as ``validation`` says, those
     validation.csv does not hold yet in one batch; write validation.csv. (the chosen one, all of them
@@ -102,20 +101,20 @@ def validate(out: Path, genes: Sequence[str], objective: str, cost: dict[Key, fl
     known = _read(path, genes, validation.episode_s)
     new = [k for k in keys if k not in known]
     if new:
-        log(f"validation: the best {len(keys)} genes walk {validation.episode_s:g} s each "
+        log(f"validation: the best {len(keys)} genes walk {validation.episode_s:g} s each on flat ground "
             f"({len(keys) - len(new)} walked already)")
         results = list(validation.walk([dict(zip(genes, k)) for k in new]))
         if len(results) != len(new):
             raise ValueError(f"validation walked {len(results)} episodes for {len(new)} genes")
         known.update(zip(new, results))
-    validated = [Validated(k, cost[k], known[k], cost_of(objective, known[k])[0]) for k in keys]
+    validated = [Validated(k, cost[k], known[k]) for k in keys]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(_header(genes))
     for rank, v in enumerate(validated):
         r = v.result
         w.writerow([rank, *[repr(x) for x in v.key], repr(v.run_cost), repr(float(validation.episode_s)),
-                    repr(r.distance_m), int(r.fell), repr(r.duration_s), f"{v.speed_m_s:.4f}", repr(v.cost),
+                    repr(r.distance_m), int(r.fell), repr(r.duration_s), f"{v.speed_m_s:.4f}",
                     json.dumps(r.to_dict(), sort_keys=True)])
     write_atomic(path, buf.getvalue())
     best = chosen(validated)

@@ -339,9 +339,12 @@ class WorkerPool:
         self.robust = tuple(robust)
         self.dropped: list[str] = []
 
-    def evaluate(self, batch: list[dict], episode_s: float | None = None) -> list[EpisodeResult]:
-        """One episode of each genes in ``batch`` (of ``episode_s``, default the pool's), in order."""
+    def evaluate(self, batch: list[dict], episode_s: float | None = None,
+                 robust: tuple[str, ...] | None = None) -> list[EpisodeResult]:
+        """One episode of each genes in ``batch`` (of ``episode_s``, under the conditions ``robust``;
+        default: the pool's), in order."""
         episode_s = self.episode_s if episode_s is None else episode_s
+        robust = self.robust if robust is None else tuple(robust)
         todo: queue.Queue = queue.Queue()
         for k, genes in enumerate(batch):
             todo.put((k, genes, 0))
@@ -356,7 +359,7 @@ class WorkerPool:
                 except queue.Empty:
                     return
                 try:
-                    results[k] = worker.episode(genes, episode_s, self.fixed, self.robust)
+                    results[k] = worker.episode(genes, episode_s, self.fixed, robust)
                 except WorkerError as exc:
                     with lock:
                         self.workers.remove(worker)

@@ -71,7 +71,7 @@ class GaNode(Node):
                  f"{self.settings.generations}, episodes of {self.episode_s} s, output {self.output_dir}")
         result = ga.run_ga(self.settings, self.pool.evaluate, self.output_dir, log=log.info, fixed=self.fixed,
                            conditions=self.ga_run.conditions, progress=self.report,
-                           validation=self.ga_run.validation(self.pool.evaluate))
+                           validation=self.ga_run.validation(self.pool.evaluate))  # (batch, episode_s, robust)
         last = result.history[-1] if result.history else None
         self.report(ga.Progress(self.settings.generations, self.settings.generations, result.best_cost,
                                 last.mean_cost if last else result.best_cost, result.evaluations, 0.0,

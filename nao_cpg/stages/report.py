@@ -237,7 +237,8 @@ def _validation_text(folder: Path) -> str:
     except (OSError, KeyError, IndexError, ValueError, StopIteration):
         return ""
     return (f" Validated: the best {len(rows)} by the run's cost walked {float(rows[0]['episode_s']):g} s each "
-            f"({walks}); best.yaml holds number {held}, the best that did not fall (`validation.csv`).")
+            f"on flat ground "
+            f"({walks}); best.yaml holds number {held}, the farthest that did not fall (`validation.csv`).")
 
 
 #: run folders beside the thesis' ga/ (``nao_cpg.stages.ga.run_folder``): label, folder, the GA run of the
