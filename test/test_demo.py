@@ -59,8 +59,14 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     rows = list(csv.DictReader((out / "ga" / "individuals.csv").open()))
     assert checkpoint["done"] and len(rows) == 4 * 2
     best = min(rows, key=lambda r: float(r["cost"]))
+    # the best two by the run's cost walked 20 s again; best.yaml holds the farther that did not fall
+    walked = list(csv.DictReader((out / "ga" / "validation.csv").open()))
+    genes = ("epsilon", "eta", "gamma", "mu")
+    assert len(walked) == 2 and all(float(r["episode_s"]) == 20.0 for r in walked)
+    assert [float(walked[0][g]) for g in genes] == [float(best[g]) for g in genes]
+    held = max([r for r in walked if r["fell"] == "0"] or walked, key=lambda r: float(r["distance_m"]))
     params = yaml.safe_load((out / "ga" / "best.yaml").read_text())["/**"]["ros__parameters"]
-    assert all(params[g] == float(best[g]) for g in ("epsilon", "eta", "gamma", "mu"))
+    assert all(params[g] == float(held[g]) for g in genes)
     # experiment 3 by CMA-ES, with the same budget: the walker's gait tuned, beside the thesis' GA
     walker = list(csv.DictReader((out / "cmaes_walker" / "individuals.csv").open()))
     assert len(walker) == 4 * 2 and all(r["evaluated"] == "1" for r in walker)
@@ -79,7 +85,8 @@ def test_demo_runs_the_pipeline_and_reports_what_it_measured(tmp_path):
     assert all(r[-1] == 0.0 for r in rates.values()), rates  # 4 N·s throws it over (test_push: 1 N·s does not)
     assert survival_table(push) in report and "50 % survival at: forward" in report
     assert "| flat | 100 % (1/1) | 100 % (1/1) | - |" in report and "## Pushes during the CPG walk" in report
-    assert "## CMA-ES, the walker's gait" in report and "(`cmaes_walker/best.yaml`)" in report
+    assert "## CMA-ES, the walker's gait" in report and (out / "cmaes_walker" / "validation.csv").exists()
+    assert report.count("Validated: the best 2 by the run's cost walked 20 s each on flat ground") == 2
     gif = Image.open(out / "cpg_walk.gif")
     assert gif.n_frames > 90 and gif.size == (320, 240)
     assert node_processes_under(out) == ""
