@@ -184,7 +184,7 @@ def main() -> None:
                 print(f"validation {row['rank']}: " + ", ".join(f"{n} {float(row[n]):.4g}" for n in names) +
                       f"; {float(row['episode_s']):g} s: {float(row['distance_m']):.3f} m, {row['speed_m_s']} m/s, "
                       f"fell {row['fell']}")
-        print("best.yaml (the best validation walk without a fall): "
+        print("best.yaml (the farthest validation walk without a fall): "
               + next(line for line in (ga_dir / "best.yaml").read_text().splitlines() if "validated" in line))
     print(f"log {ga_dir / 'individuals.csv'}; plot {ga_dir / 'fitness.png'}; best params {ga_dir / 'best.yaml'}")
 

@@ -25,7 +25,7 @@ Output folder (plain data only; nothing in it can run code when loaded): individ
 checkpoint.json (nao_cpg.ga.checkpoint), and at the end
   validation.csv   with a ``Validation``: the best genes walked longer (nao_cpg.ga.validation)
   best.yaml        the best genes as a ROS 2 params file (/**: ros__parameters: ...): with a
-                   ``Validation``, the best of the long walks, else the run's lowest cost
+                   ``Validation``, the farthest long walk without a fall, else the run's lowest cost
   fitness.png      best/mean/worst cost per generation (thesis Fig. 5.2.1/5.2.2; nao_cpg.figures.fitness)
 """
 from __future__ import annotations
@@ -305,8 +305,9 @@ def run_ga(settings: GaSettings, evaluate: Evaluate, output_dir: str | os.PathLi
     ``generations`` may grow: see ``resumable``, whose CheckpointError names what does not match or
     is damaged), and gives the same generations as an uninterrupted run; a finished run is just
     re-reported, or extended to more generations. ``progress`` gets a ``Progress`` after each generation.
-    ``validation``: after the last generation the best genes walk longer and best.yaml gets the best
-    of those walks (nao_cpg.ga.validation); a re-reported run reuses the walks validation.csv holds.
+    ``validation``: after the last generation the best genes walk longer and best.yaml gets the
+    farthest of those walks without a fall (nao_cpg.ga.validation); a re-reported run reuses the
+    walks validation.csv holds.
     """
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,8 @@ from nao_cpg.files import write_atomic
 from .objectives import EpisodeResult
 
 VALIDATION = "validation.csv"
+#: validation.csv's columns after ``rank`` and the genes
+FIELDS = ("run_cost", "episode_s", "distance_m", "fell", "duration_s", "speed_m_s", "result")
 
 Key = tuple[float, ...]
 
@@ -70,12 +73,11 @@ def chosen(validated: list[Validated]) -> Validated:
 
 
 def _header(genes: Sequence[str]) -> list[str]:
-    return ["rank", *genes, "run_cost", "episode_s", "distance_m", "fell", "duration_s", "speed_m_s", "result"]
+    return ["rank", *genes, *FIELDS]
 
 
 def _read(path: Path, genes: Sequence[str], episode_s: float) -> dict[Key, EpisodeResult]:
     """The long walks validation.csv holds of ``episode_s`` (rows of another length are not reused)."""
-    import json
     if not path.exists():
         return {}
     with open(path, newline="") as f:
@@ -95,7 +97,6 @@ def validate(out: Path, genes: Sequence[str], cost: dict[Key, float], validation
     """Walk the best genes of ``cost`` (the run's costs by gene tuple) as ``validation`` says, those
     validation.csv does not hold yet in one batch; write validation.csv. (the chosen one, all of them
     best first by the run's cost)."""
-    import json
     path = out / VALIDATION
     keys = candidates(cost, validation.top)
     known = _read(path, genes, validation.episode_s)

@@ -79,9 +79,8 @@ class GaNode(Node):
         # its readers (``ros2 topic echo``) hold the last word before the node ends
         self.pub_progress.wait_for_all_acked(Duration(seconds=2.0))
         best = ", ".join(f"{k} {v:.4g}" for k, v in result.best_genes.items())
-        v = result.validated
-        fell = v is not None and v.result.fell
-        walked = f"; {v.result.duration_s:g} s walked {v.result.distance_m:.3f} m, fell {fell}" if v is not None else ""
+        v = result.validated.result if result.validated is not None else None
+        walked = f"; {v.duration_s:g} s walked {v.distance_m:.3f} m, fell {v.fell}" if v is not None else ""
         log.info(f"best: {best}: cost {result.best_cost:.4g} (distance {result.best_result.distance_m:.3f} m{walked}) "
                  f"after {result.evaluations} episodes; dropped workers: {self.pool.dropped or 'none'}")
         return result

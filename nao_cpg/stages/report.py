@@ -224,13 +224,12 @@ def _validation_text(folder: Path) -> str:
     """What validation.csv says of a run's best genes walked longer (nao_cpg.ga.validation), or ""."""
     import csv
 
-    from nao_cpg.ga.validation import VALIDATION
+    from nao_cpg.ga.validation import FIELDS, VALIDATION
     try:
         with open(folder / VALIDATION, newline="") as f:
             rows = list(csv.DictReader(f))
         best = read_params_file(folder / "best.yaml")
-        genes = [k for k in rows[0] if k not in ("rank", "run_cost", "episode_s", "distance_m", "fell", "duration_s",
-                                                 "speed_m_s", "cost", "result")]
+        genes = [k for k in rows[0] if k != "rank" and k not in FIELDS]
         walks = "; ".join(f"{float(r['speed_m_s']):.3f} m/s" + (f", fell at {float(r['duration_s']):.1f} s"
                                                                  if r["fell"] == "1" else "") for r in rows)
         held = next(int(r["rank"]) + 1 for r in rows if all(float(r[g]) == best.get(g) for g in genes))
